@@ -1,0 +1,25 @@
+# dexdata: the data engine's workflow. `snakemake --cores 2` builds everything the default
+# config describes; `snakemake --cores 2 assets` builds the asset stage only.
+from snakemake.utils import min_version
+
+min_version("8.20")
+
+
+configfile: "config/config.yaml"
+
+
+include: "rules/common.smk"
+
+
+wildcard_constraints:
+    object_id="[A-Za-z0-9_.-]+",
+    hand="[A-Za-z0-9_]+",
+
+
+include: "rules/assets.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        get_final_output(),

@@ -1,0 +1,27 @@
+# Tiny overlay for tests and CI: `snakemake --cores 2 --configfile config/ci.yaml`.
+# Values here are merged over config/config.yaml (mappings merge, lists replace).
+workdir: data/work/ci
+kernel_cache: data/work/ci/cache/warp
+objects:
+  sources:
+    - type: procedural
+      name: proc
+      count: 3
+      families: [box, bottle, mug]
+  scales: [0.08, 0.12]
+  coacd:
+    max_convex_hull: 8
+    preprocess_resolution: 30
+    resolution: 1000
+    mcts_iterations: 40
+    mcts_nodes: 10
+    mcts_max_depth: 2
+  point_cloud:
+    num_points: 256
+    oversample: 4
+  stable_poses:
+    max_poses: 2
+hands:
+  build: [inspire]
+  spheres:
+    surface_samples: 2048

@@ -1,0 +1,167 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+title: dexdata configuration
+description: >
+  Schema of config/config.yaml. Validated first thing in the Snakefile (snakemake.utils.validate)
+  and by `dexdata config check`. Unknown keys are errors everywhere.
+type: object
+additionalProperties: false
+required: [seed, device, workdir, objects, hands]
+$defs:
+  pos_number: {type: number, exclusiveMinimum: 0}
+  nonneg_number: {type: number, minimum: 0}
+  pos_int: {type: integer, minimum: 1}
+  name: {type: string, pattern: "^[A-Za-z0-9_]+$"}
+  joint_map:
+    type: object
+    additionalProperties: {type: number}
+  hand_entry:
+    type: object
+    additionalProperties: false
+    required: [description, format, root_link, actuated, fingertips, palm_link, thumb_tip, middle_tip, license]
+    properties:
+      description: {type: string, description: "URDF/MJCF path: absolute, relative to the repo, or package://<python package>/<path>"}
+      format: {enum: [urdf, mjcf]}
+      root_link: {type: string}
+      actuated: {type: array, items: {type: string}, minItems: 1}
+      mimic:
+        type: object
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          required: [source]
+          properties:
+            source: {type: string}
+            multiplier: {type: number, default: 1.0}
+            offset: {type: number, default: 0.0}
+      locked: {$ref: "#/$defs/joint_map"}
+      fingertips: {type: array, items: {type: string}, minItems: 1}
+      palm_link: {type: string}
+      thumb_tip: {type: string}
+      middle_tip: {type: string}
+      spheres_per_link: {$ref: "#/$defs/pos_int"}
+      license: {type: string}
+properties:
+  seed: {type: integer, minimum: 0}
+  device: {type: string, pattern: "^(cpu|cuda(:[0-9]+)?)$"}
+  workdir: {type: string, minLength: 1}
+  kernel_cache: {type: string, minLength: 1}
+  objects:
+    type: object
+    additionalProperties: false
+    required: [sources, scales]
+    properties:
+      sources:
+        type: array
+        minItems: 1
+        items:
+          type: object
+          required: [type, name]
+          oneOf:
+            - properties:
+                type: {const: procedural}
+                name: {$ref: "#/$defs/name"}
+                count: {type: integer, minimum: 1}
+                families:
+                  oneOf:
+                    - {const: all}
+                    - {type: array, items: {type: string}, minItems: 1}
+              required: [count]
+              additionalProperties: false
+            - properties:
+                type: {const: mesh_dir}
+                name: {$ref: "#/$defs/name"}
+                path: {type: string}
+                limit: {$ref: "#/$defs/pos_int"}
+              required: [path]
+              additionalProperties: false
+            - properties:
+                type: {const: dexgraspnet}
+                name: {$ref: "#/$defs/name"}
+                path: {type: string}
+                limit: {$ref: "#/$defs/pos_int"}
+              required: [path]
+              additionalProperties: false
+      scales:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {$ref: "#/$defs/pos_number"}
+      test_fraction: {type: number, minimum: 0, maximum: 1, default: 0.2}
+      density_kg_m3: {$ref: "#/$defs/pos_number", default: 500.0}
+      repair:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          remesh_pitch: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 0.02}
+          min_faces: {type: integer, minimum: 1, default: 4}
+      coacd:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          threshold: {type: number, minimum: 0.01, maximum: 1, default: 0.05}
+          max_convex_hull: {type: integer, minimum: -1, default: 16}
+          preprocess_resolution: {type: integer, minimum: 10, default: 40}
+          resolution: {type: integer, minimum: 100, default: 2000}
+          mcts_iterations: {type: integer, minimum: 10, default: 100}
+          mcts_nodes: {type: integer, minimum: 1, default: 20}
+          mcts_max_depth: {type: integer, minimum: 1, default: 3}
+      point_cloud:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          num_points: {type: integer, minimum: 16, default: 1024}
+          oversample: {type: integer, minimum: 1, default: 8}
+      stable_poses:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          max_poses: {type: integer, minimum: 1, default: 4}
+          min_probability: {type: number, minimum: 0, maximum: 1, default: 0.02}
+          table_margin_m: {$ref: "#/$defs/nonneg_number", default: 0.0005}
+          settle_time_s: {$ref: "#/$defs/pos_number", default: 1.0}
+          max_translation_m: {$ref: "#/$defs/pos_number", default: 0.01}
+          max_rotation_deg: {$ref: "#/$defs/pos_number", default: 5.0}
+          object_mass_kg: {$ref: "#/$defs/pos_number", default: 0.1}
+          static_friction: {$ref: "#/$defs/nonneg_number", default: 0.5}
+          dynamic_friction: {$ref: "#/$defs/nonneg_number", default: 0.5}
+      sim:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          timestep_s: {$ref: "#/$defs/pos_number", default: 0.01}
+          solver_position_iterations: {type: integer, minimum: 1, default: 30}
+          solver_velocity_iterations: {type: integer, minimum: 0, default: 1}
+          contact_offset_m: {$ref: "#/$defs/pos_number", default: 0.001}
+  hands:
+    type: object
+    additionalProperties: false
+    required: [build, registry]
+    properties:
+      build: {type: array, items: {type: string}, uniqueItems: true}
+      spheres:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          per_link: {type: integer, minimum: 1, default: 10}
+          max_per_link: {type: integer, minimum: 1, default: 24}
+          tolerance_m: {$ref: "#/$defs/pos_number", default: 0.003}
+          coverage_target: {type: number, minimum: 0, maximum: 1, default: 0.95}
+          surface_samples: {type: integer, minimum: 64, default: 4096}
+      contacts:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          per_link: {type: integer, minimum: 1, default: 16}
+          palm: {type: integer, minimum: 0, default: 32}
+          min_cos: {type: number, minimum: -1, maximum: 1, default: 0.5}
+      registry:
+        type: object
+        propertyNames: {$ref: "#/$defs/name"}
+        additionalProperties: {$ref: "#/$defs/hand_entry"}

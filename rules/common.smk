@@ -1,0 +1,130 @@
+# Shared by all stage files: config validation, object enumeration, path and input helpers.
+import json
+import os
+import shlex
+
+from snakemake.utils import validate
+
+from dexdata import paths
+from dexdata.assets.sources import enumerate_objects
+from dexdata.config import check_config
+
+# -- validate, then derive ----------------------------------------------------------------------
+# dexdata's own check first: every problem at once, naming keys and files; then snakemake's
+# validator, which also fills in the schema's defaults.
+config.update(
+    check_config(config, base_dir=workflow.basedir, source="snakemake config")
+)
+
+
+validate(config, "../config/schema.yaml")
+
+WORK = config["workdir"]
+OBJECTS = {
+    o.object_id: o
+    for o in enumerate_objects(config["objects"], config["seed"], workflow.basedir)
+}
+HANDS = list(config["hands"]["build"])
+
+
+def work(template, **fields):
+    """A path under the work folder; unfilled fields stay Snakemake wildcards."""
+    return os.path.join(WORK, template.format(**fields) if fields else template)
+
+
+def log_path(stage, step, key):
+    return work(paths.LOG, stage=stage, rule=step, key=key)
+
+
+def benchmark_path(stage, step, key):
+    return work(paths.BENCHMARK, stage=stage, rule=step, key=key)
+
+
+def as_arg(value):
+    """A config value as one shell-quoted JSON argument."""
+    return shlex.quote(json.dumps(value, sort_keys=True))
+
+
+# -- final targets ------------------------------------------------------------------------------
+def get_assets_output():
+    return [
+        work(paths.OBJECTS_INDEX),
+        work(paths.OBJECT_REJECTS),
+        work(paths.STABLE_POSES),
+        work(paths.HANDS_INDEX),
+    ]
+
+
+def get_final_output():
+    return get_assets_output()
+
+
+# -- objects ------------------------------------------------------------------------------------
+def get_prepare_object_input(wildcards):
+    return list(OBJECTS[wildcards.object_id].files)
+
+
+def get_prepare_object_args(wildcards):
+    spec = OBJECTS[wildcards.object_id].as_dict()
+    return f"--spec {as_arg(spec)} --repair {as_arg(config['objects']['repair'])}"
+
+
+def get_index_objects_input(wildcards):
+    return [work(paths.OBJECT_STABLE_DIR, object_id=o) for o in OBJECTS] + [
+        work(paths.OBJECT_POINTS_DIR, object_id=o) for o in OBJECTS
+    ]
+
+
+def get_index_objects_stable_dirs(wildcards):
+    return " ".join(
+        shlex.quote(work(paths.OBJECT_STABLE_DIR, object_id=o)) for o in OBJECTS
+    )
+
+
+# -- hands --------------------------------------------------------------------------------------
+# Keys of a hand entry that do not change its kinematic model (so editing them does not rerun it).
+NON_MODEL_KEYS = ("spheres_per_link", "license")
+
+
+def hand_entry(hand):
+    return config["hands"]["registry"][hand]
+
+
+def get_hand_model_args(wildcards):
+    entry = {
+        k: v for k, v in hand_entry(wildcards.hand).items() if k not in NON_MODEL_KEYS
+    }
+    return f"--name {wildcards.hand} --entry {as_arg(entry)} --base-dir {shlex.quote(str(workflow.basedir))}"
+
+
+def get_hand_spheres_args(wildcards):
+    cfg = dict(config["hands"]["spheres"])
+    cfg["per_link"] = hand_entry(wildcards.hand).get(
+        "spheres_per_link", cfg["per_link"]
+    )
+    return f"--spheres {as_arg(cfg)} --seed {config['seed']}"
+
+
+def get_hand_contacts_args(wildcards):
+    return f"--contacts {as_arg(config['hands']['contacts'])} --seed {config['seed']}"
+
+
+def get_index_hands_input(wildcards):
+    return {
+        "models": [work(paths.HAND_MODEL_DIR, hand=h) for h in HANDS],
+        "spheres": [work(paths.HAND_SPHERES_DIR, hand=h) for h in HANDS],
+        "contacts": [work(paths.HAND_CONTACTS_DIR, hand=h) for h in HANDS],
+    }
+
+
+def get_index_hands_args(wildcards):
+    licenses = {h: hand_entry(h)["license"] for h in HANDS}
+    return f"--hands {' '.join(HANDS)} --licenses {as_arg(licenses)}"
+
+
+def get_hand_description(wildcards):
+    from dexdata.hands.registry import resolve_description
+
+    return str(
+        resolve_description(hand_entry(wildcards.hand)["description"], workflow.basedir)
+    )

@@ -1,0 +1,92 @@
+"""The asset stage's tables: accepted (object, scale) items, rejects, and all stable poses."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from dexdata.assets import schema
+from dexdata.assets.steps import MESH_FILE, POINTS_FILE, POSES_FILE, load_unit_mesh, read_status
+from dexdata.io import write_parquet
+
+
+def split_of(object_id: str, test_fraction: float) -> str:
+    """``train`` or ``test``, from the object id alone (blake2b), so splits never drift."""
+    h = int.from_bytes(hashlib.blake2b(object_id.encode(), digest_size=8).digest(), "little")
+    return "test" if (h / 2**64) < test_fraction else "train"
+
+
+def _rel(path: Path, workdir: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(workdir.resolve()))
+    except ValueError:
+        return str(path)
+
+
+def build_index(
+    object_dirs: list[str | Path], workdir: str | Path, scales_m: list[float], test_fraction: float,
+    density_kg_m3: float, objects_out: str | Path, rejects_out: str | Path, poses_out: str | Path,
+) -> dict[str, int]:
+    """Read every object's step folders and write the three tables (atomically).
+
+    Returns counts: objects, accepted items, rejects.
+    """
+    from dexdata.assets.repair import mass_properties
+
+    workdir = Path(workdir)
+    items: list[dict[str, Any]] = []
+    rejects: list[dict[str, Any]] = []
+    pose_tables: list[pa.Table] = []
+    for obj_dir in sorted(Path(d) for d in object_dirs):
+        prep = read_status(obj_dir / "prepared", "prepared")
+        spec = prep["spec"]
+        object_id = prep["object_id"]
+        base = {"object_id": object_id, "source": spec["source"]}
+        statuses = [("prepared", prep)]
+        statuses += [(s, read_status(obj_dir / s, s)) for s in ("coacd", "points", "stable")]
+        bad = next((st for _, st in statuses if st["status"] == "rejected"), None)
+        if bad is not None:
+            rejects.append({**base, "scale_m": None, "stage": bad["stage"], "reason": bad["reason"]})
+            continue
+        coacd = statuses[1][1]
+        poses = pq.read_table(obj_dir / "stable" / POSES_FILE)
+        pose_tables.append(poses)
+        mesh = load_unit_mesh(obj_dir / "prepared")
+        split = split_of(object_id, test_fraction)
+        stable_col = poses.column("stable").to_pylist()
+        scale_col = poses.column("scale_m").to_pylist()
+        for scale in scales_m:
+            n_stable = sum(1 for s, ok in zip(scale_col, stable_col) if s == scale and ok)
+            if n_stable == 0:
+                n_cand = sum(1 for s in scale_col if s == scale)
+                reason = (f"no stable resting pose on the table ({n_cand} candidate(s) checked in SAPIEN)"
+                          if n_cand else "no resting pose candidate (e.g. a sphere: it rolls)")
+                rejects.append({**base, "scale_m": float(scale), "stage": "stable_poses", "reason": reason})
+                continue
+            mp = mass_properties(mesh, float(scale), density_kg_m3)
+            items.append({
+                "object_id": object_id, "scale_m": float(scale), "source_type": spec["source_type"],
+                "source": spec["source"], "split": split, "remeshed": bool(prep.get("remeshed", False)),
+                "mesh_path": _rel(obj_dir / "prepared" / MESH_FILE, workdir),
+                "coacd_dir": _rel(obj_dir / "coacd", workdir),
+                "num_convex_parts": int(coacd["num_parts"]),
+                "points_path": _rel(obj_dir / "points" / POINTS_FILE, workdir),
+                "num_vertices": int(prep["num_vertices"]), "num_faces": int(prep["num_faces"]),
+                "volume_m3": float(mp["volume_m3"]), "mass_kg": float(mp["mass_kg"]),
+                "center_of_mass_obj": [float(v) for v in mp["center_of_mass"]],
+                "inertia_obj": [float(v) for v in mp["inertia"].reshape(-1)] if hasattr(mp["inertia"], "reshape")
+                else [float(v) for row in mp["inertia"] for v in row],
+                "bbox_extent_m": [float(v) * scale for v in prep["bbox_extent_unit"]],
+                "num_stable_poses": n_stable,
+            })
+    write_parquet(objects_out, schema.to_table(items, schema.OBJECTS))
+    write_parquet(rejects_out, schema.to_table(rejects, schema.REJECTS))
+    poses = (pa.concat_tables(pose_tables) if pose_tables
+             else schema.STABLE_POSES.empty_table())
+    poses = poses.replace_schema_metadata(schema.STABLE_POSES.metadata)
+    write_parquet(poses_out, poses)
+    return {"objects": len(object_dirs), "items": len(items), "rejects": len(rejects)}

@@ -1,0 +1,224 @@
+"""The per-object steps of the asset stage; each reads files and writes one step folder.
+
+Each step writes its folder atomically (a temporary folder renamed into place) with a status
+JSON inside: ``status`` is ``ok``, ``rejected`` (this step found the object unusable; ``stage``
+and ``reason`` say why) or ``skipped`` (an earlier step rejected it). A rejected object never
+stops the run: it ends up in the rejects table.
+
+Steps (one Snakemake rule each, see rules/assets.smk):
+
+- :func:`prepare_object`: load, repair (watertight), normalise (farthest vertex at 1);
+- :func:`decompose_object`: CoACD convex parts of the unit mesh (scale-independent, so computed
+  once per object and reused by every scale);
+- :func:`sample_object_points`: a farthest-point-sampled surface point cloud with normals;
+- :func:`check_object_poses`: candidate resting poses per scale, each checked in SAPIEN.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import trimesh
+
+from dexdata.assets import schema
+from dexdata.assets.sources import ObjectSpec, load_source_mesh
+from dexdata.errors import AssetError
+from dexdata.io import atomic_dir, read_json, write_json, write_parquet
+from dexdata.paths import STATUS_JSON
+from dexdata.seeding import derive_seed, make_rng
+
+MESH_FILE = "mesh.obj"
+POINTS_FILE = "points.npy"
+POSES_FILE = "stable_poses.parquet"
+
+
+def read_status(step_dir: str | Path, step: str) -> dict[str, Any]:
+    return read_json(Path(step_dir) / STATUS_JSON[step])
+
+
+def _upstream_rejected(status: dict[str, Any]) -> dict[str, Any] | None:
+    if status["status"] == "ok":
+        return None
+    return {"status": "skipped", "stage": status.get("stage"), "reason": status.get("reason")}
+
+
+def _finish(tmp: Path, step: str, status: dict[str, Any], t0: float) -> dict[str, Any]:
+    status["seconds"] = round(time.perf_counter() - t0, 3)
+    write_json(tmp / STATUS_JSON[step], status)
+    return status
+
+
+def _export_obj(mesh: trimesh.Trimesh, path: Path) -> None:
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.faces]
+    path.write_text("# dexdata\n" + "\n".join(lines) + "\n")
+
+
+def load_unit_mesh(prepared_dir: str | Path) -> trimesh.Trimesh:
+    """The prepared (watertight, unit-radius) mesh of an object."""
+    return trimesh.load(Path(prepared_dir) / MESH_FILE, force="mesh", process=False)
+
+
+# -- prepare -----------------------------------------------------------------------------------
+def prepare_object(spec: ObjectSpec, repair_cfg: dict[str, Any], out_dir: str | Path) -> dict[str, Any]:
+    """Load, repair and normalise one object into ``out_dir`` (``mesh.obj`` + ``prepare.json``)."""
+    from dexdata.assets.repair import normalise_mesh, repair_mesh
+
+    t0 = time.perf_counter()
+    with atomic_dir(out_dir) as tmp:
+        status: dict[str, Any] = {"object_id": spec.object_id, "spec": spec.as_dict()}
+        try:
+            raw = load_source_mesh(spec)
+            # normalise first, so repair tolerances and the remesh pitch are scale-free
+            pre, pre_info = normalise_mesh(raw)
+            repaired, report = repair_mesh(
+                pre, path=spec.source, remesh_pitch=float(repair_cfg["remesh_pitch"]),
+                min_faces=int(repair_cfg["min_faces"]),
+            )
+            unit, info = normalise_mesh(repaired)
+        except AssetError as e:
+            status.update(status="rejected", stage=e.stage, reason=e.reason)
+            return _finish(tmp, "prepared", status, t0)
+        _export_obj(unit, tmp / MESH_FILE)
+        status.update(
+            status="ok", repair=report, remeshed=bool(report.get("remeshed", False)),
+            original_radius=float(pre_info.get("original_radius", 0.0)),
+            num_vertices=int(len(unit.vertices)), num_faces=int(len(unit.faces)),
+            unit_volume=float(unit.volume), bbox_extent_unit=unit.extents.tolist(),
+        )
+        return _finish(tmp, "prepared", status, t0)
+
+
+# -- CoACD ---------------------------------------------------------------------------------------
+def decompose_object(prepared_dir: str | Path, coacd_cfg: dict[str, Any], seed: int,
+                     out_dir: str | Path) -> dict[str, Any]:
+    """CoACD convex decomposition of the unit mesh into ``part_NNN.obj`` files."""
+    import coacd
+
+    t0 = time.perf_counter()
+    upstream = read_status(prepared_dir, "prepared")
+    with atomic_dir(out_dir) as tmp:
+        status: dict[str, Any] = {"object_id": upstream["object_id"]}
+        skipped = _upstream_rejected(upstream)
+        if skipped:
+            status.update(skipped)
+            return _finish(tmp, "coacd", status, t0)
+        mesh = load_unit_mesh(prepared_dir)
+        coacd.set_log_level("error")
+        try:
+            parts = coacd.run_coacd(
+                coacd.Mesh(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int32)),
+                threshold=float(coacd_cfg["threshold"]),
+                max_convex_hull=int(coacd_cfg["max_convex_hull"]),
+                preprocess_resolution=int(coacd_cfg["preprocess_resolution"]),
+                resolution=int(coacd_cfg["resolution"]),
+                mcts_iterations=int(coacd_cfg["mcts_iterations"]),
+                mcts_nodes=int(coacd_cfg["mcts_nodes"]),
+                mcts_max_depth=int(coacd_cfg["mcts_max_depth"]),
+                seed=derive_seed(seed, "coacd", upstream["object_id"]) % (2**31 - 1),
+            )
+        except Exception as e:  # noqa: BLE001 - CoACD raises plain RuntimeErrors
+            status.update(status="rejected", stage="coacd", reason=f"CoACD failed: {e}")
+            return _finish(tmp, "coacd", status, t0)
+        volumes = []
+        for i, (verts, faces) in enumerate(parts):
+            part = trimesh.Trimesh(np.asarray(verts), np.asarray(faces), process=False)
+            volumes.append(float(abs(part.volume)))
+            _export_obj(part, tmp / f"part_{i:03d}.obj")
+        if not parts:
+            status.update(status="rejected", stage="coacd", reason="CoACD returned no parts")
+            return _finish(tmp, "coacd", status, t0)
+        status.update(status="ok", num_parts=len(parts), part_volumes_unit=volumes,
+                      volume_ratio=float(sum(volumes) / max(mesh.volume, 1e-12)))
+        return _finish(tmp, "coacd", status, t0)
+
+
+def load_convex_parts(coacd_dir: str | Path) -> list[np.ndarray]:
+    """Vertices (unit radius, object frame) of each CoACD part, in part order."""
+    files = sorted(Path(coacd_dir).glob("part_*.obj"))
+    return [np.asarray(trimesh.load(f, force="mesh", process=False).vertices) for f in files]
+
+
+# -- point cloud ---------------------------------------------------------------------------------
+def farthest_point_sample(points: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices of ``k`` farthest-point samples of ``points`` (N, 3), first point random."""
+    n = len(points)
+    if k >= n:
+        return np.arange(n)
+    chosen = np.empty(k, dtype=np.int64)
+    chosen[0] = rng.integers(n)
+    dist = np.linalg.norm(points - points[chosen[0]], axis=1)
+    for i in range(1, k):
+        chosen[i] = int(np.argmax(dist))
+        dist = np.minimum(dist, np.linalg.norm(points - points[chosen[i]], axis=1))
+    return chosen
+
+
+def sample_object_points(prepared_dir: str | Path, points_cfg: dict[str, Any], seed: int,
+                         out_dir: str | Path) -> dict[str, Any]:
+    """``points.npy``: (N, 6) float32 surface points and outward unit normals at unit radius."""
+    t0 = time.perf_counter()
+    upstream = read_status(prepared_dir, "prepared")
+    with atomic_dir(out_dir) as tmp:
+        status: dict[str, Any] = {"object_id": upstream["object_id"]}
+        skipped = _upstream_rejected(upstream)
+        if skipped:
+            status.update(skipped)
+            return _finish(tmp, "points", status, t0)
+        mesh = load_unit_mesh(prepared_dir)
+        n = int(points_cfg["num_points"])
+        rng = make_rng(seed, "points", upstream["object_id"])
+        dense, face_idx = trimesh.sample.sample_surface(
+            mesh, n * int(points_cfg["oversample"]), seed=int(rng.integers(2**31 - 1)))
+        keep = farthest_point_sample(dense, n, rng)
+        pts = dense[keep]
+        normals = mesh.face_normals[face_idx[keep]]
+        cloud = np.concatenate([pts, normals], axis=1).astype(np.float32)
+        if not np.all(np.isfinite(cloud)):
+            status.update(status="rejected", stage="points", reason="non-finite surface samples")
+            return _finish(tmp, "points", status, t0)
+        np.save(tmp / POINTS_FILE, cloud)
+        status.update(status="ok", num_points=int(len(cloud)))
+        return _finish(tmp, "points", status, t0)
+
+
+# -- stable poses --------------------------------------------------------------------------------
+def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m: list[float],
+                       stable_cfg: dict[str, Any], sim_cfg: dict[str, Any],
+                       out_dir: str | Path) -> dict[str, Any]:
+    """Resting poses for every scale, each checked in SAPIEN (``stable_poses.parquet``)."""
+    from dexdata.assets.stable import StableParams, check_stable_poses
+    from dexdata.sim.physx import SimParams
+
+    t0 = time.perf_counter()
+    upstream = read_status(prepared_dir, "prepared")
+    up_coacd = read_status(coacd_dir, "coacd")
+    with atomic_dir(out_dir) as tmp:
+        object_id = upstream["object_id"]
+        status: dict[str, Any] = {"object_id": object_id}
+        skipped = _upstream_rejected(upstream) or _upstream_rejected(up_coacd)
+        if skipped:
+            status.update(skipped)
+            return _finish(tmp, "stable", status, t0)
+        mesh = load_unit_mesh(prepared_dir)
+        parts = load_convex_parts(coacd_dir)
+        params, sim = StableParams.from_config(stable_cfg), SimParams.from_config(sim_cfg)
+        rows, per_scale = [], {}
+        for scale in scales_m:
+            scaled = mesh.copy()
+            scaled.apply_scale(scale)
+            checks = check_stable_poses(scaled, [p * scale for p in parts], params, sim)
+            per_scale[f"{scale:g}"] = {"candidates": len(checks), "stable": sum(c.stable for c in checks)}
+            for c in checks:
+                rows.append({
+                    "object_id": object_id, "scale_m": float(scale), "pose_id": c.pose_id,
+                    "quat_wxyz_table": c.quat_wxyz.tolist(), "pos_table_m": c.transform_table[:3, 3].tolist(),
+                    "probability": c.probability, "sim_translation_m": min(c.translation_m, 1e6),
+                    "sim_rotation_deg": min(c.rotation_deg, 1e6), "stable": c.stable,
+                })
+        write_parquet(tmp / POSES_FILE, schema.to_table(rows, schema.STABLE_POSES))
+        status.update(status="ok", per_scale=per_scale)
+        return _finish(tmp, "stable", status, t0)

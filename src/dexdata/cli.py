@@ -1,0 +1,95 @@
+"""The ``dexdata`` console command: what is not a DAG job.
+
+- ``dexdata --version``
+- ``dexdata hands [--config FILE]``: the configured hands, their DoF and sphere counts
+- ``dexdata config check [FILE]``: validate a config file without running anything
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from dexdata import __version__
+
+
+def _cmd_hands(args: argparse.Namespace) -> int:
+    import pyarrow.parquet as pq
+
+    from dexdata import paths
+    from dexdata.config import load_config, resolve_path
+
+    cfg = load_config(*args.config)
+    workdir = resolve_path(args.workdir or cfg["workdir"], Path.cwd())
+    registry = cfg["hands"]["registry"]
+    built = set(cfg["hands"]["build"])
+    index_path = paths.work_path(workdir, paths.HANDS_INDEX)
+    rows = {}
+    if index_path.is_file():
+        for r in pq.read_table(index_path).to_pylist():
+            rows[r["hand"]] = r
+    header = f"{'hand':<10} {'format':<6} {'dof':>4} {'joints':>6} {'links':>5} {'spheres':>7} {'contacts':>8}  {'build':<5} licence"
+    print(header)
+    print("-" * len(header))
+    for name in sorted(registry):
+        entry = registry[name]
+        r = rows.get(name)
+        dof = len(entry["actuated"])
+        spheres = str(r["num_spheres"]) if r else "-"
+        contacts = str(r["num_contacts"]) if r else "-"
+        joints = str(r["num_joints"]) if r else "-"
+        links = str(r["num_links"]) if r else "-"
+        print(f"{name:<10} {entry['format']:<6} {dof:>4} {joints:>6} {links:>5} {spheres:>7} {contacts:>8}  "
+              f"{'yes' if name in built else 'no':<5} {entry['license']}")
+    if not rows:
+        print(f"(sphere and contact counts appear once the assets are built: {index_path} not found;"
+              " run `snakemake --cores 2 assets`)")
+    return 0
+
+
+def _cmd_config_check(args: argparse.Namespace) -> int:
+    from dexdata.config import load_config
+
+    cfg = load_config(*args.files)
+    print(f"{' + '.join(map(str, args.files)) or 'default config'}: valid ({len(cfg['objects']['sources'])} object source(s), "
+          f"{len(cfg['hands']['build'])} hand(s) to build)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dexdata", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"dexdata {__version__}")
+    sub = p.add_subparsers(dest="command")
+
+    h = sub.add_parser("hands", help="list the configured hands with their DoF and sphere counts")
+    h.add_argument("--config", type=Path, nargs="*", default=[],
+                   help="overlay config files, merged over config/config.yaml (as --configfile)")
+    h.add_argument("--workdir", type=Path, default=None, help="override the config's workdir")
+    h.set_defaults(func=_cmd_hands)
+
+    c = sub.add_parser("config", help="configuration tools")
+    csub = c.add_subparsers(dest="config_command", required=True)
+    cc = csub.add_parser("check", help="validate a config file")
+    cc.add_argument("files", type=Path, nargs="*", help="overlay files (default: the embedded config)")
+    cc.set_defaults(func=_cmd_config_check)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from dexdata.errors import DexdataError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return args.func(args)
+    except DexdataError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

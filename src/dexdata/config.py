@@ -1,0 +1,201 @@
+"""Load and validate a dexdata configuration.
+
+Validation runs in two passes, and every problem found is reported in one error
+(collect, then raise once):
+
+1. the JSON Schema in ``config/schema.yaml`` (unknown keys, wrong types, ranges), with each
+   message naming the key path, e.g. ``objects.coacd.threshold``;
+2. semantic checks the schema cannot express: paths that must exist, hand names in
+   ``hands.build`` that are not in the registry, procedural family names, duplicate source names.
+
+The Snakefile calls :func:`check_config` before any job is scheduled.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import yaml
+
+from dexdata.errors import ConfigError
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
+DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: config file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML: {e}") from e
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: top level must be a mapping, got {type(data).__name__}")
+    return data
+
+
+def load_schema(path: str | Path = SCHEMA_PATH) -> dict[str, Any]:
+    return load_yaml(path)
+
+
+def _key_path(error: jsonschema.ValidationError) -> str:
+    parts = [str(p) for p in error.absolute_path]
+    return ".".join(parts) if parts else "<top level>"
+
+
+def _schema_messages(cfg: dict[str, Any], schema: dict[str, Any]) -> list[str]:
+    validator = jsonschema.Draft202012Validator(schema)
+    messages: list[str] = []
+    for err in sorted(validator.iter_errors(cfg), key=lambda e: list(map(str, e.absolute_path))):
+        if err.validator == "oneOf" and isinstance(err.instance, dict) and "type" in err.instance:
+            # A source entry: report the errors of the branch whose `type` matches.
+            kind = err.instance["type"]
+            types = [_branch_type(b) for b in err.validator_value]
+            if kind not in types:
+                messages.append(f"{_key_path(err)}.type: unknown source type {kind!r} (valid: {types})")
+                continue
+            index = types.index(kind)
+            for sub in err.context:
+                if sub.schema_path and sub.schema_path[0] == index:
+                    path = ".".join([_key_path(err)] + [str(p) for p in sub.relative_path])
+                    messages.append(f"{path}: {sub.message}")
+            continue
+        messages.append(f"{_key_path(err)}: {err.message}")
+    return messages
+
+
+def _branch_type(branch: dict[str, Any]) -> str | None:
+    return branch.get("properties", {}).get("type", {}).get("const")
+
+
+def resolve_path(path: str | Path, base_dir: Path = REPO_ROOT) -> Path:
+    """An absolute path for a config path: absolute as is, else relative to ``base_dir``."""
+    p = Path(path).expanduser()
+    return p if p.is_absolute() else (base_dir / p)
+
+
+def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
+    from dexdata.assets.procedural import FAMILIES
+
+    messages: list[str] = []
+    names: set[str] = set()
+    for i, src in enumerate(cfg.get("objects", {}).get("sources", [])):
+        key = f"objects.sources.{i}"
+        name = src.get("name")
+        if name in names:
+            messages.append(f"{key}.name: duplicate source name {name!r}")
+        names.add(name)
+        if src.get("type") in ("mesh_dir", "dexgraspnet"):
+            p = resolve_path(src["path"], base_dir)
+            if not p.is_dir():
+                messages.append(f"{key}.path: folder not found: {p}")
+        if src.get("type") == "procedural" and isinstance(src.get("families"), list):
+            for fam in src["families"]:
+                if fam not in FAMILIES:
+                    messages.append(
+                        f"{key}.families: unknown family {fam!r} (valid: {', '.join(FAMILIES)})"
+                    )
+    hands = cfg.get("hands", {})
+    registry = hands.get("registry", {}) or {}
+    for name in hands.get("build", []):
+        if name not in registry:
+            messages.append(
+                f"hands.build: hand {name!r} has no entry in hands.registry "
+                f"(configured: {', '.join(sorted(registry)) or 'none'})"
+            )
+    from dexdata.hands.registry import resolve_description
+
+    for name, entry in registry.items():
+        try:
+            path = resolve_description(entry["description"], base_dir)
+        except Exception as e:  # noqa: BLE001 - every failure becomes a message
+            messages.append(f"hands.registry.{name}.description: {e}")
+            continue
+        if not Path(path).is_file():
+            messages.append(f"hands.registry.{name}.description: file not found: {path}")
+    return messages
+
+
+def apply_defaults(cfg: dict[str, Any], schema: dict[str, Any]) -> dict[str, Any]:
+    """Fill in the schema's defaults (nested objects included); returns a new dict."""
+    out = copy.deepcopy(cfg)
+    _fill(out, schema, schema)
+    return out
+
+
+def _fill(node: Any, sub: dict[str, Any], root: dict[str, Any]) -> None:
+    if "$ref" in sub:
+        ref = sub["$ref"].split("/")[-1]
+        sub = {**root["$defs"][ref], **{k: v for k, v in sub.items() if k != "$ref"}}
+    if not isinstance(node, dict):
+        return
+    for key, prop in sub.get("properties", {}).items():
+        if "$ref" in prop:
+            ref = prop["$ref"].split("/")[-1]
+            prop = {**root["$defs"][ref], **{k: v for k, v in prop.items() if k != "$ref"}}
+        if key not in node and "default" in prop:
+            node[key] = copy.deepcopy(prop["default"])
+        if key in node:
+            _fill(node[key], prop, root)
+    extra = sub.get("additionalProperties")
+    if isinstance(extra, dict):
+        for key, value in node.items():
+            if key not in sub.get("properties", {}):
+                _fill(value, extra, root)
+
+
+def check_config(
+    cfg: dict[str, Any], base_dir: str | Path = REPO_ROOT, schema_path: str | Path = SCHEMA_PATH,
+    source: str = "config",
+) -> dict[str, Any]:
+    """Validate ``cfg`` (schema + semantics); return it with defaults applied.
+
+    Raises:
+        ConfigError: listing every problem, each naming its key path or file.
+    """
+    schema = load_schema(schema_path)
+    messages = _schema_messages(cfg, schema)
+    if not messages:
+        messages = _semantic_messages(cfg, Path(base_dir))
+    if messages:
+        body = "\n".join(f"  - {m}" for m in messages)
+        raise ConfigError(f"{source}: invalid configuration ({len(messages)} problem(s)):\n{body}")
+    return apply_defaults(cfg, schema)
+
+
+def merge_configs(base: dict[str, Any], overlay: dict[str, Any]) -> dict[str, Any]:
+    """``overlay`` merged over ``base``: mappings merge recursively, everything else replaces.
+
+    This is how Snakemake combines ``--configfile`` overlays with the Snakefile's configfile.
+    """
+    out = copy.deepcopy(base)
+    for key, value in overlay.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge_configs(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def load_config(
+    *overlays: str | Path, base_dir: str | Path = REPO_ROOT, default: str | Path = DEFAULT_CONFIG_PATH,
+) -> dict[str, Any]:
+    """The default config with any overlay files merged over it, validated (:func:`check_config`).
+
+    ``load_config()`` is the embedded default; ``load_config("config/ci.yaml")`` is what
+    ``snakemake --configfile config/ci.yaml`` runs with.
+    """
+    cfg = load_yaml(default)
+    names = [str(default)]
+    for path in overlays:
+        if Path(path).resolve() == Path(default).resolve():
+            continue
+        cfg = merge_configs(cfg, load_yaml(path))
+        names.append(str(path))
+    return check_config(cfg, base_dir=base_dir, source=" + ".join(names))

@@ -1,0 +1,285 @@
+"""The hand steps of the asset stage; each writes one step folder atomically.
+
+- :func:`build_hand_model`: parse the description, write simulation URDFs and ``model.json``;
+- :func:`build_hand_spheres`: fit collision spheres per link, with a fit report and a picture;
+- :func:`build_hand_contacts`: contact candidates on the palmar surfaces.
+
+"Palmar" is found automatically from the kinematics: the hand's *closing motion* moves every
+revolute joint towards the larger side of its range (``sign(lower + upper)``; joints with a
+symmetric range, such as abduction joints, stay still). A finger link's palmar surface is where
+the outward normal agrees with the velocity that closing motion gives the surface (its
+instantaneous rotation axis and a point on it are computed from two FK evaluations); the palm's
+palmar direction is the mean closing velocity of the non-thumb fingertips, in the palm frame.
+The reference configuration is 0 clipped into the joint limits (a flat, open hand for the
+supported hands).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dexdata.assets import schema
+from dexdata.hands.model import HandModel, joint_by_name, link_collision_mesh, link_names
+from dexdata.hands.registry import HandSpec, load_hand
+from dexdata.io import atomic_dir, read_json, write_json, write_parquet
+from dexdata.seeding import make_rng
+
+MODEL_JSON = "model.json"
+SIM_URDF = "sim.urdf"
+SIM_FLOATING_URDF = "sim_floating.urdf"
+SPHERES_FILE = "spheres.parquet"
+FIT_REPORT_FILE = "fit_report.parquet"
+FIT_REPORT_MD = "fit_report.md"
+SPHERES_PNG = "spheres.png"
+CONTACTS_FILE = "contacts.parquet"
+
+
+def spec_from_entry(name: str, entry: dict[str, Any], base_dir: str | Path) -> HandSpec:
+    return HandSpec.from_config(name, entry, base_dir=base_dir)
+
+
+def load_model_dir(model_dir: str | Path) -> tuple[HandSpec, HandModel, dict[str, Any]]:
+    """The spec and model a ``hand_model`` step folder was built from."""
+    info = read_json(Path(model_dir) / MODEL_JSON)
+    spec = spec_from_entry(info["name"], info["entry"], info["base_dir"])
+    return spec, load_hand(spec), info
+
+
+def reference_configuration(kin) -> torch.Tensor:
+    """(1, A) actuated values: 0 clipped into the limits."""
+    lo, hi = kin.joint_limits()
+    return torch.clamp(torch.zeros_like(lo), lo, hi)[None]
+
+
+def closing_direction(kin) -> torch.Tensor:
+    """(A,) +1 / -1 / 0 per actuated joint: the direction that closes the hand (see module doc)."""
+    lo, hi = kin.joint_limits()
+    mid, span = lo + hi, (hi - lo).clamp_min(1e-9)
+    sign = torch.sign(mid)
+    sign[mid.abs() < 0.1 * span] = 0.0
+    return sign
+
+
+def link_motion_screws(model: HandModel, eps: float = 1e-4) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
+    """Per link: (unit rotation axis, point on the axis, angular speed) of the closing motion,
+    all in the link's own frame at the reference configuration."""
+    from dexdata.hands.kinematics import HandKinematics
+
+    kin = HandKinematics(model, dtype=torch.float64)
+    q0 = reference_configuration(kin)
+    q1 = q0 + eps * closing_direction(kin)[None]
+    lo, hi = kin.joint_limits()
+    q1 = torch.minimum(torch.maximum(q1, lo), hi)
+    p0, r0 = (t[0].numpy() for t in kin.forward(q0))
+    p1, r1 = (t[0].numpy() for t in kin.forward(q1))
+    screws = {}
+    for i, name in enumerate(kin.link_names):
+        rel = r0[i].T @ r1[i]
+        omega = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]]) / (2 * eps)
+        b = r0[i].T @ (p1[i] - p0[i]) / eps
+        speed = float(np.linalg.norm(omega))
+        if speed < 1e-6:
+            screws[name] = (np.zeros(3), np.zeros(3), 0.0)
+            continue
+        axis = omega / speed
+        point = np.cross(omega, b) / speed**2
+        screws[name] = (axis, point, speed)
+    return screws
+
+
+def palm_direction(model: HandModel, spec: HandSpec) -> np.ndarray:
+    """Unit palmar direction in the palm frame: mean closing velocity of the non-thumb tips."""
+    from dexdata.hands.kinematics import HandKinematics
+
+    kin = HandKinematics(model, dtype=torch.float64)
+    q0 = reference_configuration(kin)
+    q1 = q0 + 1e-4 * closing_direction(kin)[None]
+    p0, r0 = (t[0].numpy() for t in kin.forward(q0))
+    p1, _ = (t[0].numpy() for t in kin.forward(q1))
+    idx = {n: i for i, n in enumerate(kin.link_names)}
+    palm = idx[spec.palm_link]
+    tips = [t for t in spec.fingertips if t != spec.thumb_tip] or list(spec.fingertips)
+    v = sum(r0[palm].T @ (p1[idx[t]] - p0[idx[t]]) for t in tips)
+    n = np.linalg.norm(v)
+    if n < 1e-12:
+        raise ValueError(f"hand {spec.name!r}: closing motion does not move the fingertips")
+    return v / n
+
+
+def finger_links(model: HandModel, spec: HandSpec) -> list[str]:
+    """Links on the chains from the palm to each fingertip (palm excluded), in model order."""
+    parent = {j.child: j.parent for j in model.joints}
+    keep: set[str] = set()
+    for tip in spec.fingertips:
+        link = tip
+        while link != spec.palm_link and link in parent:
+            keep.add(link)
+            link = parent[link]
+    return [n for n in link_names(model) if n in keep]
+
+
+# -- model --------------------------------------------------------------------------------------
+def build_hand_model(name: str, entry: dict[str, Any], base_dir: str | Path, out_dir: str | Path) -> dict[str, Any]:
+    """Parse and check the hand; write ``sim.urdf``, ``sim_floating.urdf`` and ``model.json``."""
+    from dexdata.hands.model import movable_joints, resolve_mimic
+    from dexdata.hands.sim_urdf import write_sim_urdf
+
+    t0 = time.perf_counter()
+    spec = spec_from_entry(name, entry, base_dir)
+    model = load_hand(spec)
+    with atomic_dir(out_dir) as tmp:
+        write_sim_urdf(model, tmp / SIM_URDF, floating=False)
+        write_sim_urdf(model, tmp / SIM_FLOATING_URDF, floating=True)
+        joints = joint_by_name(model)
+        info = {
+            "name": name, "entry": entry, "base_dir": str(base_dir), "source_path": model.source_path,
+            "root_link": model.root_link, "links": link_names(model),
+            "actuated": [{"name": a, "lower": joints[a].lower, "upper": joints[a].upper} for a in model.actuated],
+            "joints": [
+                {"name": j.name, "kind": j.kind, "parent": j.parent, "child": j.child,
+                 "lower": j.lower, "upper": j.upper,
+                 "locked": model.locked.get(j.name),
+                 "mimic": None if j.name in model.locked else dict(zip(("source", "multiplier", "offset"),
+                                                                       resolve_mimic(model, j.name)))}
+                for j in movable_joints(model)
+            ],
+            "num_dof": len(model.actuated),
+            "floating_root_joints": ["root_x", "root_y", "root_z", "root_rx", "root_ry", "root_rz"],
+            "seconds": round(time.perf_counter() - t0, 3),
+        }
+        write_json(tmp / MODEL_JSON, info)
+    return {"hand": name, "num_dof": info["num_dof"], "num_links": len(info["links"])}
+
+
+# -- spheres ------------------------------------------------------------------------------------
+def build_hand_spheres(model_dir: str | Path, spheres_cfg: dict[str, Any], seed: int,
+                       out_dir: str | Path) -> dict[str, Any]:
+    """Fit spheres to every link with geometry; write the tables, a Markdown report and a PNG."""
+    from dexdata.hands.kinematics import HandKinematics
+    from dexdata.hands.report import plot_hand_spheres, write_fit_report_md
+    from dexdata.hands.spheres import fit_hand_spheres
+
+    spec, model, info = load_model_dir(model_dir)
+    meshes = {n: link_collision_mesh(model, n) for n in link_names(model)}
+    meshes = {n: m for n, m in meshes.items() if len(m.faces)}
+    rng = make_rng(seed, "spheres", spec.name)
+    spheres_df, report_df = fit_hand_spheres(
+        meshes, int(spheres_cfg["per_link"]), rng, max_per_link=int(spheres_cfg["max_per_link"]),
+        tol_m=float(spheres_cfg["tolerance_m"]),
+    )
+    spheres_tab = schema.to_table({
+        "link": spheres_df["link"].tolist(),
+        "sphere_index": spheres_df["sphere_index"].astype("int32").tolist(),
+        "center_link_m": spheres_df[["center_x_m", "center_y_m", "center_z_m"]].to_numpy().tolist(),
+        "radius_m": spheres_df["radius_m"].astype(float).tolist(),
+    }, schema.HAND_SPHERES)
+    report_tab = schema.to_table({
+        "link": report_df["link"].tolist(),
+        "num_spheres": report_df["n_spheres"].astype("int32").tolist(),
+        "coverage": report_df["coverage"].astype(float).tolist(),
+        "overshoot_p95_m": report_df["overshoot_p95_m"].astype(float).tolist(),
+        "overshoot_max_m": report_df["overshoot_max_m"].astype(float).tolist(),
+        "meets_target": report_df["meets_target"].astype(bool).tolist(),
+    }, schema.HAND_FIT_REPORT)
+    # picture at the reference configuration
+    kin = HandKinematics(model, dtype=torch.float64)
+    poses = kin.link_poses(reference_configuration(kin))[0].numpy()
+    index = {n: i for i, n in enumerate(kin.link_names)}
+    meshes_world = {n: m.copy().apply_transform(poses[index[n]]) for n, m in meshes.items()}
+    centers_link = spheres_df[["center_x_m", "center_y_m", "center_z_m"]].to_numpy()
+    rot = np.stack([poses[index[n]][:3, :3] for n in spheres_df["link"]]) if len(spheres_df) else np.zeros((0, 3, 3))
+    pos = np.stack([poses[index[n]][:3, 3] for n in spheres_df["link"]]) if len(spheres_df) else np.zeros((0, 3))
+    centers_world = np.einsum("kij,kj->ki", rot, centers_link) + pos
+    with atomic_dir(out_dir) as tmp:
+        write_parquet(tmp / SPHERES_FILE, spheres_tab)
+        write_parquet(tmp / FIT_REPORT_FILE, report_tab)
+        write_fit_report_md(report_df, tmp / FIT_REPORT_MD, spec.name)
+        plot_hand_spheres(meshes_world, (centers_world, spheres_df["radius_m"].to_numpy(),
+                                         spheres_df["link"].tolist()),
+                          tmp / SPHERES_PNG, f"{spec.name}: {len(spheres_df)} spheres")
+    return {"hand": spec.name, "num_spheres": int(len(spheres_df)),
+            "min_coverage": float(report_df["coverage"].min()),
+            "max_overshoot_m": float(report_df["overshoot_p95_m"].max()),
+            "links_missing_target": report_df.loc[~report_df["meets_target"], "link"].tolist()}
+
+
+# -- contacts -----------------------------------------------------------------------------------
+def build_hand_contacts(model_dir: str | Path, contacts_cfg: dict[str, Any], seed: int,
+                        out_dir: str | Path) -> dict[str, Any]:
+    """Contact candidates on the palmar surfaces of the finger links and the palm."""
+    from dexdata.hands.contacts import contact_candidates
+
+    spec, model, _ = load_model_dir(model_dir)
+    screws = link_motion_screws(model)
+    rng = make_rng(seed, "contacts", spec.name)
+    per_link: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    skipped: dict[str, str] = {}
+    for link in finger_links(model, spec):
+        mesh = link_collision_mesh(model, link)
+        axis, point, speed = screws[link]
+        if not len(mesh.faces):
+            skipped[link] = "no collision geometry"
+            continue
+        if speed == 0.0:
+            skipped[link] = "does not move when the hand closes"
+            continue
+        pts, nrm = contact_candidates(mesh, axis, point, rng, n_points=int(contacts_cfg["per_link"]),
+                                      min_cos=float(contacts_cfg["min_cos"]))
+        if len(pts):
+            per_link[link] = (pts, nrm)
+        else:
+            skipped[link] = "no surface faces the closing motion"
+    if int(contacts_cfg["palm"]) > 0:
+        mesh = link_collision_mesh(model, spec.palm_link)
+        if len(mesh.faces):
+            pts, nrm = contact_candidates(mesh, None, None, rng, n_points=int(contacts_cfg["palm"]),
+                                          palmar_dir_link=palm_direction(model, spec),
+                                          min_cos=float(contacts_cfg["min_cos"]))
+            if len(pts):
+                per_link[spec.palm_link] = (pts, nrm)
+    rows: dict[str, list] = {"link": [], "point_index": [], "point_link_m": [], "normal_link": []}
+    for link in [n for n in link_names(model) if n in per_link]:
+        pts, nrm = per_link[link]
+        for i, (p, n) in enumerate(zip(pts, nrm)):
+            rows["link"].append(link)
+            rows["point_index"].append(i)
+            rows["point_link_m"].append([float(v) for v in p])
+            rows["normal_link"].append([float(v) for v in n])
+    table = schema.to_table(rows, schema.HAND_CONTACTS)
+    missing_tips = [t for t in spec.fingertips if t not in per_link and t in skipped]
+    with atomic_dir(out_dir) as tmp:
+        write_parquet(tmp / CONTACTS_FILE, table)
+        write_json(tmp / "contacts.json", {
+            "hand": spec.name, "num_contacts": table.num_rows,
+            "per_link": {k: int(len(v[0])) for k, v in per_link.items()}, "skipped_links": skipped,
+            "fingertips_without_contacts": missing_tips,
+        })
+    return {"hand": spec.name, "num_contacts": table.num_rows, "links": len(per_link)}
+
+
+# -- index --------------------------------------------------------------------------------------
+def build_hands_index(hands: list[str], licenses: dict[str, str], model_dirs: list[Path],
+                      spheres_dirs: list[Path], contacts_dirs: list[Path], out: str | Path) -> int:
+    import pyarrow.parquet as pq
+
+    rows = []
+    for hand, mdir, sdir, cdir in zip(hands, model_dirs, spheres_dirs, contacts_dirs):
+        info = read_json(Path(mdir) / MODEL_JSON)
+        report = pq.read_table(Path(sdir) / FIT_REPORT_FILE).to_pandas()
+        n_spheres = pq.read_metadata(Path(sdir) / SPHERES_FILE).num_rows
+        n_contacts = pq.read_metadata(Path(cdir) / CONTACTS_FILE).num_rows
+        rows.append({
+            "hand": hand, "description": info["source_path"], "num_dof": info["num_dof"],
+            "num_joints": len(info["joints"]), "num_links": len(info["links"]),
+            "num_spheres": int(n_spheres), "num_contacts": int(n_contacts),
+            "min_coverage": float(report["coverage"].min()) if len(report) else 0.0,
+            "max_overshoot_m": float(report["overshoot_p95_m"].max()) if len(report) else 0.0,
+            "license": licenses.get(hand, ""),
+        })
+    write_parquet(out, schema.to_table(rows, schema.HANDS))
+    return len(rows)

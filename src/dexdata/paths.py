@@ -1,0 +1,42 @@
+"""Path templates of everything the DAG writes, relative to the configured work folder.
+
+The templates use ``{name}`` placeholders, which are both Python format fields and Snakemake
+wildcards, so rules and library code share one definition (LeRobot-style).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+# -- objects -----------------------------------------------------------------------------------
+OBJECT_DIR = "assets/objects/{object_id}"
+OBJECT_PREPARED_DIR = OBJECT_DIR + "/prepared"  # mesh.obj (unit radius), prepare.json
+OBJECT_COACD_DIR = OBJECT_DIR + "/coacd"  # part_NNN.obj (unit radius), coacd.json
+OBJECT_POINTS_DIR = OBJECT_DIR + "/points"  # points.npy (N, 6) xyz + normal, points.json
+OBJECT_STABLE_DIR = OBJECT_DIR + "/stable"  # stable_poses.parquet, stable.json
+OBJECTS_INDEX = "assets/objects.parquet"
+OBJECT_REJECTS = "assets/rejects.parquet"
+STABLE_POSES = "assets/stable_poses.parquet"
+
+# -- hands -------------------------------------------------------------------------------------
+HAND_DIR = "assets/hands/{hand}"
+HAND_MODEL_DIR = HAND_DIR + "/model"  # sim.urdf, sim_floating.urdf, model.json
+HAND_SPHERES_DIR = HAND_DIR + "/spheres"  # spheres.parquet, fit_report.parquet/.md, spheres.png
+HAND_CONTACTS_DIR = HAND_DIR + "/contacts"  # contacts.parquet, contacts.json
+HANDS_INDEX = "assets/hands.parquet"
+
+# -- file names inside step folders ------------------------------------------------------------
+STATUS_JSON = {
+    "prepared": "prepare.json",
+    "coacd": "coacd.json",
+    "points": "points.json",
+    "stable": "stable.json",
+}
+
+LOG = "logs/{stage}/{rule}/{key}.log"
+BENCHMARK = "benchmarks/{stage}/{rule}/{key}.tsv"
+
+
+def work_path(workdir: str | Path, template: str, **fields: str) -> Path:
+    """``workdir / template`` with the given fields filled in."""
+    return Path(workdir) / template.format(**fields)

@@ -1,0 +1,109 @@
+"""The per-object steps on real components: repair, CoACD, point clouds, SAPIEN stable poses."""
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+import trimesh
+
+from dexdata.assets import schema, steps
+from dexdata.assets.index import build_index, split_of
+from dexdata.assets.sources import ObjectSpec, enumerate_objects
+from dexdata.config import load_config
+
+CFG = load_config()
+OBJ = CFG["objects"]
+FAST_COACD = {**OBJ["coacd"], "preprocess_resolution": 30, "resolution": 1000, "mcts_iterations": 40,
+              "mcts_nodes": 10, "mcts_max_depth": 2, "max_convex_hull": 8}
+
+
+def _run_object(spec, root, scales=(0.08,)):
+    d = root / spec.object_id
+    steps.prepare_object(spec, OBJ["repair"], d / "prepared")
+    steps.decompose_object(d / "prepared", FAST_COACD, 0, d / "coacd")
+    steps.sample_object_points(d / "prepared", {"num_points": 128, "oversample": 4}, 0, d / "points")
+    steps.check_object_poses(d / "prepared", d / "coacd", list(scales), OBJ["stable_poses"], OBJ["sim"], d / "stable")
+    return d
+
+
+def test_box_goes_through_every_step(tmp_path):
+    spec = enumerate_objects({"sources": [{"type": "procedural", "name": "p", "count": 1}]}, 0, tmp_path)[0]
+    d = _run_object(spec, tmp_path, scales=(0.06, 0.15))
+    prep = steps.read_status(d / "prepared", "prepared")
+    assert prep["status"] == "ok"
+    mesh = steps.load_unit_mesh(d / "prepared")
+    assert mesh.is_watertight
+    assert np.isclose(np.linalg.norm(mesh.vertices, axis=1).max(), 1.0, atol=1e-6)
+    parts = steps.load_convex_parts(d / "coacd")
+    assert len(parts) >= 1
+    cloud = np.load(d / "points" / steps.POINTS_FILE)
+    assert cloud.shape == (128, 6) and cloud.dtype == np.float32
+    assert np.allclose(np.linalg.norm(cloud[:, 3:], axis=1), 1.0, atol=1e-5)
+    # points lie on the surface
+    _, dist, _ = trimesh.proximity.closest_point(mesh, cloud[:, :3].astype(np.float64))
+    assert dist.max() < 1e-4
+    poses = pq.read_table(d / "stable" / steps.POSES_FILE)
+    assert not schema.validate_table(poses, schema.STABLE_POSES)
+    rows = poses.to_pylist()
+    assert {r["scale_m"] for r in rows} == {0.06, 0.15}
+    assert all(r["stable"] for r in rows)  # a box rests on any face
+    for r in rows:
+        assert r["sim_translation_m"] < 0.01 and r["sim_rotation_deg"] < 5.0
+
+
+def test_point_cloud_is_deterministic(tmp_path):
+    spec = enumerate_objects({"sources": [{"type": "procedural", "name": "p", "count": 2}]}, 0, tmp_path)[1]
+    d = tmp_path / "o"
+    steps.prepare_object(spec, OBJ["repair"], d / "prepared")
+    steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "a")
+    steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "b")
+    assert (d / "a" / steps.POINTS_FILE).read_bytes() == (d / "b" / steps.POINTS_FILE).read_bytes()
+
+
+def test_farthest_point_sample_spreads():
+    rng = np.random.default_rng(0)
+    pts = np.concatenate([rng.normal(0, 0.01, (500, 3)), [[1.0, 0, 0], [-1.0, 0, 0]]])
+    idx = steps.farthest_point_sample(pts, 3, np.random.default_rng(1))
+    assert {500, 501} <= set(idx.tolist())
+
+
+def test_sphere_has_no_stable_pose_and_is_rejected(tmp_path):
+    d = tmp_path / "ball"
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    sphere.export(tmp_path / "ball.obj")
+    spec = ObjectSpec("m-ball", "mesh_dir", str(tmp_path / "ball.obj"), files=(str(tmp_path / "ball.obj"),))
+    d = _run_object(spec, tmp_path)
+    counts = build_index([d], tmp_path, [0.08], 0.2, 500.0, tmp_path / "o.parquet", tmp_path / "r.parquet",
+                         tmp_path / "p.parquet")
+    assert counts["items"] == 0
+    rej = pq.read_table(tmp_path / "r.parquet").to_pylist()
+    assert rej[0]["stage"] == "stable_poses" and rej[0]["scale_m"] == 0.08
+
+
+def test_bad_files_are_rejected_with_reason_and_run_goes_on(mesh_dir, tmp_path):
+    specs = enumerate_objects({"sources": [{"type": "mesh_dir", "name": "m", "path": str(mesh_dir)}]}, 0, "/")
+    root = tmp_path / "objects"
+    dirs = [_run_object(s, root) for s in specs]
+    counts = build_index(dirs, tmp_path, [0.08], 0.2, 500.0, tmp_path / "objects.parquet",
+                         tmp_path / "rejects.parquet", tmp_path / "poses.parquet")
+    objects = pq.read_table(tmp_path / "objects.parquet")
+    rejects = pq.read_table(tmp_path / "rejects.parquet")
+    assert not schema.validate_table(objects, schema.OBJECTS)
+    assert not schema.validate_table(rejects, schema.REJECTS)
+    assert sorted(objects.column("object_id").to_pylist()) == ["m-block", "m-can"]
+    by_id = {r["object_id"]: r for r in rejects.to_pylist()}
+    assert set(by_id) == {"m-empty", "m-garbage", "m-nan"}
+    for oid, r in by_id.items():
+        assert r["stage"] == "load" and r["source"].endswith(oid[2:] + ".obj") and r["reason"]
+    assert "nan" in by_id["m-nan"]["reason"].lower() or "finite" in by_id["m-nan"]["reason"].lower()
+    assert counts == {"objects": 5, "items": 2, "rejects": 3}
+    row = objects.to_pylist()[0]
+    assert row["mass_kg"] > 0 and row["volume_m3"] > 0 and len(row["inertia_obj"]) == 9
+    assert max(row["bbox_extent_m"]) <= 2 * 0.08 + 1e-9
+
+
+def test_split_depends_on_object_id_only():
+    ids = [f"p-box-{i:04d}" for i in range(2000)]
+    splits = [split_of(i, 0.2) for i in ids]
+    assert splits == [split_of(i, 0.2) for i in ids]
+    assert 0.15 < splits.count("test") / len(ids) < 0.25
+    assert all(split_of(i, 0.0) == "train" for i in ids[:50])

@@ -1,0 +1,98 @@
+import copy
+
+import pytest
+import yaml
+
+from dexdata.config import DEFAULT_CONFIG_PATH, check_config, load_config, load_yaml, merge_configs
+from dexdata.errors import ConfigError
+
+
+@pytest.fixture(scope="module")
+def default_cfg():
+    return load_yaml(DEFAULT_CONFIG_PATH)
+
+
+def test_default_and_overlays_are_valid(repo_root):
+    cfg = load_config()
+    assert cfg["objects"]["point_cloud"]["num_points"] == 1024
+    assert cfg["hands"]["build"] == ["shadow", "inspire", "ability"]
+    ci = load_config(repo_root / "config" / "ci.yaml")
+    assert ci["hands"]["build"] == ["inspire"]
+    # mappings merge: the registry comes from the default config
+    assert "shadow" in ci["hands"]["registry"]
+    gpu = load_config(repo_root / "config" / "gpu.yaml")
+    assert gpu["device"] == "cuda"
+
+
+def _problems(cfg, repo_root):
+    with pytest.raises(ConfigError) as e:
+        check_config(cfg, base_dir=repo_root)
+    return str(e.value)
+
+
+def test_unknown_key_is_named(default_cfg, repo_root):
+    cfg = copy.deepcopy(default_cfg)
+    cfg["objects"]["coacd"]["treshold"] = 0.1
+    msg = _problems(cfg, repo_root)
+    assert "objects.coacd" in msg and "treshold" in msg
+
+
+def test_wrong_type_is_named(default_cfg, repo_root):
+    cfg = copy.deepcopy(default_cfg)
+    cfg["objects"]["scales"] = [0.1, "big"]
+    cfg["seed"] = "zero"
+    msg = _problems(cfg, repo_root)
+    assert "objects.scales.1" in msg and "seed" in msg
+    assert "2 problem(s)" in msg
+
+
+def test_source_branch_errors_are_specific(default_cfg, repo_root):
+    cfg = copy.deepcopy(default_cfg)
+    cfg["objects"]["sources"] = [{"type": "procedural", "name": "p", "count": 0}]
+    msg = _problems(cfg, repo_root)
+    assert "objects.sources.0.count" in msg
+    cfg["objects"]["sources"] = [{"type": "shapenet", "name": "p"}]
+    assert "unknown source type 'shapenet'" in _problems(cfg, repo_root)
+
+
+def test_missing_folder_and_unknown_hand(default_cfg, repo_root, tmp_path):
+    cfg = copy.deepcopy(default_cfg)
+    cfg["objects"]["sources"].append({"type": "mesh_dir", "name": "mine", "path": str(tmp_path / "nope")})
+    cfg["hands"]["build"] = ["inspire", "robotiq"]
+    msg = _problems(cfg, repo_root)
+    assert str(tmp_path / "nope") in msg and "folder not found" in msg
+    assert "'robotiq'" in msg
+
+
+def test_missing_hand_description_file(default_cfg, repo_root):
+    cfg = copy.deepcopy(default_cfg)
+    cfg["hands"]["registry"]["inspire"]["description"] = "data/hands/missing.urdf"
+    msg = _problems(cfg, repo_root)
+    assert "hands.registry.inspire.description" in msg and "missing.urdf" in msg
+
+
+def test_unknown_family(default_cfg, repo_root):
+    cfg = copy.deepcopy(default_cfg)
+    cfg["objects"]["sources"][0]["families"] = ["box", "teapot"]
+    assert "unknown family 'teapot'" in _problems(cfg, repo_root)
+
+
+def test_defaults_filled(default_cfg, repo_root):
+    cfg = copy.deepcopy(default_cfg)
+    del cfg["objects"]["coacd"]
+    out = check_config(cfg, base_dir=repo_root)
+    assert out["objects"]["coacd"]["threshold"] == 0.05
+
+
+def test_merge_configs():
+    a = {"x": {"y": 1, "z": [1, 2]}, "k": 1}
+    b = {"x": {"z": [3]}, "n": 2}
+    assert merge_configs(a, b) == {"x": {"y": 1, "z": [3]}, "k": 1, "n": 2}
+
+
+def test_bad_yaml_names_file(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("objects: [unclosed\n")
+    with pytest.raises(ConfigError, match="bad.yaml"):
+        load_config(p)
+    assert yaml  # imported for fixtures
