@@ -1,11 +1,13 @@
 # dexdata: the data engine's workflow. `snakemake --cores 2` builds everything the default
 # config describes; `snakemake --cores 2 assets` builds the asset stage only.
+import os
+
 from snakemake.utils import min_version
 
 min_version("8.20")
 
 
-configfile: "config/config.yaml"
+configfile: os.path.join(workflow.basedir, "config", "config.yaml")
 
 
 include: "rules/common.smk"

@@ -1,0 +1,137 @@
+"""The real Snakemake DAG, through its Python API: the plan, a real run, and stale-only reruns."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+import trimesh
+import yaml
+from snakemake.api import SnakemakeApi
+from snakemake.settings.types import (
+    ConfigSettings,
+    DAGSettings,
+    ExecutionSettings,
+    OutputSettings,
+    ResourceSettings,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _run(configfiles, targets=("assets",), dryrun=False, workdir=None):
+    """Run (or dry-run) the workflow; returns nothing, raises on failure."""
+    with SnakemakeApi(OutputSettings(quiet=None, dryrun=dryrun)) as api:
+        wf = api.workflow(
+            resource_settings=ResourceSettings(cores=2),
+            config_settings=ConfigSettings(configfiles=[Path(f) for f in configfiles]),
+            snakefile=REPO / "Snakefile",
+            workdir=Path(workdir or REPO),
+        )
+        dag = wf.dag(DAGSettings(targets=set(targets)))
+        dag.execute_workflow(
+            executor="dryrun" if dryrun else "local",
+            execution_settings=ExecutionSettings(latency_wait=1),
+        )
+
+
+def _planned_jobs(configfiles, tmp_path, targets=("assets",)):
+    """Rule name of every job that a dry run of a fresh work folder plans."""
+    with SnakemakeApi(OutputSettings(quiet=None, dryrun=True)) as api:
+        wf = api.workflow(
+            resource_settings=ResourceSettings(cores=2),
+            config_settings=ConfigSettings(configfiles=[Path(f) for f in configfiles]),
+            snakefile=REPO / "Snakefile",
+            workdir=tmp_path,
+        )
+        dag = wf.dag(DAGSettings(targets=set(targets)))
+        dag.execute_workflow(executor="dryrun")
+        return sorted(job.rule.name for job in dag.workflow_api._workflow.dag.jobs)
+
+
+def _overlay(tmp_path: Path, **extra) -> Path:
+    cfg = yaml.safe_load((REPO / "config" / "ci.yaml").read_text())
+    cfg["workdir"] = str(tmp_path / "work")
+    cfg["kernel_cache"] = str(tmp_path / "work" / "cache")
+    for key, value in extra.items():
+        node = cfg
+        *parents, last = key.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = value
+    path = tmp_path / f"overlay-{len(list(tmp_path.glob('overlay-*')))}.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def test_default_config_dry_run_plans_every_asset_job(tmp_path):
+    overlay = tmp_path / "o.yaml"
+    overlay.write_text(yaml.safe_dump({"workdir": str(tmp_path / "w")}))
+    jobs = _planned_jobs([overlay], tmp_path)
+    counts = {r: jobs.count(r) for r in set(jobs)}
+    assert counts["prepare_object"] == 24
+    assert counts["decompose_object"] == counts["sample_object_points"] == counts["check_object_poses"] == 24
+    assert counts["hand_model"] == counts["fit_hand_spheres"] == counts["find_hand_contacts"] == 3
+    assert counts["index_objects"] == counts["index_hands"] == counts["assets"] == 1
+
+
+def test_bad_config_fails_before_any_job(tmp_path):
+    overlay = _overlay(tmp_path, **{"objects.coacd.treshold": 0.1})
+    with pytest.raises(Exception) as e:
+        _run([overlay], dryrun=True, workdir=tmp_path)
+    assert "treshold" in str(e.value) or "treshold" in repr(e.value.__cause__)
+    assert not (tmp_path / "work").exists()
+
+
+def _mtimes(root: Path) -> dict[str, float]:
+    return {str(p.relative_to(root)): p.stat().st_mtime_ns for p in root.rglob("*") if p.is_file()
+            and "logs" not in p.parts and "benchmarks" not in p.parts}
+
+
+@pytest.mark.slow
+def test_real_run_then_stale_only_reruns(tmp_path):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    trimesh.creation.box((0.05, 0.04, 0.03)).export(meshes / "block.stl")
+    trimesh.creation.cylinder(radius=0.03, height=0.08, sections=20).export(meshes / "can.stl")
+    sources = [
+        {"type": "procedural", "name": "proc", "count": 1, "families": ["box"]},
+        {"type": "mesh_dir", "name": "mine", "path": str(meshes)},
+    ]
+    overlay = _overlay(tmp_path, **{"objects.sources": sources})
+    work = tmp_path / "work"
+    _run([overlay], workdir=tmp_path)
+    objects = pq.read_table(work / "assets" / "objects.parquet").to_pandas()
+    assert set(objects["object_id"]) == {"proc-box-0000", "mine-block", "mine-can"}
+    hands = pq.read_table(work / "assets" / "hands.parquet").to_pandas()
+    assert list(hands["hand"]) == ["inspire"] and hands["num_spheres"].iloc[0] > 0
+
+    # 1. nothing changed: nothing reruns
+    before = _mtimes(work)
+    _run([overlay], workdir=tmp_path)
+    assert _mtimes(work) == before
+
+    # 2. one object's source file changes: only that object (and the indexes) rerun
+    time.sleep(1.1)
+    trimesh.creation.box((0.06, 0.04, 0.03)).export(meshes / "block.stl")
+    _run([overlay], workdir=tmp_path)
+    after = _mtimes(work)
+    changed = {k for k in after if after[k] != before.get(k)}
+    assert any(k.startswith("assets/objects/mine-block/") for k in changed)
+    assert not any(k.startswith(("assets/objects/mine-can/", "assets/objects/proc-box-0000/")) for k in changed)
+    assert not any(k.startswith("assets/hands/") for k in changed)
+    assert "assets/objects.parquet" in changed
+
+    # 3. one hand's sphere count changes: only its spheres (and the hand index) rerun
+    registry_entry = {"spheres_per_link": 6}
+    overlay2 = _overlay(tmp_path, **{"objects.sources": sources, "hands.registry": {"inspire": registry_entry}})
+    before = after
+    _run([overlay, overlay2], workdir=tmp_path)
+    after = _mtimes(work)
+    changed = {k for k in after if after[k] != before.get(k)}
+    assert any(k.startswith("assets/hands/inspire/spheres/") for k in changed)
+    assert not any(k.startswith(("assets/hands/inspire/model/", "assets/hands/inspire/contacts/")) for k in changed)
+    assert not any(k.startswith("assets/objects/") for k in changed)
+    assert "assets/hands.parquet" in changed
