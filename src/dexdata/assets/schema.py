@@ -141,3 +141,25 @@ def to_table(rows: list[dict] | dict[str, list], schema: pa.Schema) -> pa.Table:
     if errors:
         raise DexdataError("; ".join(errors))
     return table
+
+
+ALL = {
+    "objects": OBJECTS, "rejects": REJECTS, "stable_poses": STABLE_POSES, "hands": HANDS,
+    "hand_spheres": HAND_SPHERES, "hand_fit_report": HAND_FIT_REPORT, "hand_contacts": HAND_CONTACTS,
+}
+
+
+def markdown(schema: pa.Schema) -> str:
+    """A Markdown table of a schema's columns (name, type, unit, description)."""
+    lines = ["| column | type | unit | description |", "|---|---|---|---|"]
+    for f in schema:
+        md = {k.decode(): v.decode() for k, v in (f.metadata or {}).items()}
+        null = " (nullable)" if f.nullable else ""
+        doc = md.get("doc", "").replace("|", "\\|")
+        lines.append(f"| `{f.name}` | {f.type}{null} | {md.get('unit', '') or '-'} | {doc} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    for name, s in ALL.items():
+        print(f"### `{name}`\n\n{markdown(s)}\n")

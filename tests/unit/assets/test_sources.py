@@ -5,11 +5,14 @@ from dexdata.errors import AssetError
 
 
 def test_procedural_ids_and_seeds_are_stable(tmp_path):
-    cfg = {"sources": [{"type": "procedural", "name": "p", "count": 13, "families": "all"}]}
+    from dexdata.assets.procedural import FAMILIES
+
+    assert len(FAMILIES) >= 12
+    cfg = {"sources": [{"type": "procedural", "name": "p", "count": len(FAMILIES) + 1, "families": "all"}]}
     a = enumerate_objects(cfg, 0, tmp_path)
     b = enumerate_objects(cfg, 0, tmp_path)
     assert [s.object_id for s in a] == [s.object_id for s in b]
-    assert len({s.family for s in a}) == 12  # cycles through every family
+    assert len({s.family for s in a}) == len(FAMILIES)  # cycles through every family
     assert a[0].object_id.startswith("p-box-0000")
     assert a[0].seed != enumerate_objects(cfg, 1, tmp_path)[0].seed
     m1, m2 = load_source_mesh(a[5]), load_source_mesh(b[5])

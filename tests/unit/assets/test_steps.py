@@ -107,3 +107,49 @@ def test_split_depends_on_object_id_only():
     assert splits == [split_of(i, 0.2) for i in ids]
     assert 0.15 < splits.count("test") / len(ids) < 0.25
     assert all(split_of(i, 0.0) == "train" for i in ids[:50])
+
+
+def test_bad_geometry_and_extreme_sizes(tmp_path):
+    """Open, single-triangle, 10 m and 1 mm meshes: the first two are rejected, the sizes are not."""
+    d = tmp_path / "in"
+    d.mkdir()
+    (d / "triangle.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    sheet = trimesh.creation.box((1, 1, 1))
+    sheet.update_faces(sheet.face_normals[:, 2] > 0.5)  # only the top face: an open sheet
+    sheet.remove_unreferenced_vertices()
+    sheet.export(d / "sheet.obj")
+    trimesh.creation.box((10.0, 6.0, 4.0)).export(d / "huge.stl")
+    trimesh.creation.box((0.001, 0.0006, 0.0004)).export(d / "tiny.stl")
+    specs = enumerate_objects({"sources": [{"type": "mesh_dir", "name": "m", "path": str(d)}]}, 0, "/")
+    root = tmp_path / "objects"
+    dirs = [_run_object(s, root) for s in specs]
+    build_index(dirs, tmp_path, [0.08], 0.2, 500.0, tmp_path / "o.parquet", tmp_path / "r.parquet",
+                tmp_path / "p.parquet")
+    rejects = {r["object_id"]: r for r in pq.read_table(tmp_path / "r.parquet").to_pylist()}
+    assert set(rejects) == {"m-triangle", "m-sheet"}
+    for r in rejects.values():
+        assert r["stage"] == "repair" and r["source"].startswith(str(d)) and r["reason"]
+    objects = pq.read_table(tmp_path / "o.parquet").to_pandas()
+    assert set(objects["object_id"]) == {"m-huge", "m-tiny"}
+    huge = steps.read_status(root / "m-huge" / "prepared", "prepared")
+    tiny = steps.read_status(root / "m-tiny" / "prepared", "prepared")
+    assert huge["original_radius"] > 5 and tiny["original_radius"] < 0.001
+    # both are normalised to the same unit radius: same proportions, same bounding box
+    assert np.allclose(huge["bbox_extent_unit"], tiny["bbox_extent_unit"], rtol=1e-3)
+
+
+def test_rerun_of_a_step_never_corrupts_the_previous_output(tmp_path, monkeypatch):
+    spec = enumerate_objects({"sources": [{"type": "procedural", "name": "p", "count": 1}]}, 0, tmp_path)[0]
+    d = tmp_path / "o"
+    steps.prepare_object(spec, OBJ["repair"], d / "prepared")
+    steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "points")
+    good = (d / "points" / steps.POINTS_FILE).read_bytes()
+
+    def boom(*a, **k):
+        raise RuntimeError("killed mid-step")
+
+    monkeypatch.setattr(steps, "farthest_point_sample", boom)
+    with pytest.raises(RuntimeError):
+        steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "points")
+    assert (d / "points" / steps.POINTS_FILE).read_bytes() == good
+    assert sorted(p.name for p in d.iterdir()) == ["points", "prepared"]
