@@ -37,6 +37,9 @@ objects:
     remesh_pitch: 0.02
     # Objects with fewer faces than this after cleaning are rejected.
     min_faces: 4
+    # Larger meshes (e.g. after a voxel remesh) are decimated to this many faces, if that keeps
+    # them watertight and within 2% of their volume.
+    max_faces: 20000
   coacd:
     threshold: 0.05             # concavity threshold (CoACD's -t)
     max_convex_hull: 16         # at most this many parts (-1: unlimited)

@@ -95,6 +95,7 @@ properties:
         properties:
           remesh_pitch: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 0.02}
           min_faces: {type: integer, minimum: 1, default: 4}
+          max_faces: {type: integer, minimum: 100, default: 20000}
       coacd:
         type: object
         additionalProperties: false

@@ -483,3 +483,28 @@ def mass_properties(
         "principal_moments": moments,
         "principal_axes": axes,
     }
+
+
+def decimate_mesh(mesh: trimesh.Trimesh, max_faces: int, max_volume_change: float = 0.02) -> tuple[trimesh.Trimesh, bool]:
+    """Quadric decimation down to ``max_faces`` (fast-simplification), keeping a valid volume.
+
+    Voxel remeshing produces 10^4-10^5 faces; every later step (CoACD, BVH queries, files on disk)
+    is cheaper with fewer. The decimated mesh is cleaned (merged vertices, no degenerate or
+    duplicate faces) and accepted only if it is still watertight, consistently wound, and its
+    volume changed by less than ``max_volume_change``; otherwise the input is returned.
+
+    Returns:
+        (mesh, decimated): the mesh to use and whether it was decimated.
+    """
+    if len(mesh.faces) <= max_faces:
+        return mesh, False
+    out = mesh.simplify_quadric_decimation(face_count=int(max_faces))
+    out.merge_vertices()
+    out.update_faces(out.nondegenerate_faces())
+    out.update_faces(out.unique_faces())
+    out.remove_unreferenced_vertices()
+    ok = (
+        out.is_watertight and out.is_winding_consistent and out.volume > 0
+        and abs(out.volume / mesh.volume - 1.0) < max_volume_change
+    )
+    return (out, True) if ok else (mesh, False)

@@ -65,7 +65,7 @@ def load_unit_mesh(prepared_dir: str | Path) -> trimesh.Trimesh:
 # -- prepare -----------------------------------------------------------------------------------
 def prepare_object(spec: ObjectSpec, repair_cfg: dict[str, Any], out_dir: str | Path) -> dict[str, Any]:
     """Load, repair and normalise one object into ``out_dir`` (``mesh.obj`` + ``prepare.json``)."""
-    from dexdata.assets.repair import normalise_mesh, repair_mesh
+    from dexdata.assets.repair import decimate_mesh, normalise_mesh, repair_mesh
 
     t0 = time.perf_counter()
     with atomic_dir(out_dir) as tmp:
@@ -78,7 +78,9 @@ def prepare_object(spec: ObjectSpec, repair_cfg: dict[str, Any], out_dir: str | 
                 pre, path=spec.source, remesh_pitch=float(repair_cfg["remesh_pitch"]),
                 min_faces=int(repair_cfg["min_faces"]),
             )
-            unit, info = normalise_mesh(repaired)
+            repaired, decimated = decimate_mesh(repaired, int(repair_cfg["max_faces"]))
+            report["decimated"] = decimated
+            unit, _ = normalise_mesh(repaired)
         except AssetError as e:
             status.update(status="rejected", stage=e.stage, reason=e.reason)
             return _finish(tmp, "prepared", status, t0)

@@ -153,3 +153,16 @@ def test_rerun_of_a_step_never_corrupts_the_previous_output(tmp_path, monkeypatc
         steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "points")
     assert (d / "points" / steps.POINTS_FILE).read_bytes() == good
     assert sorted(p.name for p in d.iterdir()) == ["points", "prepared"]
+
+
+def test_non_manifold_mesh_is_remeshed_then_decimated(tmp_path):
+    a = trimesh.creation.box((1, 1, 1))
+    b = trimesh.creation.box((1, 1, 1))
+    b.apply_translation((1, 1, 0))  # shares one edge with a: not a manifold
+    path = tmp_path / "pair.obj"
+    trimesh.util.concatenate([a, b]).export(path)
+    spec = ObjectSpec("m-pair", "mesh_dir", str(path), files=(str(path),))
+    status = steps.prepare_object(spec, {**OBJ["repair"], "max_faces": 3000}, tmp_path / "prepared")
+    assert status["status"] == "ok" and status["remeshed"] and status["repair"]["decimated"]
+    mesh = steps.load_unit_mesh(tmp_path / "prepared")
+    assert mesh.is_watertight and len(mesh.faces) <= 3000
