@@ -90,7 +90,6 @@ def _mtimes(root: Path) -> dict[str, float]:
             and "logs" not in p.parts and "benchmarks" not in p.parts}
 
 
-@pytest.mark.slow
 def test_real_run_then_stale_only_reruns(tmp_path):
     meshes = tmp_path / "meshes"
     meshes.mkdir()

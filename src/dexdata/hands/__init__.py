@@ -1,0 +1,1 @@
+"""Hands: description parsing, kinematics, collision spheres and contact candidates."""
