@@ -108,11 +108,32 @@ def settle(
 
 def check_stable_poses(
     mesh_obj_m: trimesh.Trimesh, parts_obj_m: list[np.ndarray], params: StableParams, sim: SimParams,
+    candidates: list[tuple[np.ndarray, float]] | None = None,
 ) -> list[PoseCheck]:
-    """Candidate poses of an object at one scale, each simulated (see the module docstring)."""
+    """Candidate poses of an object at one scale, each simulated (see the module docstring).
+
+    ``candidates`` (from :func:`candidate_poses`, e.g. computed once at unit scale and scaled with
+    :func:`scale_candidates`) default to the candidates of ``mesh_obj_m``.
+    """
+    if candidates is None:
+        candidates = candidate_poses(mesh_obj_m, params)
     checks = []
-    for pose_id, (t, prob) in enumerate(candidate_poses(mesh_obj_m, params)):
+    for pose_id, (t, prob) in enumerate(candidates):
         travel, turn = settle(parts_obj_m, t, params, sim)
         stable = travel < params.max_translation_m and turn < params.max_rotation_deg
         checks.append(PoseCheck(pose_id, t, prob, travel, turn, bool(stable)))
     return checks
+
+
+def scale_candidates(candidates: list[tuple[np.ndarray, float]], scale: float) -> list[tuple[np.ndarray, float]]:
+    """Candidates of the unit-radius object, for the object scaled by ``scale``.
+
+    A resting pose does not depend on size: only the translation scales. Computing candidates once
+    keeps the pose ids of every scale the same poses.
+    """
+    out = []
+    for t, prob in candidates:
+        t = t.copy()
+        t[:3, 3] *= scale
+        out.append((t, prob))
+    return out

@@ -192,7 +192,7 @@ def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m
                        stable_cfg: dict[str, Any], sim_cfg: dict[str, Any],
                        out_dir: str | Path) -> dict[str, Any]:
     """Resting poses for every scale, each checked in SAPIEN (``stable_poses.parquet``)."""
-    from dexdata.assets.stable import StableParams, check_stable_poses
+    from dexdata.assets.stable import StableParams, candidate_poses, check_stable_poses, scale_candidates
     from dexdata.sim.physx import SimParams
 
     t0 = time.perf_counter()
@@ -209,10 +209,10 @@ def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m
         parts = load_convex_parts(coacd_dir)
         params, sim = StableParams.from_config(stable_cfg), SimParams.from_config(sim_cfg)
         rows, per_scale = [], {}
+        unit_candidates = candidate_poses(mesh, params)
         for scale in scales_m:
-            scaled = mesh.copy()
-            scaled.apply_scale(scale)
-            checks = check_stable_poses(scaled, [p * scale for p in parts], params, sim)
+            checks = check_stable_poses(mesh, [p * scale for p in parts], params, sim,
+                                        candidates=scale_candidates(unit_candidates, scale))
             per_scale[f"{scale:g}"] = {"candidates": len(checks), "stable": sum(c.stable for c in checks)}
             for c in checks:
                 rows.append({
