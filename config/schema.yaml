@@ -5,7 +5,7 @@ description: >
   and by `dexdata config check`. Unknown keys are errors everywhere.
 type: object
 additionalProperties: false
-required: [seed, device, workdir, objects, hands]
+required: [seed, device, workdir, kernel_cache, objects, hands]
 $defs:
   pos_number: {type: number, exclusiveMinimum: 0}
   nonneg_number: {type: number, minimum: 0}

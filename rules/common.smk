@@ -102,7 +102,8 @@ def get_hand_spheres_args(wildcards):
     cfg["per_link"] = hand_entry(wildcards.hand).get(
         "spheres_per_link", cfg["per_link"]
     )
-    return f"--spheres {as_arg(cfg)} --seed {config['seed']}"
+    cache = shlex.quote(config["kernel_cache"])
+    return f"--spheres {as_arg(cfg)} --seed {config['seed']} --kernel-cache {cache}"
 
 
 def get_hand_contacts_args(wildcards):

@@ -22,6 +22,7 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("--model-dir", type=Path, required=True)
         s.add_argument(key, type=json_arg, required=True, help=f"hands.{step} (JSON)")
         s.add_argument("--seed", type=int, required=True)
+        s.add_argument("--kernel-cache", type=Path, default=None, help="warp kernel cache folder")
         s.add_argument("--out", type=Path, required=True)
     s = sub.add_parser("index", help="the hands table")
     s.add_argument("--hands", nargs="*", default=[])
@@ -41,6 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.step == "model":
         result = build.build_hand_model(args.name, args.entry, args.base_dir, args.out)
     elif args.step == "spheres":
+        from dexdata.kernels_setup import init_warp
+
+        init_warp(args.kernel_cache)
         result = build.build_hand_spheres(args.model_dir, args.spheres, args.seed, args.out)
     elif args.step == "contacts":
         result = build.build_hand_contacts(args.model_dir, args.contacts, args.seed, args.out)

@@ -170,7 +170,8 @@ def build_hand_spheres(model_dir: str | Path, spheres_cfg: dict[str, Any], seed:
     rng = make_rng(seed, "spheres", spec.name)
     spheres_df, report_df = fit_hand_spheres(
         meshes, int(spheres_cfg["per_link"]), rng, max_per_link=int(spheres_cfg["max_per_link"]),
-        tol_m=float(spheres_cfg["tolerance_m"]),
+        tol_m=float(spheres_cfg["tolerance_m"]), coverage_target=float(spheres_cfg["coverage_target"]),
+        n_samples=int(spheres_cfg["surface_samples"]),
     )
     spheres_tab = schema.to_table({
         "link": spheres_df["link"].tolist(),
@@ -198,7 +199,9 @@ def build_hand_spheres(model_dir: str | Path, spheres_cfg: dict[str, Any], seed:
     with atomic_dir(out_dir) as tmp:
         write_parquet(tmp / SPHERES_FILE, spheres_tab)
         write_parquet(tmp / FIT_REPORT_FILE, report_tab)
-        write_fit_report_md(report_df, tmp / FIT_REPORT_MD, spec.name)
+        write_fit_report_md(report_df, tmp / FIT_REPORT_MD, spec.name,
+                            coverage_target=float(spheres_cfg["coverage_target"]),
+                            tol_m=float(spheres_cfg["tolerance_m"]))
         plot_hand_spheres(meshes_world, (centers_world, spheres_df["radius_m"].to_numpy(),
                                          spheres_df["link"].tolist()),
                           tmp / SPHERES_PNG, f"{spec.name}: {len(spheres_df)} spheres")

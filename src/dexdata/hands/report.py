@@ -144,7 +144,10 @@ def _fmt(x: float, scale: float = 1.0, digits: int = 3) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{x * scale:.{digits}f}"
 
 
-def write_fit_report_md(report_df: pd.DataFrame, path_md: str | Path, hand_name: str) -> Path:
+def write_fit_report_md(
+    report_df: pd.DataFrame, path_md: str | Path, hand_name: str,
+    coverage_target: float = COVERAGE_TARGET, tol_m: float = OVERSHOOT_TARGET_M,
+) -> Path:
     """Write a Markdown report: one table row per link, then a summary.
 
     ``report_df`` is the report of :func:`dexdata.hands.spheres.fit_hand_spheres` (columns link,
@@ -157,8 +160,8 @@ def write_fit_report_md(report_df: pd.DataFrame, path_md: str | Path, hand_name:
     lines = [
         f"# Collision-sphere fit: {hand_name}",
         "",
-        f"Targets: coverage >= {COVERAGE_TARGET:.2f} (surface within 3 mm of the sphere union), "
-        f"overshoot p95 <= {OVERSHOOT_TARGET_M * 1e3:.1f} mm.",
+        f"Targets: coverage >= {coverage_target:.2f} (surface within {tol_m * 1e3:g} mm of the sphere union), "
+        f"overshoot p95 <= {tol_m * 1e3:.1f} mm.",
         "",
         "| link | spheres | coverage | overshoot p95 [mm] | overshoot max [mm] | meets target |",
         "|---|---:|---:|---:|---:|:---:|",

@@ -636,6 +636,8 @@ def fit_hand_spheres(
     rng: np.random.Generator,
     max_per_link: int | Mapping[str, int] | None = None,
     tol_m: float = TOL_M,
+    coverage_target: float = COVERAGE_TARGET,
+    n_samples: int = 4096,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Fit spheres to every link mesh (link frames) and report the fit quality.
 
@@ -644,7 +646,9 @@ def fit_hand_spheres(
         n_per_link: spheres per link, one number or per link (missing links: error).
         rng: source of every random choice; links are processed in the mapping's order.
         max_per_link: growth limit (see :func:`fit_link_spheres`), one number or per link.
-        tol_m: coverage tolerance.
+        tol_m: coverage tolerance, and the overshoot target.
+        coverage_target: coverage to reach (growing up to ``max_per_link``), and the report's target.
+        n_samples: surface samples used to measure coverage and overshoot.
 
     Returns:
         spheres: columns ``SPHERE_COLUMNS`` (link frame, metres), one row per sphere.
@@ -678,9 +682,10 @@ def fit_hand_spheres(
             )
             continue
         centers, radii = fit_link_spheres(
-            mesh, n, rng, max_spheres=None if mx is None else max(mx, n), tol_m=tol_m
+            mesh, n, rng, max_spheres=None if mx is None else max(mx, n), tol_m=tol_m,
+            coverage_target=coverage_target,
         )
-        met = sphere_fit_metrics(mesh, centers, radii, rng, tol_m=tol_m)
+        met = sphere_fit_metrics(mesh, centers, radii, rng, n_samples=n_samples, tol_m=tol_m)
         for k, (cc, rr) in enumerate(zip(centers, radii)):
             sphere_rows.append(
                 dict(
@@ -698,8 +703,8 @@ def fit_hand_spheres(
                 n_spheres=len(radii),
                 **met,
                 meets_target=bool(
-                    met["coverage"] >= COVERAGE_TARGET
-                    and met["overshoot_p95_m"] <= OVERSHOOT_TARGET_M
+                    met["coverage"] >= coverage_target
+                    and met["overshoot_p95_m"] <= tol_m
                 ),
             )
         )
