@@ -12,7 +12,6 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(dirname "$here")"
 py="${PYTHON:-python3}"
 
-"$py" -m pip install --upgrade --quiet pip
 if [ "${DEXDATA_TORCH:-cpu}" != "skip" ]; then
   "$py" -m pip install --quiet "torch==2.13.0"
 fi
