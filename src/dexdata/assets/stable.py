@@ -20,7 +20,9 @@ import sapien
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from dexdata.sim.physx import SimParams, add_convex_object, add_table, make_scene, rotation_angle_deg
+from dexdata.sim.physx import (
+    SimParams, add_convex_object, add_table, from_config, make_scene, rotation_angle_deg,
+)
 
 
 @dataclass(frozen=True)
@@ -35,9 +37,9 @@ class StableParams:
     static_friction: float = 0.5
     dynamic_friction: float = 0.5
 
-    @staticmethod
-    def from_config(cfg: dict) -> "StableParams":
-        return StableParams(**{k: cfg[k] for k in StableParams.__dataclass_fields__ if k in cfg})
+    @classmethod
+    def from_config(cls, cfg: dict) -> "StableParams":
+        return from_config(cls, cfg)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import trimesh
@@ -49,6 +49,37 @@ def _finish(tmp: Path, step: str, status: dict[str, Any], t0: float) -> dict[str
     status["seconds"] = round(time.perf_counter() - t0, 3)
     write_json(tmp / STATUS_JSON[step], status)
     return status
+
+
+class Rejected(Exception):
+    """Raised inside a step body: this step rejects the object (stage, reason)."""
+
+    def __init__(self, stage: str, reason: str):
+        super().__init__(f"{stage}: {reason}")
+        self.stage, self.reason = stage, reason
+
+
+def _run_step(step: str, out_dir: str | Path, upstream: list[tuple[Path, str]],
+              body: Callable[[Path, dict[str, Any]], dict[str, Any]]) -> dict[str, Any]:
+    """The skeleton every step after ``prepare`` shares.
+
+    Reads the upstream status files; writes ``out_dir`` atomically with this step's status: the
+    first upstream rejection (``skipped``), a :class:`Rejected` raised by ``body``
+    (``rejected``), or ``ok`` with the fields ``body(tmp_dir, upstream_statuses[0])`` returns.
+    """
+    t0 = time.perf_counter()
+    statuses = [read_status(d, name) for d, name in upstream]
+    with atomic_dir(out_dir) as tmp:
+        status: dict[str, Any] = {"object_id": statuses[0]["object_id"]}
+        skipped = next((_upstream_rejected(u) for u in statuses if u["status"] != "ok"), None)
+        if skipped:
+            status.update(skipped)
+        else:
+            try:
+                status.update(status="ok", **body(tmp, statuses[0]))
+            except Rejected as e:
+                status.update(status="rejected", stage=e.stage, reason=e.reason)
+        return _finish(tmp, step, status, t0)
 
 
 def _export_obj(mesh: trimesh.Trimesh, path: Path) -> None:
@@ -100,14 +131,7 @@ def decompose_object(prepared_dir: str | Path, coacd_cfg: dict[str, Any], seed: 
     """CoACD convex decomposition of the unit mesh into ``part_NNN.obj`` files."""
     import coacd
 
-    t0 = time.perf_counter()
-    upstream = read_status(prepared_dir, "prepared")
-    with atomic_dir(out_dir) as tmp:
-        status: dict[str, Any] = {"object_id": upstream["object_id"]}
-        skipped = _upstream_rejected(upstream)
-        if skipped:
-            status.update(skipped)
-            return _finish(tmp, "coacd", status, t0)
+    def body(tmp: Path, upstream: dict[str, Any]) -> dict[str, Any]:
         mesh = load_unit_mesh(prepared_dir)
         coacd.set_log_level("error")
         try:
@@ -123,19 +147,18 @@ def decompose_object(prepared_dir: str | Path, coacd_cfg: dict[str, Any], seed: 
                 seed=derive_seed(seed, "coacd", upstream["object_id"]) % (2**31 - 1),
             )
         except Exception as e:  # noqa: BLE001 - CoACD raises plain RuntimeErrors
-            status.update(status="rejected", stage="coacd", reason=f"CoACD failed: {e}")
-            return _finish(tmp, "coacd", status, t0)
+            raise Rejected("coacd", f"CoACD failed: {e}") from e
+        if not parts:
+            raise Rejected("coacd", "CoACD returned no parts")
         volumes = []
         for i, (verts, faces) in enumerate(parts):
             part = trimesh.Trimesh(np.asarray(verts), np.asarray(faces), process=False)
             volumes.append(float(abs(part.volume)))
             _export_obj(part, tmp / f"part_{i:03d}.obj")
-        if not parts:
-            status.update(status="rejected", stage="coacd", reason="CoACD returned no parts")
-            return _finish(tmp, "coacd", status, t0)
-        status.update(status="ok", num_parts=len(parts), part_volumes_unit=volumes,
-                      volume_ratio=float(sum(volumes) / max(mesh.volume, 1e-12)))
-        return _finish(tmp, "coacd", status, t0)
+        return {"num_parts": len(parts), "part_volumes_unit": volumes,
+                "volume_ratio": float(sum(volumes) / max(mesh.volume, 1e-12))}
+
+    return _run_step("coacd", out_dir, [(Path(prepared_dir), "prepared")], body)
 
 
 def load_convex_parts(coacd_dir: str | Path) -> list[np.ndarray]:
@@ -162,29 +185,21 @@ def farthest_point_sample(points: np.ndarray, k: int, rng: np.random.Generator) 
 def sample_object_points(prepared_dir: str | Path, points_cfg: dict[str, Any], seed: int,
                          out_dir: str | Path) -> dict[str, Any]:
     """``points.npy``: (N, 6) float32 surface points and outward unit normals at unit radius."""
-    t0 = time.perf_counter()
-    upstream = read_status(prepared_dir, "prepared")
-    with atomic_dir(out_dir) as tmp:
-        status: dict[str, Any] = {"object_id": upstream["object_id"]}
-        skipped = _upstream_rejected(upstream)
-        if skipped:
-            status.update(skipped)
-            return _finish(tmp, "points", status, t0)
+
+    def body(tmp: Path, upstream: dict[str, Any]) -> dict[str, Any]:
         mesh = load_unit_mesh(prepared_dir)
         n = int(points_cfg["num_points"])
         rng = make_rng(seed, "points", upstream["object_id"])
         dense, face_idx = trimesh.sample.sample_surface(
             mesh, n * int(points_cfg["oversample"]), seed=int(rng.integers(2**31 - 1)))
         keep = farthest_point_sample(dense, n, rng)
-        pts = dense[keep]
-        normals = mesh.face_normals[face_idx[keep]]
-        cloud = np.concatenate([pts, normals], axis=1).astype(np.float32)
+        cloud = np.concatenate([dense[keep], mesh.face_normals[face_idx[keep]]], axis=1).astype(np.float32)
         if not np.all(np.isfinite(cloud)):
-            status.update(status="rejected", stage="points", reason="non-finite surface samples")
-            return _finish(tmp, "points", status, t0)
+            raise Rejected("points", "non-finite surface samples")
         np.save(tmp / POINTS_FILE, cloud)
-        status.update(status="ok", num_points=int(len(cloud)))
-        return _finish(tmp, "points", status, t0)
+        return {"num_points": int(len(cloud))}
+
+    return _run_step("points", out_dir, [(Path(prepared_dir), "prepared")], body)
 
 
 # -- stable poses --------------------------------------------------------------------------------
@@ -195,16 +210,8 @@ def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m
     from dexdata.assets.stable import StableParams, candidate_poses, check_stable_poses, scale_candidates
     from dexdata.sim.physx import SimParams
 
-    t0 = time.perf_counter()
-    upstream = read_status(prepared_dir, "prepared")
-    up_coacd = read_status(coacd_dir, "coacd")
-    with atomic_dir(out_dir) as tmp:
+    def body(tmp: Path, upstream: dict[str, Any]) -> dict[str, Any]:
         object_id = upstream["object_id"]
-        status: dict[str, Any] = {"object_id": object_id}
-        skipped = _upstream_rejected(upstream) or _upstream_rejected(up_coacd)
-        if skipped:
-            status.update(skipped)
-            return _finish(tmp, "stable", status, t0)
         mesh = load_unit_mesh(prepared_dir)
         parts = load_convex_parts(coacd_dir)
         params, sim = StableParams.from_config(stable_cfg), SimParams.from_config(sim_cfg)
@@ -222,5 +229,6 @@ def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m
                     "sim_rotation_deg": min(c.rotation_deg, 1e6), "stable": c.stable,
                 })
         write_parquet(tmp / POSES_FILE, schema.to_table(rows, schema.STABLE_POSES))
-        status.update(status="ok", per_scale=per_scale)
-        return _finish(tmp, "stable", status, t0)
+        return {"per_scale": per_scale}
+
+    return _run_step("stable", out_dir, [(Path(prepared_dir), "prepared"), (Path(coacd_dir), "coacd")], body)

@@ -14,6 +14,11 @@ import sapien
 from scipy.spatial.transform import Rotation
 
 
+def from_config(cls, cfg: dict):
+    """An instance of the dataclass ``cls`` from the config keys that name its fields."""
+    return cls(**{k: cfg[k] for k in cls.__dataclass_fields__ if k in cfg})
+
+
 @dataclass(frozen=True)
 class SimParams:
     """Simulator parameters (defaults: the Dex1B appendix table)."""
@@ -23,9 +28,9 @@ class SimParams:
     solver_velocity_iterations: int = 1
     contact_offset_m: float = 0.001
 
-    @staticmethod
-    def from_config(cfg: dict) -> "SimParams":
-        return SimParams(**{k: cfg[k] for k in SimParams.__dataclass_fields__ if k in cfg})
+    @classmethod
+    def from_config(cls, cfg: dict) -> "SimParams":
+        return from_config(cls, cfg)
 
 
 def make_scene(params: SimParams) -> sapien.Scene:
