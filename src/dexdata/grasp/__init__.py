@@ -1,0 +1,1 @@
+"""Grasp synthesis: energies over warp kernels, the annealing optimiser, the seed stage."""
