@@ -16,9 +16,11 @@ include: "rules/common.smk"
 wildcard_constraints:
     object_id="[A-Za-z0-9_.-]+",
     hand="[A-Za-z0-9_]+",
+    shard="shard-[0-9]+",
 
 
 include: "rules/assets.smk"
+include: "rules/seed.smk"
 
 
 rule all:

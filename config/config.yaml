@@ -67,6 +67,38 @@ objects:
     solver_velocity_iterations: 1
     contact_offset_m: 0.001
 
+grasp:
+  # The seed stage: grasps optimised for every hand in hands.build, per shard of objects.
+  scene: table                # table: object resting on the table (lift task); free: free space
+  shard_size: 8               # objects per shard (a shard is one job per hand, the unit of rerun)
+  scales: [0.08, 0.12]        # subset of objects.scales the seed stage uses
+  poses_per_scale: 1          # stable poses per (object, scale), most probable first
+  grasps_per_item: 8          # starts per (object, scale, pose)
+  steps: 300                  # annealing steps (the paper/DexGraspNet: 6000 on a GPU)
+  batch_size: 1024            # grasps optimised together
+  max_dist_m: 1.0             # BVH query radius of the distance queries
+  weights: {fc: 1.0, dis: 100.0, sdf: 100.0, self: 10.0, joint: 1.0}
+  annealing:                  # DexGraspNet's schedule
+    step_size: 0.005
+    stepsize_period: 50
+    step_decay: 0.95
+    mu: 0.98
+    starting_temperature: 18.0
+    temperature_decay: 0.95
+    annealing_period: 30
+    switch_possibility: 0.5
+  init:
+    distance_lower_m: 0.05    # palm centre this far off the convex hull (DexGraspNet: 0.2-0.3 at 6000 steps)
+    distance_upper_m: 0.10
+    jitter_strength: 0.1
+  keep:                       # a grasp is kept when every listed term is at most this
+    max_e_dis: 0.04           # m, sum over the 4 contacts
+    max_e_sdf: 0.005          # m, summed sphere penetration
+    max_e_self: 0.005         # m
+    max_e_joint: 0.001        # rad
+  metrics:
+    simulate: true            # SAPIEN grasp test (6 gravity directions) for every kept grasp
+
 hands:
   # Hands whose assets the DAG builds.
   build: [shadow, inspire, ability]

@@ -5,7 +5,7 @@ description: >
   and by `dexdata config check`. Unknown keys are errors everywhere.
 type: object
 additionalProperties: false
-required: [seed, device, workdir, kernel_cache, objects, hands]
+required: [seed, device, workdir, kernel_cache, objects, grasp, hands]
 $defs:
   pos_number: {type: number, exclusiveMinimum: 0}
   nonneg_number: {type: number, minimum: 0}
@@ -138,6 +138,74 @@ properties:
           solver_position_iterations: {type: integer, minimum: 1, default: 30}
           solver_velocity_iterations: {type: integer, minimum: 0, default: 1}
           contact_offset_m: {$ref: "#/$defs/pos_number", default: 0.001}
+  grasp:
+    type: object
+    additionalProperties: false
+    required: [scene, scales, steps]
+    properties:
+      scene: {enum: [table, free], default: table}
+      shard_size: {type: integer, minimum: 1, default: 8}
+      scales: {type: array, minItems: 1, items: {$ref: "#/$defs/pos_number"}}
+      poses_per_scale: {type: integer, minimum: 1, default: 1}
+      grasps_per_item: {type: integer, minimum: 1, default: 8}
+      steps: {type: integer, minimum: 0}
+      batch_size: {type: integer, minimum: 1, default: 1024}
+      max_dist_m: {$ref: "#/$defs/pos_number", default: 1.0}
+      weights:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          fc: {$ref: "#/$defs/nonneg_number", default: 1.0}
+          dis: {$ref: "#/$defs/nonneg_number", default: 100.0}
+          sdf: {$ref: "#/$defs/nonneg_number", default: 100.0}
+          self: {$ref: "#/$defs/nonneg_number", default: 10.0}
+          joint: {$ref: "#/$defs/nonneg_number", default: 1.0}
+      annealing:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          step_size: {$ref: "#/$defs/pos_number", default: 0.005}
+          stepsize_period: {type: integer, minimum: 1, default: 50}
+          step_decay: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95}
+          mu: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.98}
+          starting_temperature: {$ref: "#/$defs/pos_number", default: 18.0}
+          temperature_decay: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95}
+          annealing_period: {type: integer, minimum: 1, default: 30}
+          switch_possibility: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      init:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          distance_lower_m: {$ref: "#/$defs/nonneg_number", default: 0.05}
+          distance_upper_m: {$ref: "#/$defs/nonneg_number", default: 0.1}
+          theta_lower: {type: number, default: -0.5235987755982988}
+          theta_upper: {type: number, default: 0.5235987755982988}
+          jitter_strength: {$ref: "#/$defs/nonneg_number", default: 0.1}
+          closed_fraction: {type: number, minimum: 0, maximum: 1, default: 0.25}
+          min_normal_z: {type: number, minimum: -1, maximum: 1, default: -0.2}
+          table_clearance_m: {$ref: "#/$defs/nonneg_number", default: 0.005}
+          oversample: {type: integer, minimum: 1, default: 4}
+          num_contacts: {type: integer, minimum: 1, default: 4}
+      keep:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          max_e_fc: {$ref: "#/$defs/nonneg_number"}
+          max_e_dis: {$ref: "#/$defs/nonneg_number"}
+          max_e_sdf: {$ref: "#/$defs/nonneg_number"}
+          max_e_self: {$ref: "#/$defs/nonneg_number"}
+          max_e_joint: {$ref: "#/$defs/nonneg_number"}
+          max_energy: {$ref: "#/$defs/nonneg_number"}
+      metrics:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          simulate: {type: boolean, default: true}
   hands:
     type: object
     additionalProperties: false

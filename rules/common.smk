@@ -56,7 +56,7 @@ def get_assets_output():
 
 
 def get_final_output():
-    return get_assets_output()
+    return get_assets_output() + [work(paths.SEED_SUMMARY)]
 
 
 # -- objects ------------------------------------------------------------------------------------
@@ -129,3 +129,53 @@ def get_hand_description(wildcards):
     return str(
         resolve_description(hand_entry(wildcards.hand)["description"], workflow.basedir)
     )
+
+
+# -- seed grasps --------------------------------------------------------------------------------
+def shards():
+    """Shard name -> object ids (in enumeration order, `grasp.shard_size` objects each)."""
+    ids = list(OBJECTS)
+    size = int(config["grasp"]["shard_size"])
+    return {
+        paths.shard_name(i // size): ids[i : i + size] for i in range(0, len(ids), size)
+    }
+
+
+SHARDS = shards()
+
+
+def object_dir(object_id):
+    return work(paths.OBJECT_DIR, object_id=object_id)
+
+
+def get_seed_grasps_input(wildcards):
+    ids = SHARDS[wildcards.shard]
+    return {
+        "model": work(paths.HAND_MODEL_DIR, hand=wildcards.hand),
+        "spheres": work(paths.HAND_SPHERES_DIR, hand=wildcards.hand),
+        "contacts": work(paths.HAND_CONTACTS_DIR, hand=wildcards.hand),
+        "prepared": [work(paths.OBJECT_PREPARED_DIR, object_id=o) for o in ids],
+        "coacd": [work(paths.OBJECT_COACD_DIR, object_id=o) for o in ids],
+        "points": [work(paths.OBJECT_POINTS_DIR, object_id=o) for o in ids],
+        "stable": [work(paths.OBJECT_STABLE_DIR, object_id=o) for o in ids],
+    }
+
+
+def get_seed_grasps_args(wildcards):
+    ids = SHARDS[wildcards.shard]
+    dirs = " ".join(shlex.quote(object_dir(o)) for o in ids)
+    return (
+        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))} --object-dirs {dirs}"
+        f" --grasp {as_arg(config['grasp'])} --seed {config['seed']} --device {config['device']}"
+        f" --kernel-cache {shlex.quote(config['kernel_cache'])} --workdir {shlex.quote(WORK)}"
+    )
+
+
+def get_seed_output():
+    return [work(paths.SEED_SHARD, hand=h, shard=s) for h in HANDS for s in SHARDS]
+
+
+def get_seed_summaries():
+    return [
+        work(paths.SEED_SHARD_SUMMARY, hand=h, shard=s) for h in HANDS for s in SHARDS
+    ]

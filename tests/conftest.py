@@ -36,3 +36,57 @@ def mesh_dir(tmp_path: Path) -> Path:
     lines = [f"v {a} {b} {c}" for a, b, c in v] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
     (d / "nan.obj").write_text("\n".join(lines) + "\n")
     return d
+
+
+@pytest.fixture(scope="session")
+def hand_assets(tmp_path_factory):
+    """Build a configured hand's asset folders once per session: ``hand_assets("inspire")``."""
+    from dexdata.config import REPO_ROOT as root
+    from dexdata.config import load_config
+    from dexdata.hands import build
+
+    cfg = load_config()
+    cache: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in cache:
+            d = tmp_path_factory.mktemp(f"hand-{name}")
+            build.build_hand_model(name, cfg["hands"]["registry"][name], root, d / "model")
+            build.build_hand_spheres(d / "model", {**cfg["hands"]["spheres"], "surface_samples": 2048}, 0,
+                                     d / "spheres")
+            build.build_hand_contacts(d / "model", cfg["hands"]["contacts"], 0, d / "contacts")
+            cache[name] = d
+        return cache[name]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def object_assets(tmp_path_factory):
+    """Procedural objects through every asset step, once per session: ``object_assets()`` ->
+    the work folder (its ``assets/objects/<id>`` folders, index tables under ``assets/``)."""
+    from dexdata import paths
+    from dexdata.assets import steps
+    from dexdata.assets.index import build_index
+    from dexdata.assets.sources import enumerate_objects
+    from dexdata.config import load_config
+
+    cfg = load_config()
+    obj = cfg["objects"]
+    work = tmp_path_factory.mktemp("work")
+    specs = enumerate_objects({"sources": [{"type": "procedural", "name": "t", "count": 2,
+                                            "families": ["box", "cylinder"]}]}, 0, work)
+    coacd = {**obj["coacd"], "preprocess_resolution": 30, "resolution": 1000, "mcts_iterations": 40,
+             "mcts_nodes": 10, "mcts_max_depth": 2, "max_convex_hull": 8}
+    scales = [0.08, 0.12]
+    dirs = []
+    for s in specs:
+        d = paths.work_path(work, paths.OBJECT_DIR, object_id=s.object_id)
+        steps.prepare_object(s, obj["repair"], d / "prepared")
+        steps.decompose_object(d / "prepared", coacd, 0, d / "coacd")
+        steps.sample_object_points(d / "prepared", {"num_points": 256, "oversample": 4}, 0, d / "points")
+        steps.check_object_poses(d / "prepared", d / "coacd", scales, obj["stable_poses"], obj["sim"], d / "stable")
+        dirs.append(d)
+    build_index(dirs, work, scales, 0.2, 500.0, paths.work_path(work, paths.OBJECTS_INDEX),
+                paths.work_path(work, paths.OBJECT_REJECTS), paths.work_path(work, paths.STABLE_POSES))
+    return lambda: work

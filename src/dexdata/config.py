@@ -101,6 +101,10 @@ def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
                     messages.append(
                         f"{key}.families: unknown family {fam!r} (valid: {', '.join(FAMILIES)})"
                     )
+    scales = set(cfg.get("objects", {}).get("scales", []))
+    for s in cfg.get("grasp", {}).get("scales", []):
+        if s not in scales:
+            messages.append(f"grasp.scales: {s} is not one of objects.scales {sorted(scales)}")
     hands = cfg.get("hands", {})
     registry = hands.get("registry", {}) or {}
     for name in hands.get("build", []):

@@ -25,6 +25,16 @@ HAND_SPHERES_DIR = HAND_DIR + "/spheres"  # spheres.parquet, fit_report.parquet/
 HAND_CONTACTS_DIR = HAND_DIR + "/contacts"  # contacts.parquet, contacts.json
 HANDS_INDEX = "assets/hands.parquet"
 
+# -- seed grasps -------------------------------------------------------------------------------
+SEED_SHARD = "seed/{hand}/{shard}.parquet"  # one hand, one shard of objects
+SEED_SHARD_SUMMARY = "seed/{hand}/{shard}.json"
+SEED_SUMMARY = "seed/summary.json"
+
+
+def shard_name(index: int) -> str:
+    return f"shard-{index:04d}"
+
+
 # -- file names inside step folders ------------------------------------------------------------
 STATUS_JSON = {
     "prepared": "prepare.json",

@@ -24,17 +24,9 @@ DOF = {"shadow": 22, "inspire": 6, "ability": 6, "allegro": 16, "leap": 16}
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """inspire and allegro built through every hand step (shared by the tests below)."""
-    root = tmp_path_factory.mktemp("hands")
-    out = {}
-    for hand in ("inspire", "allegro"):
-        d = root / hand
-        build.build_hand_model(hand, REGISTRY[hand], REPO_ROOT, d / "model")
-        build.build_hand_spheres(d / "model", {**CFG["hands"]["spheres"], "surface_samples": 2048}, 0, d / "spheres")
-        build.build_hand_contacts(d / "model", CFG["hands"]["contacts"], 0, d / "contacts")
-        out[hand] = d
-    return out
+def built(hand_assets):
+    """inspire and allegro built through every hand step (session-shared)."""
+    return {hand: hand_assets(hand) for hand in ("inspire", "allegro")}
 
 
 @pytest.mark.parametrize("hand", sorted(DOF))

@@ -1,0 +1,147 @@
+"""A hand as the optimiser sees it: FK, collision spheres, contact candidates, limits (torch).
+
+Built once per hand from its asset folders (``assets/hands/<hand>/{model,spheres,contacts}``).
+Everything lives on one torch device, passed in.
+
+Pose parameters of a batch of B hands: ``root_pos_world`` (B, 3) m, ``root_rot6d`` (B, 6) (the first
+two columns of the rotation matrix, Zhou et al. 2019: continuous, Gram-Schmidt back to SO(3)), and
+``q`` (B, A) rad (actuated joints; mimic joints follow).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import torch
+
+from dexdata.hands import build
+from dexdata.hands.kinematics import HandKinematics
+from dexdata.hands.registry import HandSpec
+
+
+def rot6d_to_matrix(rot6d: torch.Tensor) -> torch.Tensor:
+    """(B, 6) -> (B, 3, 3): columns a, b -> Gram-Schmidt (x, y, z = x cross y)."""
+    a, b = rot6d[:, :3], rot6d[:, 3:]
+    x = torch.nn.functional.normalize(a, dim=-1)
+    y = torch.nn.functional.normalize(b - (x * b).sum(-1, keepdim=True) * x, dim=-1)
+    z = torch.cross(x, y, dim=-1)
+    return torch.stack([x, y, z], dim=-1)
+
+
+def matrix_to_rot6d(rot: torch.Tensor) -> torch.Tensor:
+    """(B, 3, 3) -> (B, 6): the first two columns."""
+    return torch.cat([rot[:, :, 0], rot[:, :, 1]], dim=-1)
+
+
+def matrix_to_quat_wxyz(rot: np.ndarray) -> np.ndarray:
+    """(B, 3, 3) -> (B, 4) unit quaternions, w >= 0."""
+    from scipy.spatial.transform import Rotation
+
+    xyzw = Rotation.from_matrix(rot).as_quat()
+    q = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
+    return q * np.where(q[:, :1] < 0, -1.0, 1.0)
+
+
+@dataclass
+class HandGeometry:
+    """Tensors of one hand on one device (see the module docstring)."""
+
+    name: str
+    spec: HandSpec
+    kin: HandKinematics
+    joint_names: list[str]
+    sphere_link: torch.Tensor  # (S,) long: index into kin.link_names
+    sphere_center_link: torch.Tensor  # (S, 3) m
+    sphere_radius: torch.Tensor  # (S,) m
+    sphere_pairs: torch.Tensor  # (P, 2) int32: sphere pairs on non-adjacent links
+    contact_link: torch.Tensor  # (C,) long
+    contact_point_link: torch.Tensor  # (C, 3) m
+    contact_normal_link: torch.Tensor  # (C, 3)
+    lower: torch.Tensor  # (A,) rad
+    upper: torch.Tensor  # (A,) rad
+    palm_index: int
+    palm_dir_palm: torch.Tensor  # (3,) unit palmar direction in the palm frame
+    palm_center_root: torch.Tensor  # (3,) palm contact centroid in the root frame at the reference pose
+    palm_dir_root: torch.Tensor  # (3,) palmar direction in the root frame at the reference pose
+    closing: torch.Tensor  # (A,) +1/-1/0: direction that closes the hand
+    device: torch.device
+
+    @property
+    def num_dof(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def num_spheres(self) -> int:
+        return int(self.sphere_radius.shape[0])
+
+    @property
+    def num_contacts(self) -> int:
+        return int(self.contact_link.shape[0])
+
+    @staticmethod
+    def load(hand_dir: str | Path, device: str | torch.device = "cpu") -> "HandGeometry":
+        """From ``assets/hands/<hand>/`` (its model, spheres and contacts sub-folders)."""
+        from dexdata.kernels.self_penetration import nonadjacent_sphere_pairs
+
+        hand_dir = Path(hand_dir)
+        device = torch.device(device)
+        spec, model, _ = build.load_model_dir(hand_dir / "model")
+        kin = HandKinematics(model, device=device, dtype=torch.float32)
+        index = {n: i for i, n in enumerate(kin.link_names)}
+        spheres = pq.read_table(hand_dir / "spheres" / build.SPHERES_FILE).to_pydict()
+        contacts = pq.read_table(hand_dir / "contacts" / build.CONTACTS_FILE).to_pydict()
+        if not spheres["link"]:
+            raise ValueError(f"{hand_dir}: hand has no collision spheres")
+        if not contacts["link"]:
+            raise ValueError(f"{hand_dir}: hand has no contact candidates")
+        f32 = dict(device=device, dtype=torch.float32)
+        sphere_link = np.array([index[n] for n in spheres["link"]])
+        parent = np.full(len(kin.link_names), -1)
+        for j in model.joints:
+            parent[index[j.child]] = index[j.parent]
+        pairs = nonadjacent_sphere_pairs(sphere_link, parent)
+        lo, hi = kin.joint_limits()
+        kin64 = HandKinematics(model, dtype=torch.float64)
+        ref = build.reference_configuration(kin64)
+        pos, rot = kin64.forward(ref)
+        palm = index[spec.palm_link]
+        palm_pts = np.array([p for n, p in zip(contacts["link"], contacts["point_link_m"]) if n == spec.palm_link])
+        centre_palm = palm_pts.mean(0) if len(palm_pts) else np.zeros(3)
+        centre_root = rot[0, palm].numpy() @ centre_palm + pos[0, palm].numpy()
+        palm_dir = build.palm_direction(model, spec)
+        return HandGeometry(
+            name=spec.name, spec=spec, kin=kin, joint_names=list(kin.actuated_names),
+            sphere_link=torch.as_tensor(sphere_link, device=device, dtype=torch.long),
+            sphere_center_link=torch.as_tensor(np.asarray(spheres["center_link_m"]), **f32),
+            sphere_radius=torch.as_tensor(np.asarray(spheres["radius_m"]), **f32),
+            sphere_pairs=torch.as_tensor(pairs, device=device, dtype=torch.int32),
+            contact_link=torch.as_tensor([index[n] for n in contacts["link"]], device=device, dtype=torch.long),
+            contact_point_link=torch.as_tensor(np.asarray(contacts["point_link_m"]), **f32),
+            contact_normal_link=torch.as_tensor(np.asarray(contacts["normal_link"]), **f32),
+            lower=lo.to(device), upper=hi.to(device), palm_index=palm,
+            palm_dir_palm=torch.as_tensor(palm_dir, **f32),
+            palm_center_root=torch.as_tensor(centre_root, **f32),
+            palm_dir_root=torch.as_tensor(rot[0, palm].numpy() @ palm_dir, **f32),
+            closing=build.closing_direction(kin).to(device), device=device,
+        )
+
+    def links(self, root_pos_world: torch.Tensor, root_rot_world: torch.Tensor, q: torch.Tensor):
+        """Link positions (B, L, 3) and rotations (B, L, 3, 3) in the world frame."""
+        return self.kin.forward(q, root_pos_world, root_rot_world)
+
+    def spheres_world(self, link_pos: torch.Tensor, link_rot: torch.Tensor) -> torch.Tensor:
+        """(B, S, 3) sphere centres in the world frame."""
+        r = link_rot[:, self.sphere_link]  # (B, S, 3, 3)
+        return torch.einsum("bsij,sj->bsi", r, self.sphere_center_link) + link_pos[:, self.sphere_link]
+
+    def contacts_world(self, link_pos: torch.Tensor, link_rot: torch.Tensor, contact_ids: torch.Tensor):
+        """(B, n, 3) positions and (B, n, 3) normals of the chosen candidates ``contact_ids`` (B, n)."""
+        links = self.contact_link[contact_ids]  # (B, n)
+        b = torch.arange(contact_ids.shape[0], device=contact_ids.device)[:, None]
+        r = link_rot[b, links]  # (B, n, 3, 3)
+        p = torch.einsum("bnij,bnj->bni", r, self.contact_point_link[contact_ids]) + link_pos[b, links]
+        n = torch.einsum("bnij,bnj->bni", r, self.contact_normal_link[contact_ids])
+        return p, n

@@ -1,0 +1,207 @@
+"""The seed stage: optimise grasps for one hand and one shard of objects, keep the good ones.
+
+Items are (object, scale, stable pose) for table-top scenes (the object resting in that pose on
+the table, which is a scene mesh) or (object, scale) in free space. Every item gets
+``grasps_per_item`` starts (:mod:`dexdata.grasp.init`); all items of the shard are optimised
+together in batches of at most ``batch_size`` grasps (:mod:`dexdata.grasp.optimizer`). Grasps whose
+state became non-finite are dropped (counted in the log and the summary); the rest are kept when
+every threshold in ``keep`` holds. Kept grasps get the metrics of :mod:`dexdata.metrics` and are
+written as one Parquet file (schema :mod:`dexdata.grasp.schema`).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import torch
+import trimesh
+
+from dexdata.assets import steps as asset_steps
+from dexdata.grasp import schema as grasp_schema
+from dexdata.grasp.energy import TERMS, EnergyWeights, GraspEnergy
+from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz, rot6d_to_matrix
+from dexdata.grasp.init import InitParams, initial_poses
+from dexdata.grasp.optimizer import AnnealingParams, optimise
+from dexdata.io import write_json, write_parquet
+from dexdata.seeding import derive_seed, make_rng
+
+log = logging.getLogger(__name__)
+
+TABLE_HALF_EXTENTS_M = (0.5, 0.5, 0.01)
+
+
+@dataclass(frozen=True)
+class Item:
+    """One (object, scale, pose) whose grasps are optimised together."""
+
+    object_id: str
+    scale_m: float
+    pose_id: int
+    mesh_world: trimesh.Trimesh  # object posed in the world frame, metres
+    object_pos_world: np.ndarray  # (3,)
+    object_quat_wxyz_world: np.ndarray  # (4,)
+
+
+def table_mesh() -> trimesh.Trimesh:
+    """The table as a scene mesh: a thin box whose top face is z = 0."""
+    box = trimesh.creation.box(extents=2 * np.asarray(TABLE_HALF_EXTENTS_M))
+    box.apply_translation([0, 0, -TABLE_HALF_EXTENTS_M[2]])
+    return box
+
+
+def shard_items(object_dirs: list[Path], scales_m: list[float], scene: str, poses_per_scale: int) -> list[Item]:
+    """The items of a shard: accepted objects, the configured scales, their first stable poses."""
+    items = []
+    for d in object_dirs:
+        prep = asset_steps.read_status(d / "prepared", "prepared")
+        stable = asset_steps.read_status(d / "stable", "stable")
+        if prep["status"] != "ok" or stable["status"] != "ok":
+            continue
+        unit = asset_steps.load_unit_mesh(d / "prepared")
+        poses = pq.read_table(d / "stable" / asset_steps.POSES_FILE).to_pylist()
+        for scale in scales_m:
+            if scene == "free":
+                mesh = unit.copy()
+                mesh.apply_scale(scale)
+                items.append(Item(prep["object_id"], float(scale), -1, mesh, np.zeros(3), np.array([1.0, 0, 0, 0])))
+                continue
+            good = [p for p in poses if p["scale_m"] == scale and p["stable"]][:poses_per_scale]
+            for p in good:
+                t = np.eye(4)
+                w, x, y, z = p["quat_wxyz_table"]
+                t[:3, :3] = trimesh.transformations.quaternion_matrix([w, x, y, z])[:3, :3]
+                t[:3, 3] = p["pos_table_m"]
+                mesh = unit.copy()
+                mesh.apply_scale(scale)
+                mesh.apply_transform(t)
+                items.append(Item(prep["object_id"], float(scale), int(p["pose_id"]), mesh,
+                                  np.asarray(p["pos_table_m"], float), np.asarray(p["quat_wxyz_table"], float)))
+    return items
+
+
+def _keep_mask(terms: dict[str, torch.Tensor], keep: dict[str, float]) -> torch.Tensor:
+    mask = torch.ones_like(terms["energy"], dtype=torch.bool)
+    for key, limit in keep.items():
+        term = key.removeprefix("max_")
+        if term not in terms:
+            raise ValueError(f"grasp.keep: unknown term {key!r} (known: max_{', max_'.join(terms)})")
+        mask &= terms[term] <= float(limit)
+    return mask
+
+
+def optimise_items(hand: HandGeometry, items: list[Item], cfg: dict[str, Any], seed: int,
+                   scene: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Optimise every item's grasps; returns per-grasp columns (numpy) and a summary."""
+    from dexdata.kernels.meshes import MeshBank
+
+    n_per = int(cfg["grasps_per_item"])
+    init_params = InitParams.from_config(cfg.get("init", {}))
+    anneal = AnnealingParams.from_config({**cfg.get("annealing", {}), "steps": int(cfg["steps"])})
+    weights = EnergyWeights.from_config(cfg.get("weights", {}))
+    batch_items = max(1, int(cfg["batch_size"]) // n_per)
+    cols: dict[str, list] = {k: [] for k in ("item", "root_pos", "root_rot", "q", "contacts", "valid", *TERMS, "energy")}
+    summary = {"items": len(items), "started": 0, "non_finite": 0, "seconds_optimise": 0.0, "accept_rate": []}
+    for start in range(0, len(items), batch_items):
+        chunk = items[start:start + batch_items]
+        meshes = [it.mesh_world for it in chunk] + ([table_mesh()] if scene == "table" else [])
+        bank = MeshBank.from_trimesh(meshes, hand.device)
+        inits = []
+        for k, it in enumerate(chunk):
+            rng = make_rng(seed, "grasp_init", hand.name, it.object_id, f"{it.scale_m:g}", it.pose_id)
+            inits.append(initial_poses(hand, it.mesh_world.convex_hull, n_per, rng, init_params, scene == "table"))
+        x0 = {k: torch.cat([i[k] for i in inits]) for k in inits[0]}
+        obj_index = torch.arange(len(chunk), device=hand.device, dtype=torch.int32).repeat_interleave(n_per)
+        scene_idx = torch.arange(len(chunk), len(meshes), device=hand.device, dtype=torch.int32)
+        origin = torch.as_tensor(np.stack([it.object_pos_world for it in chunk]), device=hand.device,
+                                 dtype=torch.float32).repeat_interleave(n_per, dim=0)
+        energy = GraspEnergy(hand, bank, obj_index, scene_idx, origin, weights, float(cfg["max_dist_m"]))
+        gen = torch.Generator(device=hand.device)
+        gen.manual_seed(derive_seed(seed, "grasp_opt", hand.name, chunk[0].object_id, start) % (2**63))
+        t0 = time.perf_counter()
+        res = optimise(energy, x0["root_pos_world"], x0["root_rot6d"], x0["q"], x0["contact_ids"], anneal, gen,
+                       log_every=max(1, anneal.steps // 10))
+        summary["seconds_optimise"] += time.perf_counter() - t0
+        summary["accept_rate"].append(res.accept_rate)
+        summary["started"] += len(obj_index)
+        summary["non_finite"] += int((~res.valid).sum())
+        cols["item"].append(np.repeat(np.arange(start, start + len(chunk)), n_per))
+        cols["root_pos"].append(res.root_pos_world.cpu().numpy())
+        cols["root_rot"].append(rot6d_to_matrix(res.root_rot6d).detach().cpu().numpy())
+        cols["q"].append(res.q.cpu().numpy())
+        cols["contacts"].append(res.contact_ids.cpu().numpy())
+        cols["valid"].append(res.valid.cpu().numpy())
+        for k in (*TERMS, "energy"):
+            cols[k].append(res.terms[k].cpu().numpy())
+    out = {k: np.concatenate(v) for k, v in cols.items() if v}
+    summary["accept_rate"] = float(np.mean(summary["accept_rate"])) if summary["accept_rate"] else 0.0
+    return out, summary
+
+
+def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dict[str, Any], seed: int,
+                   device: str, out_path: str | Path, workdir: str | Path, summary_path: str | Path | None = None,
+                   evaluate: bool = True) -> dict[str, Any]:
+    """Seed grasps of one hand for one shard of objects, written to ``out_path`` (Parquet)."""
+    scene = cfg["scene"]
+    hand = HandGeometry.load(hand_dir, device)
+    items = shard_items([Path(d) for d in object_dirs], list(cfg["scales"]), scene, int(cfg["poses_per_scale"]))
+    n_per = int(cfg["grasps_per_item"])
+    if items:
+        res, summary = optimise_items(hand, items, cfg, seed, scene)
+    else:
+        res, summary = {}, {"items": 0, "started": 0, "non_finite": 0, "seconds_optimise": 0.0, "accept_rate": 0.0}
+    if summary["non_finite"]:
+        log.warning("%s: dropped %d of %d grasps that became non-finite", hand.name, summary["non_finite"],
+                    summary["started"])
+    if items:
+        terms = {k: torch.as_tensor(res[k]) for k in (*TERMS, "energy")}
+        keep = (_keep_mask(terms, cfg["keep"]) & torch.as_tensor(res["valid"])).numpy()
+    else:
+        keep = np.zeros(0, dtype=bool)
+    idx = np.flatnonzero(keep)
+    rows = {f.name: [] for f in grasp_schema.GRASP_FIELDS}
+    for i in idx:
+        it = items[res["item"][i]]
+        rows["object_id"].append(it.object_id)
+        rows["scale_m"].append(it.scale_m)
+        rows["pose_id"].append(it.pose_id)
+        rows["scene"].append(scene)
+        rows["hand"].append(hand.name)
+        rows["grasp_id"].append(int(i % n_per))
+        rows["object_pos_world_m"].append(it.object_pos_world.tolist())
+        rows["object_quat_wxyz_world"].append(it.object_quat_wxyz_world.tolist())
+        rows["root_pos_world_m"].append(res["root_pos"][i].astype(float).tolist())
+        rows["root_quat_wxyz_world"].append(matrix_to_quat_wxyz(res["root_rot"][i][None].astype(float))[0].tolist())
+        rows["joint_pos_rad"].append(res["q"][i].astype(np.float32).tolist())
+        rows["contact_ids"].append(res["contacts"][i].astype(np.int32).tolist())
+        for k in (*TERMS, "energy"):
+            rows[k].append(float(res[k][i]))
+    joint_names = {hand.name: hand.joint_names}
+    table = pa.Table.from_pydict(rows, schema=grasp_schema.grasp_schema(joint_names))
+    metric_summary: dict[str, Any] = {}
+    if evaluate and table.num_rows:
+        from dexdata.metrics.evaluate import METRIC_FIELDS, evaluate_grasps
+
+        per_grasp, metric_summary = evaluate_grasps(table, Path(workdir), cfg.get("metrics", {}),
+                                                    simulate=bool(cfg.get("metrics", {}).get("simulate", True)))
+        extra = pa.Table.from_pandas(per_grasp[[f.name for f in METRIC_FIELDS]], preserve_index=False)
+        schema = grasp_schema.grasp_schema(joint_names, METRIC_FIELDS)
+        table = pa.Table.from_arrays([*table.columns, *[extra.column(f.name).cast(f.type) for f in METRIC_FIELDS]],
+                                     schema=schema)
+    errors = grasp_schema.validate_table(table, table.schema)
+    if errors:
+        raise ValueError("; ".join(errors))
+    write_parquet(out_path, table)
+    summary.update(hand=hand.name, kept=int(table.num_rows), metrics=metric_summary,
+                   num_spheres=hand.num_spheres, steps=int(cfg["steps"]), device=str(device))
+    if summary_path is not None:
+        write_json(summary_path, summary)
+    log.info("%s: kept %d of %d grasps (%d items) in %.1f s", hand.name, table.num_rows, summary["started"],
+             len(items), summary["seconds_optimise"])
+    return summary
