@@ -78,14 +78,14 @@ grasp:
   batch_size: 1024            # grasps optimised together
   max_dist_m: 1.0             # BVH query radius of the distance queries
   weights: {fc: 1.0, dis: 100.0, sdf: 100.0, self: 10.0, joint: 1.0}
-  annealing:                  # DexGraspNet's schedule
+  annealing:                  # DexGraspNet's schedule, its periods compressed 20x for 300 steps
     step_size: 0.005
-    stepsize_period: 50
+    stepsize_period: 3        # DexGraspNet: 50 (at 6000 steps)
     step_decay: 0.95
     mu: 0.98
     starting_temperature: 18.0
     temperature_decay: 0.95
-    annealing_period: 30
+    annealing_period: 2       # DexGraspNet: 30
     switch_possibility: 0.5
   init:
     distance_lower_m: 0.05    # palm centre this far off the convex hull (DexGraspNet: 0.2-0.3 at 6000 steps)

@@ -15,6 +15,15 @@ objects:
     mcts_iterations: 150
   stable_poses:
     max_poses: 6
+grasp:
+  steps: 6000
+  grasps_per_item: 64
+  scales: [0.06, 0.08, 0.10, 0.12, 0.15]
+  poses_per_scale: 2
+  shard_size: 64
+  batch_size: 16384
+  annealing: {stepsize_period: 50, annealing_period: 30}
+  init: {distance_lower_m: 0.2, distance_upper_m: 0.3}
 hands:
   build: [shadow, inspire, ability, allegro, leap]
   spheres:

@@ -206,6 +206,23 @@ properties:
         default: {}
         properties:
           simulate: {type: boolean, default: true}
+          sim_test:
+            type: object
+            additionalProperties: false
+            default: {}
+            description: the SAPIEN grasp test (dexdata.metrics.sim_test.SimTestParams)
+            properties:
+              friction: {$ref: "#/$defs/nonneg_number", default: 1.0}
+              object_mass_kg: {$ref: "#/$defs/pos_number", default: 0.1}
+              stiffness: {$ref: "#/$defs/pos_number", default: 5.0}
+              damping: {$ref: "#/$defs/nonneg_number", default: 0.1}
+              force_limit: {$ref: "#/$defs/pos_number", default: 50.0}
+              squeeze_rad: {$ref: "#/$defs/nonneg_number", default: 0.1}
+              squeeze_m: {$ref: "#/$defs/nonneg_number", default: 0.005}
+              settle_time_s: {$ref: "#/$defs/nonneg_number", default: 0.3}
+              test_time_s: {$ref: "#/$defs/pos_number", default: 1.0}
+              acceleration_m_s2: {$ref: "#/$defs/pos_number", default: 9.8}
+              max_translation_m: {$ref: "#/$defs/pos_number", default: 0.02}
   hands:
     type: object
     additionalProperties: false

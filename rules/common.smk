@@ -168,6 +168,7 @@ def get_seed_grasps_args(wildcards):
         f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))} --object-dirs {dirs}"
         f" --grasp {as_arg(config['grasp'])} --seed {config['seed']} --device {config['device']}"
         f" --kernel-cache {shlex.quote(config['kernel_cache'])} --workdir {shlex.quote(WORK)}"
+        f" --sim {as_arg(config['objects']['sim'])}"
     )
 
 

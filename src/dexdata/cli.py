@@ -3,6 +3,7 @@
 - ``dexdata --version``
 - ``dexdata hands [--config FILE]``: the configured hands, their DoF and sphere counts
 - ``dexdata config check [FILE]``: validate a config file without running anything
+- ``dexdata metrics GRASPS.parquet [--no-sim] [--limit N]``: the DexGraspNet benchmark metrics, per hand
 """
 
 from __future__ import annotations
@@ -57,6 +58,12 @@ def _cmd_config_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_metrics(args: argparse.Namespace) -> int:
+    from dexdata.metrics.__main__ import run
+
+    return run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dexdata", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"dexdata {__version__}")
@@ -73,6 +80,12 @@ def build_parser() -> argparse.ArgumentParser:
     cc = csub.add_parser("check", help="validate a config file")
     cc.add_argument("files", type=Path, nargs="*", help="overlay files (default: the embedded config)")
     cc.set_defaults(func=_cmd_config_check)
+
+    from dexdata.metrics.__main__ import add_arguments as _metrics_arguments
+
+    m = sub.add_parser("metrics", help="success rate, Q1, penetration and joint entropy of a grasp table")
+    _metrics_arguments(m)
+    m.set_defaults(func=_cmd_metrics)
     return p
 
 

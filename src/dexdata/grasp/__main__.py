@@ -22,6 +22,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--workdir", type=Path, required=True)
     s.add_argument("--out", type=Path, required=True)
     s.add_argument("--summary", type=Path, default=None)
+    s.add_argument("--sim", type=json_arg, default={}, help="objects.sim (JSON): simulator parameters")
     s = sub.add_parser("summary", help="combine the shard summaries")
     s.add_argument("--summaries", type=Path, nargs="*", default=[])
     s.add_argument("--out", type=Path, required=True)
@@ -37,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
 
         init_warp(args.kernel_cache)
         result = run_seed_shard(args.hand_dir, args.object_dirs, args.grasp, args.seed, args.device, args.out,
-                                args.workdir, args.summary)
+                                args.workdir, args.summary, sim_cfg=args.sim)
     else:
         from dexdata.grasp.summary import combine_summaries
 

@@ -82,21 +82,33 @@ class HandGeometry:
         return int(self.contact_link.shape[0])
 
     @staticmethod
-    def load(hand_dir: str | Path, device: str | torch.device = "cpu") -> "HandGeometry":
-        """From ``assets/hands/<hand>/`` (its model, spheres and contacts sub-folders)."""
-        from dexdata.kernels.self_penetration import nonadjacent_sphere_pairs
-
+    def read_parts(hand_dir: str | Path) -> dict:
+        """The plain data a HandGeometry is made of (spec, model, sphere and contact tables),
+        read from ``assets/hands/<hand>/``; picklable, so it can travel to another machine."""
         hand_dir = Path(hand_dir)
-        device = torch.device(device)
         spec, model, _ = build.load_model_dir(hand_dir / "model")
-        kin = HandKinematics(model, device=device, dtype=torch.float32)
-        index = {n: i for i, n in enumerate(kin.link_names)}
         spheres = pq.read_table(hand_dir / "spheres" / build.SPHERES_FILE).to_pydict()
         contacts = pq.read_table(hand_dir / "contacts" / build.CONTACTS_FILE).to_pydict()
         if not spheres["link"]:
             raise ValueError(f"{hand_dir}: hand has no collision spheres")
         if not contacts["link"]:
             raise ValueError(f"{hand_dir}: hand has no contact candidates")
+        return {"spec": spec, "model": model, "spheres": spheres, "contacts": contacts}
+
+    @staticmethod
+    def load(hand_dir: str | Path, device: str | torch.device = "cpu") -> "HandGeometry":
+        """From ``assets/hands/<hand>/`` (its model, spheres and contacts sub-folders)."""
+        return HandGeometry.from_parts(HandGeometry.read_parts(hand_dir), device)
+
+    @staticmethod
+    def from_parts(parts: dict, device: str | torch.device = "cpu") -> "HandGeometry":
+        """From :meth:`read_parts`' dictionary, on ``device``."""
+        from dexdata.kernels.self_penetration import nonadjacent_sphere_pairs
+
+        spec, model, spheres, contacts = parts["spec"], parts["model"], parts["spheres"], parts["contacts"]
+        device = torch.device(device)
+        kin = HandKinematics(model, device=device, dtype=torch.float32)
+        index = {n: i for i, n in enumerate(kin.link_names)}
         f32 = dict(device=device, dtype=torch.float32)
         sphere_link = np.array([index[n] for n in spheres["link"]])
         parent = np.full(len(kin.link_names), -1)

@@ -144,9 +144,32 @@ def optimise_items(hand: HandGeometry, items: list[Item], cfg: dict[str, Any], s
     return out, summary
 
 
+def object_rows(object_dirs: list[str | Path], workdir: str | Path, scales_m: list[float]) -> list[dict[str, Any]]:
+    """What the metrics need of each accepted object of a shard, read from its step folders
+    (so a shard depends on its own objects only, not on the whole objects index)."""
+    from dexdata.assets.repair import mass_properties
+
+    rows = []
+    for d in map(Path, object_dirs):
+        prep = asset_steps.read_status(d / "prepared", "prepared")
+        if prep["status"] != "ok":
+            continue
+        mesh = asset_steps.load_unit_mesh(d / "prepared")
+        root = Path(workdir).resolve()
+        for s in scales_m:
+            com = np.asarray(mass_properties(mesh, float(s), 1000.0)["center_of_mass"], dtype=float)
+            rows.append({
+                "object_id": prep["object_id"], "scale_m": float(s),
+                "points_path": str((d / "points" / asset_steps.POINTS_FILE).resolve().relative_to(root)),
+                "coacd_dir": str((d / "coacd").resolve().relative_to(root)),
+                "center_of_mass_obj": com.tolist(),
+            })
+    return rows
+
+
 def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dict[str, Any], seed: int,
                    device: str, out_path: str | Path, workdir: str | Path, summary_path: str | Path | None = None,
-                   evaluate: bool = True) -> dict[str, Any]:
+                   evaluate: bool = True, sim_cfg: dict[str, Any] | None = None) -> dict[str, Any]:
     """Seed grasps of one hand for one shard of objects, written to ``out_path`` (Parquet)."""
     scene = cfg["scene"]
     hand = HandGeometry.load(hand_dir, device)
@@ -186,14 +209,13 @@ def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dic
     table = pa.Table.from_pydict(rows, schema=grasp_schema.grasp_schema(joint_names))
     metric_summary: dict[str, Any] = {}
     if evaluate and table.num_rows:
-        from dexdata.metrics.evaluate import METRIC_FIELDS, evaluate_grasps
+        from dexdata.metrics.evaluate import evaluate_grasps, with_metrics
 
-        per_grasp, metric_summary = evaluate_grasps(table, Path(workdir), cfg.get("metrics", {}),
-                                                    simulate=bool(cfg.get("metrics", {}).get("simulate", True)))
-        extra = pa.Table.from_pandas(per_grasp[[f.name for f in METRIC_FIELDS]], preserve_index=False)
-        schema = grasp_schema.grasp_schema(joint_names, METRIC_FIELDS)
-        table = pa.Table.from_arrays([*table.columns, *[extra.column(f.name).cast(f.type) for f in METRIC_FIELDS]],
-                                     schema=schema)
+        mcfg = cfg.get("metrics", {})
+        per_grasp, metric_summary = evaluate_grasps(
+            table, Path(workdir), {"metrics": mcfg, "objects": {"sim": sim_cfg or {}}},
+            simulate=bool(mcfg.get("simulate", True)), object_rows=object_rows(object_dirs, workdir, cfg["scales"]))
+        table = with_metrics(table, per_grasp)
     errors = grasp_schema.validate_table(table, table.schema)
     if errors:
         raise ValueError("; ".join(errors))
