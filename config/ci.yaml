@@ -25,3 +25,10 @@ hands:
   build: [inspire]
   spheres:
     surface_samples: 2048
+grasp:
+  scales: [0.08]
+  shard_size: 2
+  grasps_per_item: 2
+  steps: 40
+  annealing: {stepsize_period: 1, annealing_period: 1}
+  init: {distance_lower_m: 0.03, distance_upper_m: 0.05}

@@ -101,36 +101,45 @@ def test_real_run_then_stale_only_reruns(tmp_path):
     ]
     overlay = _overlay(tmp_path, **{"objects.sources": sources})
     work = tmp_path / "work"
-    _run([overlay], workdir=tmp_path)
+    targets = ("assets", "seed")
+    _run([overlay], workdir=tmp_path, targets=targets)
     objects = pq.read_table(work / "assets" / "objects.parquet").to_pandas()
     assert set(objects["object_id"]) == {"proc-box-0000", "mine-block", "mine-can"}
     hands = pq.read_table(work / "assets" / "hands.parquet").to_pandas()
     assert list(hands["hand"]) == ["inspire"] and hands["num_spheres"].iloc[0] > 0
+    # the seed stage: one grasp table per (hand, shard); shard-0000 = proc-box-0000, mine-block
+    shard0, shard1 = work / "seed" / "inspire" / "shard-0000.parquet", work / "seed" / "inspire" / "shard-0001.parquet"
+    assert shard0.is_file() and shard1.is_file() and (work / "seed" / "summary.json").is_file()
+    grasps = pq.read_table(shard0)
+    assert {"e_fc", "e_sdf", "q1", "sim_success_all6", "max_penetration_m"} <= set(grasps.schema.names)
 
     # 1. nothing changed: nothing reruns
     before = _mtimes(work)
-    _run([overlay], workdir=tmp_path)
+    _run([overlay], workdir=tmp_path, targets=targets)
     assert _mtimes(work) == before
 
     # 2. one object's source file changes: only that object (and the indexes) rerun
     time.sleep(1.1)
     trimesh.creation.box((0.06, 0.04, 0.03)).export(meshes / "block.stl")
-    _run([overlay], workdir=tmp_path)
+    _run([overlay], workdir=tmp_path, targets=targets)
     after = _mtimes(work)
     changed = {k for k in after if after[k] != before.get(k)}
     assert any(k.startswith("assets/objects/mine-block/") for k in changed)
     assert not any(k.startswith(("assets/objects/mine-can/", "assets/objects/proc-box-0000/")) for k in changed)
     assert not any(k.startswith("assets/hands/") for k in changed)
     assert "assets/objects.parquet" in changed
+    assert "seed/inspire/shard-0000.parquet" in changed  # holds mine-block
+    assert "seed/inspire/shard-0001.parquet" not in changed  # mine-can only
 
     # 3. one hand's sphere count changes: only its spheres (and the hand index) rerun
     registry_entry = {"spheres_per_link": 6}
     overlay2 = _overlay(tmp_path, **{"objects.sources": sources, "hands.registry": {"inspire": registry_entry}})
     before = after
-    _run([overlay, overlay2], workdir=tmp_path)
+    _run([overlay, overlay2], workdir=tmp_path, targets=targets)
     after = _mtimes(work)
     changed = {k for k in after if after[k] != before.get(k)}
     assert any(k.startswith("assets/hands/inspire/spheres/") for k in changed)
     assert not any(k.startswith(("assets/hands/inspire/model/", "assets/hands/inspire/contacts/")) for k in changed)
     assert not any(k.startswith("assets/objects/") for k in changed)
     assert "assets/hands.parquet" in changed
+    assert "seed/inspire/shard-0001.parquet" in changed  # new spheres: every shard of that hand reruns

@@ -167,6 +167,34 @@ def object_rows(object_dirs: list[str | Path], workdir: str | Path, scales_m: li
     return rows
 
 
+def grasp_table(hand_name: str, joint_names: list[str], items: list[Item], res: dict[str, np.ndarray],
+                keep: dict[str, float], scene: str, n_per: int) -> pa.Table:
+    """The kept grasps of :func:`optimise_items`' result as a grasp table (no metric columns)."""
+    if items:
+        terms = {k: torch.as_tensor(res[k]) for k in (*TERMS, "energy")}
+        mask = (_keep_mask(terms, keep) & torch.as_tensor(res["valid"])).numpy()
+    else:
+        mask = np.zeros(0, dtype=bool)
+    rows: dict[str, list] = {f.name: [] for f in grasp_schema.GRASP_FIELDS}
+    for i in np.flatnonzero(mask):
+        it = items[res["item"][i]]
+        rows["object_id"].append(it.object_id)
+        rows["scale_m"].append(it.scale_m)
+        rows["pose_id"].append(it.pose_id)
+        rows["scene"].append(scene)
+        rows["hand"].append(hand_name)
+        rows["grasp_id"].append(int(i % n_per))
+        rows["object_pos_world_m"].append(it.object_pos_world.tolist())
+        rows["object_quat_wxyz_world"].append(it.object_quat_wxyz_world.tolist())
+        rows["root_pos_world_m"].append(res["root_pos"][i].astype(float).tolist())
+        rows["root_quat_wxyz_world"].append(matrix_to_quat_wxyz(res["root_rot"][i][None].astype(float))[0].tolist())
+        rows["joint_pos_rad"].append(res["q"][i].astype(np.float32).tolist())
+        rows["contact_ids"].append(res["contacts"][i].astype(np.int32).tolist())
+        for k in (*TERMS, "energy"):
+            rows[k].append(float(res[k][i]))
+    return pa.Table.from_pydict(rows, schema=grasp_schema.grasp_schema({hand_name: joint_names}))
+
+
 def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dict[str, Any], seed: int,
                    device: str, out_path: str | Path, workdir: str | Path, summary_path: str | Path | None = None,
                    evaluate: bool = True, sim_cfg: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -182,31 +210,7 @@ def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dic
     if summary["non_finite"]:
         log.warning("%s: dropped %d of %d grasps that became non-finite", hand.name, summary["non_finite"],
                     summary["started"])
-    if items:
-        terms = {k: torch.as_tensor(res[k]) for k in (*TERMS, "energy")}
-        keep = (_keep_mask(terms, cfg["keep"]) & torch.as_tensor(res["valid"])).numpy()
-    else:
-        keep = np.zeros(0, dtype=bool)
-    idx = np.flatnonzero(keep)
-    rows = {f.name: [] for f in grasp_schema.GRASP_FIELDS}
-    for i in idx:
-        it = items[res["item"][i]]
-        rows["object_id"].append(it.object_id)
-        rows["scale_m"].append(it.scale_m)
-        rows["pose_id"].append(it.pose_id)
-        rows["scene"].append(scene)
-        rows["hand"].append(hand.name)
-        rows["grasp_id"].append(int(i % n_per))
-        rows["object_pos_world_m"].append(it.object_pos_world.tolist())
-        rows["object_quat_wxyz_world"].append(it.object_quat_wxyz_world.tolist())
-        rows["root_pos_world_m"].append(res["root_pos"][i].astype(float).tolist())
-        rows["root_quat_wxyz_world"].append(matrix_to_quat_wxyz(res["root_rot"][i][None].astype(float))[0].tolist())
-        rows["joint_pos_rad"].append(res["q"][i].astype(np.float32).tolist())
-        rows["contact_ids"].append(res["contacts"][i].astype(np.int32).tolist())
-        for k in (*TERMS, "energy"):
-            rows[k].append(float(res[k][i]))
-    joint_names = {hand.name: hand.joint_names}
-    table = pa.Table.from_pydict(rows, schema=grasp_schema.grasp_schema(joint_names))
+    table = grasp_table(hand.name, hand.joint_names, items, res, cfg["keep"], scene, n_per)
     metric_summary: dict[str, Any] = {}
     if evaluate and table.num_rows:
         from dexdata.metrics.evaluate import evaluate_grasps, with_metrics
