@@ -22,3 +22,12 @@ def test_every_config_key_is_documented():
     text = (REPO_ROOT / "docs" / "configuration.md").read_text()
     for key in _keys(load_schema()):
         assert f"`{key}`" in text, key
+
+
+def test_every_grasp_column_is_documented():
+    from dexdata.grasp.schema import grasp_schema
+    from dexdata.metrics.evaluate import METRIC_FIELDS
+
+    text = (REPO_ROOT / "docs" / "grasp.md").read_text()
+    for field in grasp_schema({}, METRIC_FIELDS):
+        assert f"`{field.name}`" in text, field.name
