@@ -17,7 +17,6 @@ import copy
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import yaml
 
 from dexdata.errors import ConfigError
@@ -44,12 +43,14 @@ def load_schema(path: str | Path = SCHEMA_PATH) -> dict[str, Any]:
     return load_yaml(path)
 
 
-def _key_path(error: jsonschema.ValidationError) -> str:
+def _key_path(error) -> str:
     parts = [str(p) for p in error.absolute_path]
     return ".".join(parts) if parts else "<top level>"
 
 
 def _schema_messages(cfg: dict[str, Any], schema: dict[str, Any]) -> list[str]:
+    import jsonschema
+
     validator = jsonschema.Draft202012Validator(schema)
     messages: list[str] = []
     for err in sorted(validator.iter_errors(cfg), key=lambda e: list(map(str, e.absolute_path))):

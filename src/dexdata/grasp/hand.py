@@ -45,6 +45,24 @@ def matrix_to_quat_wxyz(rot: np.ndarray) -> np.ndarray:
     return q * np.where(q[:, :1] < 0, -1.0, 1.0)
 
 
+def _drop_rest_overlaps(pairs: np.ndarray, sphere_link: np.ndarray, centers_link: np.ndarray, radii: np.ndarray,
+                        link_pos: np.ndarray, link_rot: np.ndarray, tol_m: float = 1e-4) -> np.ndarray:
+    """Sphere pairs (P, 2) without those that already overlap at the reference configuration.
+
+    Spheres of links two joints apart (a finger's proximal link and the palm around its tiny
+    knuckle) or of neighbouring fingers can overlap by construction (spheres may reach up to the fit
+    tolerance outside their link); such a pair would add a constant to E_self that no pose can
+    remove. Like a robot description's "disabled collisions at the default pose", those pairs are
+    dropped; every other pair of the same links stays.
+    """
+    if len(pairs) == 0:
+        return pairs
+    world = np.einsum("sij,sj->si", link_rot[sphere_link], centers_link) + link_pos[sphere_link]
+    d = np.linalg.norm(world[pairs[:, 0]] - world[pairs[:, 1]], axis=1)
+    overlap = radii[pairs[:, 0]] + radii[pairs[:, 1]] - d > tol_m
+    return np.ascontiguousarray(pairs[~overlap])
+
+
 @dataclass
 class HandGeometry:
     """Tensors of one hand on one device (see the module docstring)."""
@@ -119,6 +137,8 @@ class HandGeometry:
         kin64 = HandKinematics(model, dtype=torch.float64)
         ref = build.reference_configuration(kin64)
         pos, rot = kin64.forward(ref)
+        pairs = _drop_rest_overlaps(pairs, sphere_link, np.asarray(spheres["center_link_m"]),
+                                    np.asarray(spheres["radius_m"]), pos[0].numpy(), rot[0].numpy())
         palm = index[spec.palm_link]
         palm_pts = np.array([p for n, p in zip(contacts["link"], contacts["point_link_m"]) if n == spec.palm_link])
         centre_palm = palm_pts.mean(0) if len(palm_pts) else np.zeros(3)

@@ -128,3 +128,16 @@ def test_seed_shard_writes_a_valid_table(setup, tmp_path):
     strict = run_seed_shard(hand_dir, dirs, {**cfg, "keep": {"max_e_dis": 0.0}}, 0, "cpu", tmp_path / "s.parquet",
                             work, evaluate=False)
     assert strict["kept"] == 0
+
+
+@pytest.mark.parametrize("name", ["inspire", "allegro"])
+def test_no_self_penetration_at_the_reference_pose(hand_assets, name):
+    from dexdata.hands import build
+    from dexdata.kernels.self_penetration import self_penetration
+
+    hand = HandGeometry.load(hand_assets(name), "cpu")
+    q = build.reference_configuration(hand.kin)
+    pos, rot = hand.links(torch.zeros(1, 3), torch.eye(3)[None], q)
+    centers = hand.spheres_world(pos, rot)
+    assert self_penetration(centers, hand.sphere_radius, hand.sphere_pairs).item() == 0.0
+    assert len(hand.sphere_pairs) > 0.5 * hand.num_spheres**2 / 2 * 0.5  # most pairs stay checked
