@@ -1,0 +1,158 @@
+"""E_s: self-penetration between collision spheres of non-adjacent hand links.
+
+Per grasp ``b``, over a caller-built list of sphere pairs ``(i, j)``::
+
+    E_s[b] = sum_(i,j) relu(r_i + r_j - |c_bi - c_bj|)
+
+:func:`nonadjacent_sphere_pairs` builds the list from the sphere-to-link table and the link tree.
+
+Gradient: analytic, from the forward kernel (no ``wp.Tape``): for a penetrating pair,
+d/d c_i = -(c_i - c_j) / |c_i - c_j| and d/d c_j its negative; coincident centres get no gradient.
+Gradients of a sphere in several pairs, and the per-grasp sum, are accumulated with
+``wp.atomic_add`` only for penetrating pairs (on CUDA the summation order may change the last bit).
+Radii are constants.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import warp as wp
+
+from dexdata.kernels.meshes import check_finite, warp_device_of, warp_stream_of
+
+TERM = "self_penetration"
+
+# gradients are analytic (computed in the forward kernel): no adjoint kernels to compile
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def self_penetration_kernel(
+    centers_world: wp.array2d(dtype=wp.vec3),
+    radii_m: wp.array(dtype=wp.float32),
+    pairs: wp.array2d(dtype=wp.int32),
+    energy: wp.array(dtype=wp.float32),
+    grad_out: wp.array2d(dtype=wp.vec3),
+):
+    """One thread per (grasp b, pair p)."""
+    b, p = wp.tid()
+    i = pairs[p, 0]
+    j = pairs[p, 1]
+    diff = centers_world[b, i] - centers_world[b, j]
+    d = wp.length(diff)
+    pen = radii_m[i] + radii_m[j] - d
+    if pen > 0.0:
+        wp.atomic_add(energy, b, pen)
+        if d > 0.0:
+            g = diff / d
+            wp.atomic_sub(grad_out, b, i, g)
+            wp.atomic_add(grad_out, b, j, g)
+
+
+def _launch(centers_world, radii, pairs):
+    if centers_world.ndim != 3 or centers_world.shape[-1] != 3:
+        raise ValueError(f"{TERM}: centers_world must have shape (B, S, 3), got {tuple(centers_world.shape)}")
+    B, S, _ = centers_world.shape
+    if radii.ndim != 1 or radii.shape[0] != S:
+        raise ValueError(f"{TERM}: radii must have shape (S,) = ({S},), got {tuple(radii.shape)}")
+    if pairs.ndim != 2 or pairs.shape[1] != 2:
+        raise ValueError(f"{TERM}: pairs must have shape (P, 2), got {tuple(pairs.shape)}")
+    if pairs.dtype.is_floating_point:
+        raise ValueError(f"{TERM}: pairs must be an integer tensor")
+    dev = centers_world.device
+    for name, t in (("radii", radii), ("pairs", pairs)):
+        if t.device != dev:
+            raise ValueError(f"{TERM}: {name} is on {t.device}, centers_world on {dev}")
+    check_finite("centers_world", TERM, centers_world)
+    check_finite("radii", TERM, radii)
+    if pairs.numel() and (int(pairs.min()) < 0 or int(pairs.max()) >= S):
+        raise ValueError(f"{TERM}: pairs must index spheres in [0, {S})")
+
+    c = centers_world.detach().to(torch.float32).contiguous()
+    r = radii.detach().to(torch.float32).contiguous()
+    pr = pairs.to(torch.int32).contiguous()
+    energy = torch.zeros(B, dtype=torch.float32, device=dev)
+    grad = torch.zeros(B, S, 3, dtype=torch.float32, device=dev)
+    P = pr.shape[0]
+    if B and P:
+        wdev = warp_device_of(c)
+        wp.launch(
+            self_penetration_kernel, dim=(B, P),
+            inputs=[wp.from_torch(c, dtype=wp.vec3), wp.from_torch(r), wp.from_torch(pr)],
+            outputs=[wp.from_torch(energy), wp.from_torch(grad, dtype=wp.vec3)],
+            device=wdev, stream=warp_stream_of(c),
+        )
+    return energy, grad
+
+
+class _SelfPenetration(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, centers_world, radii, pairs):
+        energy, grad = _launch(centers_world, radii, pairs)
+        ctx.save_for_backward(grad)
+        return energy
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad_energy):
+        (grad,) = ctx.saved_tensors
+        return grad_energy[:, None, None] * grad, None, None
+
+
+def self_penetration(centers_world: torch.Tensor, radii: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
+    """E_s per grasp, differentiable w.r.t. ``centers_world``.
+
+    Args:
+        centers_world: (B, S, 3) float32 sphere centres in the world frame [m].
+        radii: (S,) float32 radii [m] (constant).
+        pairs: (P, 2) int sphere index pairs to test (e.g. :func:`nonadjacent_sphere_pairs`); P may be 0.
+
+    Returns:
+        (B,) float32 ``sum_pairs relu(r_i + r_j - |c_i - c_j|)`` [m].
+    """
+    return _SelfPenetration.apply(centers_world, radii, pairs)
+
+
+def nonadjacent_sphere_pairs(
+    sphere_link_index: np.ndarray, link_parent: np.ndarray, exclude_siblings: bool = False
+) -> np.ndarray:
+    """All sphere pairs ``i < j`` whose links may collide.
+
+    Excluded: two spheres on the same link, and spheres on a parent-child pair of links (they
+    overlap at the joint by construction). With ``exclude_siblings`` also links that share a parent
+    (e.g. neighbouring knuckles on the palm). The default keeps siblings, because neighbouring fingers
+    can cross; use ``exclude_siblings=True`` for hands whose sibling links' spheres overlap at rest.
+    Links further apart (grandparent-grandchild, e.g. palm and a middle phalanx) are always kept;
+    a caller may drop pairs that already overlap at the rest pose.
+
+    Args:
+        sphere_link_index: (S,) int, the link of each sphere.
+        link_parent: (L,) int, each link's parent link, -1 for the root.
+
+    Returns:
+        (P, 2) int32, sorted lexicographically, ``i < j``.
+    """
+    link = np.asarray(sphere_link_index)
+    parent = np.asarray(link_parent)
+    if link.ndim != 1:
+        raise ValueError(f"nonadjacent_sphere_pairs: sphere_link_index must have shape (S,), got {link.shape}")
+    if parent.ndim != 1:
+        raise ValueError(f"nonadjacent_sphere_pairs: link_parent must have shape (L,), got {parent.shape}")
+    L = len(parent)
+    if link.size and (link.min() < 0 or link.max() >= L):
+        raise ValueError(f"nonadjacent_sphere_pairs: sphere_link_index must be in [0, {L})")
+    if parent.size and (parent.min() < -1 or parent.max() >= L or np.any(parent == np.arange(L))):
+        raise ValueError("nonadjacent_sphere_pairs: link_parent must be -1 or another link index in [0, L)")
+    allowed = ~np.eye(L, dtype=bool)
+    for child, par in enumerate(parent):
+        if par >= 0:
+            allowed[child, par] = allowed[par, child] = False
+    if exclude_siblings:
+        for a in range(L):
+            for b in range(L):
+                if a != b and parent[a] >= 0 and parent[a] == parent[b]:
+                    allowed[a, b] = False
+    i, j = np.triu_indices(len(link), k=1)
+    keep = allowed[link[i], link[j]]
+    return np.stack([i[keep], j[keep]], axis=1).astype(np.int32).reshape(-1, 2)
