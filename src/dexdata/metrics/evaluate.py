@@ -133,6 +133,9 @@ class _Objects:
 
             s = float(r["scale_m"])
             cloud = np.load(self.workdir / r["points_path"]).astype(np.float64)
+            if cloud.ndim != 2 or cloud.shape[0] == 0 or cloud.shape[1] < 6:
+                raise ValueError(f"{where}: object {object_id!r}: no surface points in "
+                                 f"{self.workdir / r['points_path']} (shape {cloud.shape}, expected (N, 6))")
             parts = [v * s for v in load_convex_parts(self.workdir / r["coacd_dir"])]
             if not parts:
                 raise ValueError(f"{where}: object {object_id!r}: no convex parts in {self.workdir / r['coacd_dir']}")

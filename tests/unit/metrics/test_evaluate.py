@@ -170,3 +170,15 @@ def test_cli_prints_the_summary(work, tmp_path, capsys):
     assert pq.read_table(tmp_path / "out.parquet").num_rows == 2
     assert json.loads((tmp_path / "s.json").read_text())["hands"][HAND]["num_grasps"] == 2
     assert main(["metrics", str(tmp_path / "missing.parquet"), "--workdir", str(workdir)]) == 1
+
+
+def test_object_without_surface_points_is_a_clear_error(work, tmp_path):
+    import shutil
+
+    workdir, table = work
+    other = tmp_path / "work"
+    shutil.copytree(workdir, other)
+    cloud = paths.work_path(other, paths.OBJECT_POINTS_DIR, object_id=OBJECT_ID) / "points.npy"
+    np.save(cloud, np.zeros((0, 6), np.float32))
+    with pytest.raises(ValueError, match=r"no surface points"):
+        evaluate_grasps(table, other, {}, simulate=False)
