@@ -26,6 +26,11 @@ SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
 
 
+def from_config(cls, cfg: dict):
+    """An instance of the dataclass ``cls`` from the config keys that name its fields."""
+    return cls(**{k: cfg[k] for k in cls.__dataclass_fields__ if k in cfg})
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():

@@ -40,7 +40,7 @@ class InitParams:
 
     @staticmethod
     def from_config(cfg: dict) -> "InitParams":
-        from dexdata.sim.physx import from_config
+        from dexdata.config import from_config
 
         return from_config(InitParams, cfg)
 

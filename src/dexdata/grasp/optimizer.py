@@ -41,7 +41,7 @@ class AnnealingParams:
 
     @staticmethod
     def from_config(cfg: dict) -> "AnnealingParams":
-        from dexdata.sim.physx import from_config
+        from dexdata.config import from_config
 
         return from_config(AnnealingParams, cfg)
 

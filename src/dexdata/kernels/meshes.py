@@ -227,6 +227,10 @@ class MeshBank:
 
 
 def _warp_device_name(device: str | torch.device | wp.Device) -> str | wp.Device:
+    if isinstance(device, str):
+        device = torch.device(device) if device.startswith(("cuda", "cpu")) else device
     if isinstance(device, torch.device):
+        if device.type == "cuda" and device.index is None:
+            device = torch.device("cuda", torch.cuda.current_device())  # "cuda" means the current device
         return wp.device_from_torch(device)
     return device

@@ -49,7 +49,8 @@ import numpy as np
 import sapien
 import torch
 
-from dexdata.sim.physx import SimParams, add_convex_object, from_config, make_scene, pose_from_matrix
+from dexdata.config import from_config
+from dexdata.sim.physx import SimParams, add_convex_object, make_scene, pose_from_matrix
 
 GRAVITY_DIRECTIONS = np.array(
     [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float64

@@ -11,12 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import sapien
+
+from dexdata.config import from_config
 from scipy.spatial.transform import Rotation
-
-
-def from_config(cls, cfg: dict):
-    """An instance of the dataclass ``cls`` from the config keys that name its fields."""
-    return cls(**{k: cfg[k] for k in cls.__dataclass_fields__ if k in cfg})
 
 
 @dataclass(frozen=True)
