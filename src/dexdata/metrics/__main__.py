@@ -1,4 +1,6 @@
-"""``python -m dexdata.metrics <grasps.parquet> [--workdir DIR] [--config FILE ...] [--no-sim] [--limit N]``.
+"""``python -m dexdata.metrics <grasps.parquet|folder> ... [--workdir DIR] [--config FILE ...] [--no-sim]``.
+
+Several tables (or folders of them, e.g. ``data/work/seed/shadow``) are evaluated together.
 
 Prints the per-hand summary table (same as ``dexdata metrics``); ``--out`` writes the grasp
 table with the metric columns, ``--json`` the summary.
@@ -12,7 +14,7 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("grasps", type=Path, help="grasp table (Parquet)")
+    p.add_argument("grasps", type=Path, nargs="+", help="grasp tables (Parquet files or folders of them)")
     p.add_argument("--workdir", type=Path, default=None, help="override the config's workdir")
     p.add_argument("--config", type=Path, nargs="*", default=[], help="overlay config files")
     p.add_argument("--no-sim", action="store_true", help="skip the SAPIEN success test")
@@ -28,14 +30,25 @@ def run(args: argparse.Namespace) -> int:
     from dexdata.io import write_parquet
     from dexdata.metrics.evaluate import evaluate_grasps, format_summary, summary_json, with_metrics
 
-    if not args.grasps.is_file():
-        print(f"error: {args.grasps}: grasp table not found", file=sys.stderr)
+    files: list[Path] = []
+    for p in args.grasps:
+        if p.is_dir():
+            files += sorted(p.glob("*.parquet"))
+        elif p.is_file():
+            files.append(p)
+        else:
+            print(f"error: {p}: grasp table not found", file=sys.stderr)
+            return 1
+    if not files:
+        print(f"error: no grasp tables in {', '.join(map(str, args.grasps))}", file=sys.stderr)
         return 1
     cfg = load_config(*args.config)
     workdir = resolve_path(args.workdir or cfg["workdir"], Path.cwd())
-    table = pq.read_table(args.grasps)
     try:
-        per_grasp, summary = evaluate_grasps(table, workdir, cfg, simulate=not args.no_sim, limit=args.limit)
+        table = read_grasp_tables(files)
+        per_grasp, summary = evaluate_grasps(
+            table, workdir, {"metrics": cfg["grasp"]["metrics"], "objects": cfg["objects"]},
+            simulate=not args.no_sim, limit=args.limit)
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
@@ -46,6 +59,27 @@ def run(args: argparse.Namespace) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(summary_json(summary) + "\n")
     return 0
+
+
+def read_grasp_tables(files: list[Path]):
+    """One grasp table from several (the grasp columns; joint names of every hand merged)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from dexdata.grasp.schema import GRASP_FIELDS, grasp_schema, joint_names_of
+
+    names: dict[str, list[str]] = {}
+    parts = []
+    for f in files:
+        t = pq.read_table(f)
+        for hand, joints in joint_names_of(t.schema).items():
+            if names.setdefault(hand, joints) != joints:
+                raise ValueError(f"{f}: hand {hand!r} has other joint names than in the other tables")
+        missing = [c.name for c in GRASP_FIELDS if c.name not in t.schema.names]
+        if missing:
+            raise ValueError(f"{f}: not a grasp table, missing columns {missing}")
+        parts.append(t.select([c.name for c in GRASP_FIELDS]).cast(grasp_schema({}).remove_metadata()))
+    return pa.concat_tables(parts).replace_schema_metadata(grasp_schema(names).metadata)
 
 
 def main(argv: list[str] | None = None) -> int:
