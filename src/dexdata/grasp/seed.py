@@ -212,7 +212,12 @@ def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dic
                     summary["started"])
     table = grasp_table(hand.name, hand.joint_names, items, res, cfg["keep"], scene, n_per)
     metric_summary: dict[str, Any] = {}
-    if evaluate and table.num_rows:
+    if evaluate and not table.num_rows:
+        from dexdata.metrics.evaluate import METRIC_FIELDS
+
+        for f in METRIC_FIELDS:  # same columns in every shard, even an empty one
+            table = table.append_column(f, pa.array([], type=f.type))
+    elif evaluate:
         from dexdata.metrics.evaluate import evaluate_grasps, with_metrics
 
         mcfg = cfg.get("metrics", {})
