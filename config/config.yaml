@@ -92,6 +92,7 @@ grasp:
     distance_upper_m: 0.10
     jitter_strength: 0.1
   keep:                       # a grasp is kept when every listed term is at most this
+    max_e_fc: 1.0             # force closure (4 unit normals: 0 balanced .. 4 all alike)
     max_e_dis: 0.04           # m, sum over the 4 contacts
     max_e_sdf: 0.005          # m, summed sphere penetration
     max_e_self: 0.005         # m
