@@ -141,3 +141,19 @@ def test_no_self_penetration_at_the_reference_pose(hand_assets, name):
     centers = hand.spheres_world(pos, rot)
     assert self_penetration(centers, hand.sphere_radius, hand.sphere_pairs).item() == 0.0
     assert len(hand.sphere_pairs) > 0.5 * hand.num_spheres**2 / 2 * 0.5  # most pairs stay checked
+
+
+def test_free_space_scene_has_no_table(setup, tmp_path):
+    hand, _, work, hand_dir = setup
+    dirs = sorted((work / "assets" / "objects").iterdir())
+    items = shard_items(dirs, [0.08], "free", 1)
+    assert [it.pose_id for it in items] == [-1] * len(dirs)
+    assert all(np.allclose(it.object_pos_world, 0) for it in items)
+    # the object is centred at the origin in free space, not resting on a table
+    assert all(np.linalg.norm(it.mesh_world.vertices, axis=1).max() == pytest.approx(0.08, rel=1e-6) for it in items)
+    cfg = {"scene": "free", "scales": [0.08], "poses_per_scale": 1, "grasps_per_item": 2, "steps": 20,
+           "batch_size": 64, "max_dist_m": 1.0, "weights": {}, "annealing": {}, "init": {}, "keep": {},
+           "metrics": {"simulate": False}}
+    run_seed_shard(hand_dir, dirs, cfg, 0, "cpu", tmp_path / "free.parquet", work, evaluate=False)
+    t = pq.read_table(tmp_path / "free.parquet").to_pandas()
+    assert set(t["scene"]) == {"free"} and set(t["pose_id"]) == {-1}
