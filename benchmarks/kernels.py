@@ -16,31 +16,13 @@ single-threaded, so the CPU numbers do not grow with the number of cores.
 
 from __future__ import annotations
 
+from dexdata.machine import describe as machine
+
 import argparse
-import os
-import platform
 import time
-from pathlib import Path
 
 import numpy as np
 
-
-def machine() -> str:
-    import torch
-    import warp as wp
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
-    gpu = f", GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""
-    return (f"{cpu}, {os.cpu_count()} cores, {mem:.0f} GiB{gpu}, Python {platform.python_version()}, "
-            f"torch {torch.__version__}, warp {wp.__version__}")
 
 
 def scene(seed: int):
@@ -112,7 +94,7 @@ def main() -> None:
     obj, table = scene(args.seed)
     rng = np.random.default_rng(args.seed)
     radii = rng.uniform(0.005, 0.012, args.spheres).astype(np.float32)
-    print(f"machine: {machine()}")
+    print(f"machine: {machine('cuda' if torch.cuda.is_available() else 'cpu')}")
     print(f"object: torus, {len(obj.faces)} faces, + table box ({len(table.faces)} faces); "
           f"S = {args.spheres} spheres; query radius 50 mm; forward + backward\n")
     print("times: best (median) of the repeated calls; the rates use the best (shared machines are noisy)\n")

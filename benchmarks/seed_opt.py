@@ -15,28 +15,16 @@ sphere against the object and the table).
 
 from __future__ import annotations
 
+from dexdata.machine import describe as machine
+
 import argparse
-import os
 import pickle
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-
-def machine(device: str) -> str:
-    cpu = platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    gpu = f", GPU {torch.cuda.get_device_name()}" if device.startswith("cuda") else ""
-    return f"{cpu}, {os.cpu_count()} cores{gpu}, torch {torch.__version__}"
 
 
 def prepare(args) -> None:

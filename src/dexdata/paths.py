@@ -1,6 +1,6 @@
 """Path templates of everything the DAG writes, relative to the configured work folder.
 
-The templates use ``{name}`` placeholders, which are both Python format fields and Snakemake
+The templates use ``{name}`` fields, which are both Python format fields and Snakemake
 wildcards, so rules and library code share one definition (LeRobot-style).
 """
 

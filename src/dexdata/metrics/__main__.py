@@ -24,8 +24,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import pyarrow.parquet as pq
-
     from dexdata.config import load_config, resolve_path
     from dexdata.io import write_parquet
     from dexdata.metrics.evaluate import evaluate_grasps, format_summary, summary_json, with_metrics
