@@ -36,10 +36,10 @@ import math
 from pathlib import Path
 
 import numpy as np
-from lxml import etree
 
 from dexdata.errors import HandDescriptionError
 from dexdata.hands.model import (
+    read_description_root,
     Geom,
     HandModel,
     Joint,
@@ -374,14 +374,7 @@ def parse_mjcf(path: str | Path, name: str | None = None) -> HandModel:
     HandDescriptionError naming the file and the body/joint/geom at fault.
     """
     path = Path(path)
-    if not path.is_file():
-        raise HandDescriptionError(path, "MJCF file not found")
-    try:
-        root = etree.parse(str(path), etree.XMLParser(remove_comments=True)).getroot()
-    except etree.XMLSyntaxError as exc:
-        raise HandDescriptionError(path, f"XML syntax error: {exc}") from None
-    if root.tag != "mujoco":
-        raise HandDescriptionError(path, f"root element is <{root.tag}>, expected <mujoco>")
+    root = read_description_root(path, "MJCF", "mujoco")
     if root.find(".//include") is not None:
         raise HandDescriptionError(path, "<include> is not supported: merge the included file first")
     ctx = _Ctx(path, root)

@@ -350,3 +350,27 @@ def link_collision_mesh(model: HandModel, link_name: str):
     if len(parts) == 1:
         return parts[0]
     return trimesh.util.concatenate(parts)
+
+
+def read_description_root(path, kind: str, root_tag: str):
+    """The root element of a hand description (``kind`` "URDF"/"MJCF", expected ``root_tag``).
+
+    Raises HandDescriptionError naming the file: missing, not XML, or the wrong root element.
+    """
+    from pathlib import Path
+
+    from lxml import etree
+
+    from dexdata.errors import HandDescriptionError
+
+    path = Path(path)
+    if not path.is_file():
+        raise HandDescriptionError(path, f"{kind} file not found")
+    try:
+        root = etree.parse(str(path), etree.XMLParser(remove_comments=True)).getroot()
+    except etree.XMLSyntaxError as exc:
+        raise HandDescriptionError(path, f"XML syntax error: {exc}") from None
+    if root.tag != root_tag:
+        raise HandDescriptionError(path, f"root element is <{root.tag}>, expected <{root_tag}>")
+    return root
+

@@ -14,10 +14,11 @@ import math
 from pathlib import Path
 
 import numpy as np
-from lxml import etree
 
 from dexdata.errors import HandDescriptionError
-from dexdata.hands.model import Geom, HandModel, Joint, Link, Mimic, make_transform, rpy_to_matrix
+from dexdata.hands.model import (
+    Geom, HandModel, Joint, Link, Mimic, make_transform, read_description_root, rpy_to_matrix,
+)
 
 
 def _floats(path: Path, text: str | None, n: int, what: str, default: tuple[float, ...] | None = None) -> np.ndarray:
@@ -196,14 +197,7 @@ def parse_urdf(path: str | Path, name: str | None = None, check_meshes: bool = T
     file names are kept as written. Raises HandDescriptionError naming the file and the joint/link.
     """
     path = Path(path)
-    if not path.is_file():
-        raise HandDescriptionError(path, "URDF file not found")
-    try:
-        root = etree.parse(str(path), etree.XMLParser(remove_comments=True)).getroot()
-    except etree.XMLSyntaxError as exc:
-        raise HandDescriptionError(path, f"XML syntax error: {exc}") from None
-    if root.tag != "robot":
-        raise HandDescriptionError(path, f"root element is <{root.tag}>, expected <robot>")
+    root = read_description_root(path, "URDF", "robot")
 
     links: dict[str, Link] = {}
     for el in root.findall("link"):
