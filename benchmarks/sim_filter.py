@@ -3,23 +3,83 @@
     # after `snakemake --cores 2 simulate` (uses the work folder's trajectories and assets)
     python benchmarks/sim_filter.py --workdir data/work --hands shadow inspire ability
 
+    # A/B against another version of the filter (e.g. `git show HEAD~1:src/dexdata/sim/filter.py`),
+    # run back to back in this process, 3 rounds (the order alternates), labels compared row by row
+    python benchmarks/sim_filter.py --baseline /tmp/filter_old.py --repeat 3
+
 One process runs one SAPIEN CPU scene at a time (PhysX CPU steps on one thread), so rollouts/s
-here are per CPU core; N cores run N shards in parallel (Snakemake jobs). Each rollout includes
-building its fresh scene (see docs/simulate.md on determinism). Lift rollouts are 64 frames + a
-0.5 s hold (308 physics steps at 100 Hz), articulation 64 frames + 0.3 s (284 steps).
+here are per CPU core; N cores run N shards in parallel (Snakemake jobs). A rate is the stage's
+own (``simulate_shard`` / ``simulate_articulation_trajectories`` summary: reading the objects,
+building the simulator, every rollout with its fresh scene), per hand and task over all shards
+and timed rounds (with ``--repeat``, the slowest and fastest round in brackets). One untimed
+warm-up pass first cooks the meshes, as the first rollouts of a Snakemake job do once. Lift
+rollouts are 64 frames + a 0.5 s hold (308 physics steps at 100 Hz; fewer when a decided lift
+stops early, see docs/simulate.md), articulation 64 frames + 0.3 s (284 steps).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib.util
+import os
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
 
 from dexdata.machine import describe as machine
+
+FILTER = "dexdata.sim.filter"
+
+
+def load_filter(path: Path):
+    """A copy of ``filter.py`` as a module (registered under another name while it loads)."""
+    name = "dexdata_sim_filter_baseline"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@contextlib.contextmanager
+def filter_module(module):
+    """The stage's ``from dexdata.sim.filter import ...`` picks ``module`` (None: the installed one)."""
+    if module is None:
+        yield
+        return
+    import dexdata.sim as package
+
+    saved = importlib.import_module(FILTER)  # the installed one, restored after
+    sys.modules[FILTER], package.filter = module, module
+    try:
+        yield
+    finally:
+        sys.modules[FILTER], package.filter = saved, saved
+
+
+def jobs(work: Path, hands: list[str]):
+    """(hand, task, shard name, rollouts, run(out_path, cfg) -> summary) for every non-empty input."""
+    from dexdata.sim import stage
+
+    out = []
+    for hand in hands:
+        hand_dir = work / "assets" / "hands" / hand
+        objects = sorted((work / "assets" / "objects").iterdir())
+        for shard in sorted((work / "trajectories" / hand).glob("*.parquet")):
+            n = pq.read_metadata(shard).num_rows
+            if n:
+                out.append((hand, "lift", shard.stem, n, lambda o, cfg, hd=hand_dir, sh=shard, ob=objects:
+                            stage.simulate_shard(hd, sh, ob, cfg["simulate"], o, sim_cfg=cfg["objects"]["sim"])))
+        arti = work / "articulation" / "trajectories" / f"{hand}.parquet"
+        if arti.is_file() and pq.read_metadata(arti).num_rows:
+            arts = sorted((work / "assets" / "articulated").iterdir())
+            out.append((hand, "articulation", "all", pq.read_metadata(arti).num_rows,
+                        lambda o, cfg, hd=hand_dir, a=arti, ob=arts: stage.simulate_articulation_trajectories(
+                            hd, a, ob, cfg["simulate"], o, sim_cfg=cfg["objects"]["sim"])))
+    return out
 
 
 def main() -> None:
@@ -27,45 +87,76 @@ def main() -> None:
     p.add_argument("--workdir", default="data/work")
     p.add_argument("--hands", nargs="+", default=["shadow", "inspire", "ability"])
     p.add_argument("--config", nargs="*", default=[])
+    p.add_argument("--baseline", type=Path, default=None, help="another filter.py to time and compare against")
+    p.add_argument("--repeat", type=int, default=1, help="timed rounds (the median round is reported)")
     args = p.parse_args()
     from dexdata.config import load_config
-    from dexdata.sim import stage
 
     cfg = load_config(*args.config)
     work = Path(args.workdir)
-    print(f"machine: {machine('cpu')}")
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for hand in args.hands:
-            hand_dir = work / "assets" / "hands" / hand
-            objects = sorted((work / "assets" / "objects").iterdir())
-            for shard in sorted((work / "trajectories" / hand).glob("*.parquet")):
-                n = pq.read_metadata(shard).num_rows
-                if not n:
-                    continue
-                t0 = time.perf_counter()
-                s = stage.simulate_shard(hand_dir, shard, objects, cfg["simulate"], Path(tmp) / "l.parquet",
-                                         sim_cfg=cfg["objects"]["sim"])
-                rows.append((hand, "lift", shard.stem, n, time.perf_counter() - t0, s["rollouts_per_s"]))
-            arti = work / "articulation" / "trajectories" / f"{hand}.parquet"
-            if arti.is_file() and pq.read_metadata(arti).num_rows:
-                t0 = time.perf_counter()
-                s = stage.simulate_articulation_trajectories(
-                    hand_dir, arti, sorted((work / "assets" / "articulated").iterdir()), cfg["simulate"],
-                    Path(tmp) / "a.parquet", sim_cfg=cfg["objects"]["sim"])
-                rows.append((hand, "articulation", "all", s["rollouts"], time.perf_counter() - t0, s["rollouts_per_s"]))
-    if not rows:
+    todo = jobs(work, args.hands)
+    if not todo:
         sys.exit(f"no trajectories under {work}: run `snakemake --cores 2 simulate` first")
-    print("\n| hand | task | shard | rollouts | wall s (incl. loading) | rollouts/s per core |")
-    print("|---|---|---|---:|---:|---:|")
-    for r in rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.1f} | {r[5]:.1f} |")
+    versions = {"new": None}
+    if args.baseline is not None:
+        versions["baseline"] = load_filter(args.baseline)
+    print(f"machine: {machine('cpu')}")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    rates: dict[tuple, list[float]] = {}  # (version, hand, task) -> rollouts/s of each round
+    labels: dict[tuple, list] = {}  # (version, hand, task, shard) -> [(success, failure_reason)]
+    with tempfile.TemporaryDirectory() as tmp:
+        for round_ in range(args.repeat + 1):  # round 0: warm-up, untimed
+            order = list(versions) if round_ % 2 else list(reversed(versions))
+            for hand, task, shard, n, run in todo:
+                for version in order:
+                    out = Path(tmp) / f"{version}.parquet"
+                    with filter_module(versions[version]):
+                        s = run(out, cfg)
+                    if round_ == 0:
+                        labels[(version, hand, task, shard)] = list(zip(
+                            *(pq.read_table(out, columns=["success", "failure_reason"]).to_pydict().values())))
+                        continue
+                    key = (version, hand, task, round_)
+                    done, secs = rates.get(key, (0, 0.0))
+                    rates[key] = (done + s["rollouts"], secs + s["wall_seconds"])
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
+    def rate(version, hands, task):
+        """(rollouts/s over every timed round, slowest round, fastest round), or None."""
+        sel = [rates[k] for k in rates if k[0] == version and k[1] in hands and k[2] == task]
+        if not sel:
+            return None
+        per_round = [sum(rates[(version, h, task, r)][0] for h in hands if (version, h, task, r) in rates)
+                     / sum(rates[(version, h, task, r)][1] for h in hands if (version, h, task, r) in rates)
+                     for r in range(1, args.repeat + 1)]
+        return sum(x[0] for x in sel) / sum(x[1] for x in sel), min(per_round), max(per_round)
+
+    def fmt(r):
+        return f"{r[0]:.1f}" if args.repeat == 1 else f"{r[0]:.1f} ({r[1]:.1f}-{r[2]:.1f})"
+
+    def differing(hand, task):
+        keys = [k for k in labels if k[0] == "new" and k[1] in hand and k[2] == task]
+        return sum(a != b for k in keys for a, b in zip(labels[k], labels[("baseline", *k[1:])]))
+
+    head = "| hand | task | rollouts | rollouts/s per core |"
+    rule = "|---|---|---:|---:|"
+    if args.baseline is not None:
+        head += " baseline rollouts/s | speed-up | labels differing |"
+        rule += "---:|---:|---:|"
+    print(f"\n{head}\n{rule}")
     for task in ("lift", "articulation"):
-        sel = [r for r in rows if r[1] == task]
-        if sel:
-            total = sum(r[3] for r in sel)
-            rate = total / sum(r[3] / r[5] for r in sel)
-            print(f"{task}: {total} rollouts, {rate:.1f} rollouts/s per core")
+        for hands in [[h] for h in args.hands] + ([args.hands] if len(args.hands) > 1 else []):
+            count = sum(n for h, t, _, n, _ in todo if h in hands and t == task)
+            new = rate("new", hands, task)
+            if new is None:
+                continue
+            row = f"| {hands[0] if len(hands) == 1 else 'all'} | {task} | {count} | {fmt(new)} |"
+            if args.baseline is not None:
+                old = rate("baseline", hands, task)
+                row += f" {fmt(old)} | {new[0] / old[0]:.2f} | {differing(hands, task)} of {count} |"
+            print(row)
+    print(f"\n{args.repeat} timed round(s): rollouts / seconds over all of them (slowest-fastest round); rates "
+          f"include reading the objects and building the simulator")
 
 
 if __name__ == "__main__":

@@ -43,6 +43,7 @@ frame; lengths in metres, angles in radians, quaternions (w, x, y, z).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,6 +95,7 @@ class RolloutParams:
     touch_distance_m: float = 0.0005  # a contact point this close (or penetrating) is a touch
     start_penetration_tol_m: float = 0.002  # deeper hand-object/table overlap at frame 0 fails
     max_object_speed_m_s: float = 10.0  # faster means the solver exploded
+    stop_when_decided: bool = True  # lift: stop once the object provably ends low, out of the hand's reach
 
     @classmethod
     def from_config(cls, cfg: dict) -> "RolloutParams":
@@ -209,10 +211,9 @@ class SimObject:
                        name: str | None = None) -> "SimObject":
         """From an asset ``coacd`` step folder (unit-radius parts, times ``scale_m``) and a pose,
         e.g. a row of ``stable_poses.parquet`` (``pos_table_m``, ``quat_wxyz_table``; the table
-        frame is the world frame here)."""
-        from dexdata.assets.steps import load_convex_parts
-
-        parts = load_convex_parts(coacd_dir)
+        frame is the world frame here). The parts are read once per process and file version
+        (a shard has many rows of one object)."""
+        parts = _convex_parts(Path(coacd_dir))
         if not parts:
             raise FileNotFoundError(f"{coacd_dir}: no part_*.obj convex parts (run the coacd step first)")
         return cls.from_pos_quat([p * float(scale_m) for p in parts], pos_world_m, quat_wxyz_world,
@@ -339,7 +340,9 @@ class RolloutObservation:
     ``touch_distance_m`` of the object at any physics step / at the last one.
     ``start_penetration_m``: deepest hand-object or hand-table overlap at the first step (0 if none).
     ``unstable``: why the state was judged exploded, or None. A rollout stops early on a start
-    penetration or an instability (``frames_run`` < the number of target frames).
+    penetration or an instability (``frames_run`` < the number of target frames), and, when the
+    caller passes ``stop_below_rise_m``, once its outcome is decided (``stopped_early`` says at
+    which frame and why; the final pose and speed are then those of the last frame run).
     """
 
     start_com_world_m: np.ndarray
@@ -357,6 +360,7 @@ class RolloutObservation:
     steps_run: int
     sim_seconds: float
     wall_seconds: float
+    stopped_early: str | None = None  # why a decided rollout stopped before its last frame (run's stop_below_rise_m)
 
 
 @dataclass
@@ -407,6 +411,135 @@ class ArticulationObservation:
         return float(self.joint_values[-1])
 
 
+_REACH_MARGIN_M = 0.02  # hand root tracking lag and motion between control frames, early-stop reach bound
+_DECIDE_SLACK_M = 0.02  # clearance of every early-stop height comparison
+
+
+def _shape_extent(shape) -> float:
+    """The farthest point [m] of a collision shape from its link's origin (inf for a shape type
+    this does not know)."""
+    pose = shape.local_pose
+    t = np.asarray(pose.p, np.float64)
+    physx = sapien.physx
+    if isinstance(shape, physx.PhysxCollisionShapeSphere):
+        return float(np.linalg.norm(t) + shape.radius)
+    if isinstance(shape, (physx.PhysxCollisionShapeCapsule, physx.PhysxCollisionShapeCylinder)):
+        return float(np.linalg.norm(t) + shape.half_length + shape.radius)
+    if isinstance(shape, physx.PhysxCollisionShapeBox):
+        return float(np.linalg.norm(t) + np.linalg.norm(np.asarray(shape.half_size, np.float64)))
+    if isinstance(shape, (physx.PhysxCollisionShapeConvexMesh, physx.PhysxCollisionShapeTriangleMesh)):
+        verts = np.asarray(shape.get_vertices(), np.float64) * np.asarray(shape.get_scale(), np.float64)
+        rot = pose.to_transformation_matrix()[:3, :3]
+        return float(np.linalg.norm(verts @ rot.T + t, axis=1).max()) if len(verts) else float(np.linalg.norm(t))
+    return float("inf")
+
+
+# -- parsed-URDF cache ----------------------------------------------------------------------------
+_CACHE_SIZE = 32  # parsed files kept per process (a hand is ~30 link builders, an object a few)
+_builders: dict[tuple, Any] = {}
+_hand_models: dict[tuple, tuple] = {}
+_parts: dict[tuple, list] = {}
+
+
+def _file_key(path: Path) -> tuple:
+    """A file's identity for the caches: resolved path, modification time and size."""
+    st = path.stat()
+    return str(path.resolve()), st.st_mtime_ns, st.st_size
+
+
+def _remember(cache: dict, key: tuple, value):
+    if len(cache) >= _CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    cache[key] = value
+    return value
+
+
+def _build_urdf(scene: sapien.Scene, urdf: Path, fix_root_link: bool, material: tuple[float, float, float] | None):
+    """Build ``urdf`` into ``scene`` as SAPIEN's ``URDFLoader.load`` does (one articulation), from
+    an articulation builder parsed once per file version, root fixing and material.
+
+    Parsing (SAPIEN's Python URDF reader) is most of a load (7.5 of 8.8 ms for the Shadow hand);
+    a builder builds the same entities, shapes and joints into any scene, so the scene is as
+    fresh as one from a new loader (the A/B of docs/simulate.md: field-for-field identical
+    rollouts). Returns the ``PhysxArticulation``, or None when the file has no articulation."""
+    key = (_file_key(urdf), bool(fix_root_link), None if material is None else tuple(map(float, material)))
+    builder = _builders.get(key)
+    if builder is None:
+        loader = scene.create_urdf_loader()
+        loader.fix_root_link = bool(fix_root_link)
+        if material is not None:
+            loader.set_material(*material)
+        articulations, actors, _cameras = loader.parse(str(urdf))
+        if len(articulations) > 1 or actors:
+            raise Exception("URDF contains multiple objects, call load_multiple instead")  # as URDFLoader.load
+        if not articulations:
+            return None
+        builder = _remember(_builders, key, articulations[0])
+    builder.set_scene(scene)
+    try:
+        return builder.build()
+    finally:
+        builder.scene = None  # the cache does not keep the scene alive
+
+
+class _CachingUrdfScene:
+    """The scene as :func:`dexdata.assets.articulated.load_articulated` sees it: its
+    ``create_urdf_loader()`` gives a loader whose ``load`` uses :func:`_build_urdf`; everything
+    else is the scene's."""
+
+    def __init__(self, scene: sapien.Scene):
+        self._scene = scene
+
+    def create_urdf_loader(self) -> "_CachingUrdfLoader":
+        return _CachingUrdfLoader(self._scene)
+
+    def __getattr__(self, name):
+        return getattr(self._scene, name)
+
+
+class _CachingUrdfLoader:
+    """The part of ``sapien.URDFLoader`` that ``load_articulated`` uses: ``fix_root_link``,
+    ``set_material`` and ``load`` (one articulation)."""
+
+    def __init__(self, scene: sapien.Scene):
+        self.scene = scene
+        self.fix_root_link = True  # URDFLoader's defaults
+        self.material: tuple[float, float, float] | None = None
+
+    def set_material(self, static_friction: float, dynamic_friction: float, restitution: float) -> None:
+        self.material = (float(static_friction), float(dynamic_friction), float(restitution))
+
+    def load(self, urdf_file: str):
+        return _build_urdf(self.scene, Path(urdf_file), self.fix_root_link, self.material)
+
+
+def _convex_parts(coacd_dir: Path) -> list[np.ndarray]:
+    """``dexdata.assets.steps.load_convex_parts`` of a folder, read once per version of its part files."""
+    from dexdata.assets.steps import load_convex_parts
+
+    files = sorted(coacd_dir.glob("part_*.obj"))
+    key = tuple(_file_key(f) for f in files)
+    parts = _parts.get(key) if files else None
+    if parts is None:
+        parts = load_convex_parts(coacd_dir)
+        if files:
+            _remember(_parts, key, parts)
+    return list(parts)
+
+
+def _hand_model(model_dir: Path, urdf: Path):
+    """(spec, model, float64 kinematics) of a hand_model folder, loaded once per file version."""
+    from dexdata.hands.build import MODEL_JSON, load_model_dir
+    from dexdata.hands.kinematics import HandKinematics
+
+    key = (_file_key(model_dir / MODEL_JSON), _file_key(urdf))
+    cached = _hand_models.get(key)
+    if cached is None:
+        spec, model, _ = load_model_dir(model_dir)
+        cached = _remember(_hand_models, key, (spec, model, HandKinematics(model, dtype=torch.float64)))
+    return cached
+
+
 class TrajectorySimulator:
     """A floating hand, a table and one object, in a fresh CPU scene for every rollout.
 
@@ -415,18 +548,17 @@ class TrajectorySimulator:
         params: rollout constants. sim: simulator parameters (timestep, solver iterations).
 
     Rollouts do not depend on each other (same inputs, same result, whatever ran before): every
-    rollout runs in a new PhysX scene (table, hand, object; about 9 ms, the hand's meshes stay in
-    SAPIEN's cache), while the parsed hand, its kinematics and the joint mapping are made once per
-    instance. A used scene is not reset instead, because PhysX keeps state that teleporting bodies
-    does not clear (contact pairs are re-created in an order that depends on the earlier
-    rollouts): the same lift after another rollout in the same scene ended up to 3.4 mm away.
-    The object is a rigid :class:`SimObject` or an :class:`ArticulatedSimObject` (:meth:`run`
-    returns the matching observation).
+    rollout runs in a new PhysX scene (table, hand, object; about 1 ms: the hand's meshes stay in
+    SAPIEN's cache and its URDF is parsed once per process and file version, :func:`_build_urdf`),
+    while the kinematics and the joint mapping are made once per instance. A used scene is not
+    reset instead, because PhysX keeps state that teleporting bodies does not clear (contact pairs
+    are re-created in an order that depends on the earlier rollouts): the same lift after another
+    rollout in the same scene ended up to 3.4 mm away. The object is a rigid :class:`SimObject` or an
+    :class:`ArticulatedSimObject` (:meth:`run` returns the matching observation).
     """
 
     def __init__(self, model_dir: str | Path, params: RolloutParams | None = None, sim: SimParams | None = None):
-        from dexdata.hands.build import SIM_FLOATING_URDF, load_model_dir
-        from dexdata.hands.kinematics import HandKinematics
+        from dexdata.hands.build import SIM_FLOATING_URDF
 
         self.params = params or RolloutParams()
         self.sim = sim or SimParams()
@@ -436,13 +568,13 @@ class TrajectorySimulator:
             raise FileNotFoundError(f"{self.urdf}: the floating hand's simulation URDF is missing "
                                     f"(build the hand_model step first)")
         self.steps_per_frame = self._steps_per_frame()
-        self.spec, self.model, _ = load_model_dir(model_dir)
-        self.kin = HandKinematics(self.model, dtype=torch.float64)
+        self.spec, self.model, self.kin = _hand_model(model_dir, self.urdf)
         p = self.params
         self.material = sapien.physx.PhysxMaterial(p.friction, p.friction, 0.0)
         self._sapien_to_full: np.ndarray | None = None
         self._base_pose = np.eye(4)  # the floating base's pose for the next rollout
         self._build_scene()
+        self.hand_reach_m = self._hand_reach()
         self.finger_of = self._finger_chains()
         self.finger_links = set(self.finger_of)  # the links of dexdata.hands.build.finger_links
 
@@ -454,10 +586,7 @@ class TrajectorySimulator:
         p = self.params
         self.scene = make_scene(self.sim)
         self.table = add_table(self.scene, self.material)
-        loader = self.scene.create_urdf_loader()
-        loader.fix_root_link = True
-        loader.set_material(p.friction, p.friction, 0.0)
-        self.robot = loader.load(str(self.urdf))
+        self.robot = _build_urdf(self.scene, self.urdf, True, (p.friction, p.friction, 0.0))
         if self.robot is None:
             raise ValueError(f"{self.urdf}: SAPIEN could not load the URDF")
         self.links = list(self.robot.links)  # keep the wrappers alive
@@ -467,6 +596,12 @@ class TrajectorySimulator:
             raise ValueError(f"{self.urdf}: a link is named {OBJECT_ENTITY!r} or {TABLE_ENTITY!r} or starts with "
                              f"{OBJECT_LINK_PREFIX!r}, which the filter's scene uses")
         self.hand_entities = frozenset(link.entity.name for link in self.links)
+        # contact bodies -> names, by component (pybind11 hands back the same wrapper for a live
+        # component, so a dict lookup replaces two entity-name reads per contact pair)
+        self._hand_link_of = {link: link.entity.name for link in self.links}
+        table = self.table.find_component_by_type(sapien.physx.PhysxRigidStaticComponent)
+        self._body_name = {table: TABLE_ENTITY}
+        self._table_half_xy = np.asarray(table.collision_shapes[0].half_size, np.float64)[:2]  # centred at x = y = 0
         for link in self.links:
             link.disable_gravity = True
             if not p.hand_self_collision:
@@ -478,6 +613,7 @@ class TrajectorySimulator:
         if names[:ROOT_DOF] != list(FLOATING_JOINT_NAMES):
             raise ValueError(f"{self.urdf}: the first active joints are {names[:ROOT_DOF]}, expected the "
                              f"floating root joints {list(FLOATING_JOINT_NAMES)}")
+        self._root_link = self.joints[ROOT_DOF - 1].child_link  # the hand's root link
         col = {n: i for i, n in enumerate(self.kin.joint_names)}
         missing = [n for n in names[ROOT_DOF:] if n not in col]
         if missing:
@@ -539,6 +675,7 @@ class TrajectorySimulator:
         self.object = add_convex_object(self.scene, [np.asarray(v, np.float64) for v in obj.parts_obj_m],
                                         self.material, self.params.object_mass_kg, pose_from_matrix(obj.pose_world),
                                         name=OBJECT_ENTITY)
+        self._body_name[self.object] = OBJECT_ENTITY
         self.object.linear_velocity = np.zeros(3, np.float32)
         self.object.angular_velocity = np.zeros(3, np.float32)
         self.robot.set_qpos(qpos.astype(np.float32))
@@ -555,12 +692,13 @@ class TrajectorySimulator:
         self._scene_used = True
         self.robot.set_root_pose(pose_from_matrix(self._base_pose))
         inter = meta["interactable"]
-        art, _ = load_articulated(self.scene, obj.folder, pose_from_matrix(np.asarray(obj.pose_world, np.float64)),
-                                  material=self.material)
+        art, _ = load_articulated(_CachingUrdfScene(self.scene), obj.folder,
+                                  pose_from_matrix(np.asarray(obj.pose_world, np.float64)), material=self.material)
         self.articulation = art
         self.art_links = list(art.links)  # keep the wrappers alive
         for link in self.art_links:
             link.entity.name = OBJECT_LINK_PREFIX + link.name
+            self._body_name[link] = link.entity.name
         names = [j.name for j in art.get_active_joints()]
         self._art_joint_index = names.index(inter["joint"])
         self._moving_entity = OBJECT_LINK_PREFIX + inter["link"]
@@ -578,36 +716,139 @@ class TrajectorySimulator:
     def _joint_value(self) -> float:
         return float(np.asarray(self.articulation.get_qpos(), np.float64)[self._art_joint_index])
 
-    def _drive_to(self, q: np.ndarray) -> None:
+    def _drive_to(self, q: Sequence[float]) -> None:
+        """Set every active joint's drive target (``q``: SAPIEN's active-joint order)."""
         for j, t in zip(self.joints, q):
-            j.set_drive_target(float(t))
+            j.set_drive_target(t)
 
     def _com_world(self) -> np.ndarray:
         pose = self.object.entity_pose * self.object.cmass_local_pose
         return np.asarray(pose.p, dtype=np.float64)
 
+    def _hand_reach(self) -> float:
+        """An upper bound [m] on the distance from the hand's root link origin (the child of
+        ``floating_rz_joint``) to any point of its collision shapes, in every joint configuration:
+        down each chain the joint offsets add up (``|pose_in_parent| + |pose_in_child|``, plus the
+        travel of a prismatic joint; triangle inequality), then the link's farthest shape point.
+        inf when a shape type is not handled or a link above the root has shapes."""
+        root = self._root_link
+        reach = {root.name: 0.0}
+        bound = 0.0
+        for link in self.links:  # parents come before their children
+            if link.name not in reach:
+                parent = link.parent
+                if parent is None or parent.name not in reach:  # the base and the floating dummies
+                    if link.collision_shapes:
+                        return float("inf")
+                    continue
+                j = link.joint
+                d = reach[parent.name] + float(np.linalg.norm(j.pose_in_parent.p) + np.linalg.norm(j.pose_in_child.p))
+                if j.type == "prismatic":
+                    d += float(np.abs(np.asarray(j.limit, np.float64)).max())
+                reach[link.name] = d
+            for shape in link.collision_shapes:
+                bound = max(bound, reach[link.name] + _shape_extent(shape))
+        return bound
+
+    def _lift_decided(self, f: int, frames: int, com0_z: float, rise_m: float, root_z_later: float,
+                      object_radius_m: float) -> str | None:
+        """Why the rest of a rigid-object rollout cannot change its verdict after frame ``f``, or
+        None. All of:
+
+        * the hand cannot touch the object again: its lowest point, bounded by the root's height
+          (now, and the lowest root target of the frames left, ``root_z_later``) minus
+          :attr:`hand_reach_m` and ``_REACH_MARGIN_M`` (tracking lag, motion between targets), stays
+          above the highest the object's top can get: the centre of mass with all its kinetic
+          energy turned into height, plus the object's radius about it (``object_radius_m``);
+        * that centre-of-mass height is below ``com0_z + rise_m`` (the caller's verdict needs the
+          object that high at the end; with no hand, only gravity and the table act on it);
+        * the object cannot become unstable: with all of its energy above the table top as speed
+          it stays below ``max_object_speed_m_s``, and it cannot leave the table early enough to
+          fall to that speed before the end (straight down from its bound speed, ``t_fall``).
+
+        ``_DECIDE_SLACK_M`` keeps every comparison clear of the solver's small energy errors
+        (penetration recovery). Then the last step has no touch, no later step can have one, the
+        centre of mass ends below the needed rise and the object's state stays finite (and so does
+        the hand's, driven in free space): the verdict of the full rollout is the verdict now."""
+        g = float(np.linalg.norm(self.scene.physx_system.config.gravity))
+        hand_low = min(float(self._root_link.entity_pose.p[2]), root_z_later) - self.hand_reach_m - _REACH_MARGIN_M
+        body = self.object
+        pose = body.entity_pose * body.cmass_local_pose
+        com = np.asarray(pose.p, np.float64)
+        v = np.asarray(body.linear_velocity, np.float64)
+        w_body = pose.to_transformation_matrix()[:3, :3].T @ np.asarray(body.angular_velocity, np.float64)
+        inertia = np.asarray(body.inertia, np.float64)  # principal moments, cmass frame
+        ke_per_kg = 0.5 * float(v @ v) + 0.5 * float(inertia @ (w_body * w_body)) / body.mass
+        if not (np.all(np.isfinite(com)) and np.isfinite(ke_per_kg) and g > 0):
+            return None
+        com_max_z = com[2] + ke_per_kg / g
+        if com_max_z + _DECIDE_SLACK_M >= com0_z + rise_m:
+            return None
+        if hand_low <= com_max_z + object_radius_m + _DECIDE_SLACK_M:
+            return None
+        v2 = 2.0 * ke_per_kg + 2.0 * g * max(com[2], 0.0)  # speed squared with every joule above z = 0
+        v_max = self.params.max_object_speed_m_s
+        if v2 >= v_max * v_max:
+            return None
+        t_left = (frames - 1 - f) * self.steps_per_frame * self.sim.timestep_s
+        t_fall = (v_max - math.sqrt(v2)) / g  # the shortest fall off the table that reaches v_max
+        if t_left >= t_fall and np.any(np.abs(com[:2]) + object_radius_m + np.sqrt(v2) * t_left >= self._table_half_xy):
+            return None
+        return (f"decided: the object cannot rise {rise_m:g} m and the hand cannot reach it "
+                f"(frames {f + 1}-{frames - 1} not run)")
+
     # -- contacts -------------------------------------------------------------------------------
-    def _hand_separations(self) -> dict[str, dict[str, float]]:
+    def _hand_separations(self, with_table: bool = True, known: Mapping[str, set[str]] | None = None,
+                          known_other: set[str] | None = None) -> dict[str, dict[str, float]]:
         """Per body the hand has contacts with (entity name: the rigid object, an object link, the
-        table), per hand link, the smallest separation [m], last step."""
+        table), per hand link, the smallest separation [m], last step. ``with_table=False`` leaves
+        the hand-table pairs out (only the first step's penetration check needs them).
+
+        ``known`` (body -> hand links; ``known_other`` for the bodies it does not name) leaves out
+        the pairs of links already known to have touched that body: a step after the first only
+        adds touches to a union, so those links' separations change nothing and their contact
+        points need not be read (most of the points once the hand holds the object)."""
         out: dict[str, dict[str, float]] = {}
-        hand = self.hand_entities
-        for c in self.scene.get_contacts():
-            if not c.points:
+        hand, names = self._hand_link_of, self._body_name
+        for c in self.scene.physx_system.get_contacts():
+            b0, b1 = c.bodies
+            a = hand.get(b0)
+            if a is None:
+                a, other = hand.get(b1), b0
+                if a is None:
+                    continue
+            elif b1 in hand:
                 continue
-            a, b = c.bodies[0].entity.name, c.bodies[1].entity.name
-            if a not in hand:
-                a, b = b, a
-            if a not in hand or b in hand:
+            else:
+                other = b1
+            body = names.get(other)
+            if body is None:
+                body = other.entity.name
+            if not with_table and body == TABLE_ENTITY:
                 continue
-            sep = min(float(pt.separation) for pt in c.points)
-            into = out.setdefault(b, {})
-            into[a] = min(sep, into.get(a, np.inf))
+            if known is not None:
+                skip = known.get(body, known_other)
+                if skip is not None and a in skip:
+                    continue
+            points = c.points
+            if not points:
+                continue
+            sep = min(pt.separation for pt in points)
+            into = out.get(body)
+            if into is None:
+                out[body] = {a: sep}
+            else:
+                into[a] = min(sep, into.get(a, np.inf))
         return out
 
-    def _hand_contacts(self) -> tuple[dict[str, float], dict[str, float]]:
+    def _touching(self, body: str) -> set[str]:
+        """Hand links within ``touch_distance_m`` of ``body`` (an entity name) in the last step."""
+        touch = self.params.touch_distance_m
+        return {n for n, s in self._hand_separations(False).get(body, {}).items() if s <= touch}
+
+    def _hand_contacts(self, with_table: bool = True) -> tuple[dict[str, float], dict[str, float]]:
         """Per hand link, the smallest separation [m] to the object and to the table, last step."""
-        seps = self._hand_separations()
+        seps = self._hand_separations(with_table)
         return seps.get(OBJECT_ENTITY, {}), seps.get(TABLE_ENTITY, {})
 
     # -- rollout --------------------------------------------------------------------------------
@@ -621,10 +862,17 @@ class TrajectorySimulator:
 
     def run(self, targets: np.ndarray, obj: "SimObject | ArticulatedSimObject",
             key_frame: int | None = None, base_pose_world: np.ndarray | None = None,
-            ) -> "RolloutObservation | ArticulationObservation":
+            stop_below_rise_m: float | None = None) -> "RolloutObservation | ArticulationObservation":
         """Drive the hand through ``targets`` (F, 6 + A) (one row per control frame, row 0 also the
         initial state) with ``obj`` at its start pose; see :class:`RolloutObservation` (a rigid
-        object) or :class:`ArticulationObservation` (an articulated one, :meth:`run_articulated`)."""
+        object) or :class:`ArticulationObservation` (an articulated one, :meth:`run_articulated`).
+
+        ``stop_below_rise_m`` (rigid objects): the rise of the object's centre of mass [m] that the
+        caller's verdict needs at the end (the lift task: ``lift_height_m - lift_tolerance_m``).
+        Given, the rollout stops after a frame at which the object provably ends lower and the
+        hand can no longer touch it (:meth:`_lift_decided`); every observation field a verdict
+        reads is then what the full rollout would give, except the final pose and speed (those of
+        the last frame run)."""
         if isinstance(obj, ArticulatedSimObject):
             return self.run_articulated(targets, obj, key_frame, base_pose_world)
         self._base_pose = _base_pose(base_pose_world)
@@ -633,34 +881,59 @@ class TrajectorySimulator:
         targets = self._check_targets(targets)
         q = self.joint_targets(targets)
         self._reset(q[0], obj)
+        rows = q.tolist()
+        touch = self.params.touch_distance_m
         com0 = self._com_world()
+        n_frames = len(q)
+        if stop_below_rise_m is not None and n_frames > 1 and np.isfinite(self.hand_reach_m):
+            base = self._base_pose
+            root_z = targets[:, :3] @ base[2, :3] + base[2, 3]  # the root targets' world heights
+            root_z_later = np.append(np.minimum.accumulate(root_z[::-1])[::-1][1:], np.inf)  # after each frame
+            com_obj = np.asarray(self.object.cmass_local_pose.p, np.float64)
+            radius = max(float(np.linalg.norm(np.asarray(v, np.float64) - com_obj, axis=1).max())
+                         for v in obj.parts_obj_m)
+            # a hand that cannot clear the table top cannot clear the object either: no check needed
+            check = root_z_later - self.hand_reach_m - _REACH_MARGIN_M > 0.0
+        else:
+            check = np.zeros(n_frames, bool)
+        stopped = None
         touched: set[str] = set()
-        final: set[str] = set()
         start_pen, start_links = 0.0, []
         key_com, max_speed, unstable = None, 0.0, None
         steps = frames_run = 0
-        for f in range(len(q)):
-            self._drive_to(q[f])
+        step = self.scene.physx_system.step
+        for f in range(n_frames):
+            self._drive_to(rows[f])
             for _ in range(self.steps_per_frame):
-                self.scene.step()
+                step()
                 steps += 1
-                obj_sep, table_sep = self._hand_contacts()
-                final = {n for n, s in obj_sep.items() if s <= self.params.touch_distance_m}
-                touched |= final
-                if steps == 1:
+                if steps == 1:  # contacts of the initial state: the penetration check, the first touches
+                    obj_sep, table_sep = self._hand_contacts()
+                    touched.update(n for n, s in obj_sep.items() if s <= touch)
                     start_pen, start_links = self._start_penetration(obj_sep, table_sep)
                     if start_links:
                         break
+                else:  # only new touches change the union (the last step's touches are read below)
+                    seps = self._hand_separations(False, {OBJECT_ENTITY: touched}).get(OBJECT_ENTITY)
+                    if seps:
+                        touched.update(n for n, s in seps.items() if s <= touch)
             frames_run = f + 1
             if start_links:
                 break
             unstable, speed = self._instability()
-            max_speed = max(max_speed, speed) if np.isfinite(speed) else max_speed
+            max_speed = max(max_speed, speed) if math.isfinite(speed) else max_speed
             if unstable is not None:
                 unstable = f"frame {f}: {unstable}"
                 break
             if f == key_frame:
                 key_com = self._com_world()
+            if check[f] and not self._touching(OBJECT_ENTITY):
+                stopped = self._lift_decided(f, n_frames, float(com0[2]), float(stop_below_rise_m),
+                                             float(root_z_later[f]), radius)
+                if stopped is not None:
+                    stopped = f"frame {f}: {stopped}"
+                    break
+        final = self._touching(OBJECT_ENTITY)  # in the last step run: no step since
         pose = self.object.entity_pose
         quat = np.asarray(pose.q, np.float64)
         return RolloutObservation(
@@ -670,7 +943,7 @@ class TrajectorySimulator:
             key_frame_com_world_m=key_com, start_penetration_m=start_pen,
             start_penetrating_links=start_links, touched_links=sorted(touched), final_contact_links=sorted(final),
             max_object_speed_m_s=float(max_speed), unstable=unstable, frames_run=frames_run, steps_run=steps,
-            sim_seconds=steps * self.sim.timestep_s, wall_seconds=time.perf_counter() - t0,
+            sim_seconds=steps * self.sim.timestep_s, wall_seconds=time.perf_counter() - t0, stopped_early=stopped,
         )
 
     def run_articulated(self, targets: np.ndarray, obj: ArticulatedSimObject,
@@ -686,26 +959,28 @@ class TrajectorySimulator:
         targets = self._check_targets(targets)
         q = self.joint_targets(targets)
         self._reset_articulated(q[0], obj, meta)
+        rows = q.tolist()
         moving, touch = self._moving_entity, self.params.touch_distance_m
         values = [self._joint_value()]
         touched: set[str] = set()
-        final: set[str] = set()
         other: set[str] = set()
         start_pen, start_links = 0.0, []
         key_value, max_speed, unstable = None, 0.0, None
         steps = frames_run = 0
+        step = self.scene.physx_system.step
         for f in range(len(q)):
-            self._drive_to(q[f])
+            self._drive_to(rows[f])
             for _ in range(self.steps_per_frame):
-                self.scene.step()
+                step()
                 steps += 1
-                seps = self._hand_separations()
-                final = {n for n, s in seps.get(moving, {}).items() if s <= touch}
-                touched |= final
-                for body, sep in seps.items():
-                    if body != moving and body.startswith(OBJECT_LINK_PREFIX):
-                        other |= {n for n, s in sep.items() if s <= touch}
-                if steps == 1:
+                first = steps == 1  # contacts of the initial state: the penetration check too
+                seps = self._hand_separations() if first else self._hand_separations(False, {moving: touched}, other)
+                for body, sep in seps.items():  # only new touches change the unions
+                    if body == moving:
+                        touched.update(n for n, s in sep.items() if s <= touch)
+                    elif body.startswith(OBJECT_LINK_PREFIX):
+                        other.update(n for n, s in sep.items() if s <= touch)
+                if first:
                     start_pen, start_links = self._deepest_overlap(list(seps.values()))
                     if start_links:
                         break
@@ -714,12 +989,13 @@ class TrajectorySimulator:
                 break
             values.append(self._joint_value())
             unstable, speed = self._articulation_instability()
-            max_speed = max(max_speed, speed) if np.isfinite(speed) else max_speed
+            max_speed = max(max_speed, speed) if math.isfinite(speed) else max_speed
             if unstable is not None:
                 unstable = f"frame {f}: {unstable}"
                 break
             if f == key_frame:
                 key_value = values[-1]
+        final = self._touching(moving)  # in the last step run: no step since
         return ArticulationObservation(
             object_name=obj.label, moving_link=str(inter["link"]), joint_name=str(inter["joint"]),
             joint_type=str(inter["type"]), opening_sign=int(inter["opening_sign"]), closed=float(inter["closed"]),
@@ -763,12 +1039,12 @@ class TrajectorySimulator:
 
     def _instability(self) -> tuple[str | None, float]:
         """(why the state is exploded or None, the object's speed [m/s])."""
-        qpos = np.asarray(self.robot.get_qpos(), np.float64)
+        isfinite = np.isfinite
         pose = self.object.entity_pose
-        vel = np.asarray(self.object.linear_velocity, np.float64)
-        speed = float(np.linalg.norm(vel))
-        if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(pose.p)) and np.all(np.isfinite(pose.q))
-                and np.isfinite(speed)):
+        vel = np.asarray(self.object.get_linear_velocity(), np.float64)
+        speed = math.sqrt(float(vel @ vel))  # = np.linalg.norm(vel), bit for bit
+        if not (isfinite(self.robot.get_qpos()).all() and isfinite(pose.p).all() and isfinite(pose.q).all()
+                and math.isfinite(speed)):
             return "non-finite hand or object state", speed
         if speed > self.params.max_object_speed_m_s:
             return f"object speed {speed:.1f} m/s > {self.params.max_object_speed_m_s:g} m/s", speed
@@ -848,7 +1124,7 @@ def lift_result(obs: RolloutObservation, traj: Trajectory, params: LiftParams,
     if reason == "penetration_at_start":
         detail = f"{obs.start_penetration_m * 1e3:.1f} mm, links {obs.start_penetrating_links}"
     else:
-        detail = obs.unstable or ""
+        detail = obs.unstable or obs.stopped_early or ""
     return LiftResult(
         success=success, failure_reason=reason,
         lift_height_m=float(obs.final_com_world_m[2] - obs.start_com_world_m[2]),
@@ -868,7 +1144,9 @@ def rollout_lift(simulator: TrajectorySimulator, trajectory: Trajectory | Mappin
     traj = Trajectory.coerce(trajectory)
     frames = check_trajectory(traj, simulator.num_actuated, simulator.spec.name, label)
     targets = lift_targets(frames, params, simulator.params.control_hz)
-    obs = simulator.run(targets, obj, key_frame=int(traj.key_frame), base_pose_world=traj.base_pose_world)
+    rise = params.lift_height_m - params.lift_tolerance_m if simulator.params.stop_when_decided else None
+    obs = simulator.run(targets, obj, key_frame=int(traj.key_frame), base_pose_world=traj.base_pose_world,
+                        stop_below_rise_m=rise)
     return lift_result(obs, traj, params, simulator.finger_of)
 
 

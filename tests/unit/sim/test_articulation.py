@@ -338,6 +338,23 @@ def test_rollouts_are_deterministic_and_independent_of_history(simulator, hand, 
     assert _fields(rollout_articulation(simulator, lift, lid)) == _fields(rollout_articulation(simulator, lift, lid))
 
 
+def test_object_urdf_parsed_once_rolls_out_as_a_fresh_parse(simulator, hand, folders, tmp_path):
+    """An articulated object's URDF is parsed once per file version (its articulation builder is
+    reused for every rollout's scene): a copy of the folder, parsed anew, gives the same rollout."""
+    from dexdata.sim import filter as sim_filter
+
+    drawer = placed(folders, DRAWER)
+    pull = scripted_opening(hand, drawer, DRAWER)
+    cached = rollout_articulation(simulator, pull, drawer)
+    copy = tmp_path / "drawer-copy"
+    shutil.copytree(folders["drawer"], copy)
+    moved = ArticulatedSimObject(copy, drawer.pose_world, name=drawer.label)
+    parsed = rollout_articulation(simulator, pull, moved)
+    key = sim_filter._file_key(copy / "mobility.urdf")
+    assert sum(k[0] == key for k in sim_filter._builders) == 1  # parsed on first use, then cached
+    assert _fields(parsed) == _fields(cached) == _fields(rollout_articulation(simulator, pull, moved))
+
+
 def test_simulate_articulation_batch_and_table(hand, folders):
     drawer, lid = placed(folders, DRAWER), placed(folders, LID)
     release = scripted_opening(hand, drawer, DRAWER, release=True)

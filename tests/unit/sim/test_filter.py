@@ -98,6 +98,12 @@ def simulator(hand) -> TrajectorySimulator:
     return TrajectorySimulator(hand.model_dir)
 
 
+@pytest.fixture(scope="module")
+def full_simulator(hand) -> TrajectorySimulator:
+    """Every rollout runs to its last frame (no early stop of a decided lift)."""
+    return TrajectorySimulator(hand.model_dir, RolloutParams(stop_when_decided=False))
+
+
 def _fields(result) -> dict:
     out = dataclasses.asdict(result)
     out.pop("wall_seconds")
@@ -138,6 +144,77 @@ def test_hand_opening_during_the_lift_drops(simulator, hand):
     r = rollout_lift(simulator, scripted_lift(hand, obj, open_at_lift_frame=16), obj)
     assert not r.success and r.failure_reason == "dropped", r
     assert r.touched_fingers and r.lift_height_m < 0.1
+    # decided once the hand has risen out of reach of the fallen cylinder: the rest is not run
+    assert r.detail.startswith("frame ") and "decided" in r.detail and r.sim_seconds < 0.8 * 77 * 4 * 0.01
+
+
+# -- early stop of a decided lift ---------------------------------------------------------------
+EARLY_STOP_CASES = {
+    "success": dict(),
+    "opened at lift frame 0": dict(open_at_lift_frame=0),
+    "opened at lift frame 8": dict(open_at_lift_frame=8),
+    "opened at lift frame 16": dict(open_at_lift_frame=16),
+    "open hand away": dict(standoff_m=0.12, close=False),
+}
+
+
+@pytest.mark.parametrize("case", list(EARLY_STOP_CASES))
+def test_early_stop_gives_the_full_rollouts_label(simulator, full_simulator, hand, case):
+    obj = cylinder()
+    traj = scripted_lift(hand, obj, **EARLY_STOP_CASES[case])
+    early, full = rollout_lift(simulator, traj, obj), rollout_lift(full_simulator, traj, obj)
+    assert full.sim_seconds == pytest.approx(77 * 4 * 0.01) and "decided" not in full.detail
+    assert (early.success, early.failure_reason) == (full.success, full.failure_reason)
+    # what the verdict reads: no touch after the stop, none in the final step, lifted too little
+    assert early.touched_fingers == full.touched_fingers and early.contact_links == full.contact_links
+    assert early.start_penetration_m == full.start_penetration_m
+    assert early.key_frame_object_shift_m == full.key_frame_object_shift_m
+    if case == "success":
+        assert early.success and _fields(early) == _fields(full)  # never decided early: the same rollout
+        return
+    assert early.failure_reason == ("never_touched" if case == "open hand away" else "dropped")
+    assert early.contact_links == [] and early.lift_height_m < 0.35 and full.lift_height_m < 0.35
+    assert early.sim_seconds < full.sim_seconds and "decided: the object cannot rise 0.35 m" in early.detail
+    assert early.max_object_speed_m_s <= full.max_object_speed_m_s + 1e-12
+    # the detail names the last frame run
+    assert early.detail.split(":")[0] == f"frame {round(early.sim_seconds / 0.04) - 1}"
+
+
+def test_early_stop_needs_the_hand_out_of_reach(simulator, hand):
+    """The hand that let go stays above the cylinder's top only from the late lift on: no stop
+    while the hand's bound (root height minus hand_reach_m minus the margin) is below it."""
+    obj = cylinder()
+    traj = scripted_lift(hand, obj, open_at_lift_frame=0)
+    r = rollout_lift(simulator, traj, obj)
+    stop = int(r.detail.split(":")[0].split()[1])
+    root_z = traj.frames[:, 2].astype(np.float64)
+    later = root_z[stop + 1:].min()
+    assert later - simulator.hand_reach_m - 0.02 > CYLINDER_HEIGHT_M  # above the top when it stopped ...
+    assert root_z[31] - simulator.hand_reach_m < CYLINDER_HEIGHT_M  # ... not at the key frame
+    assert 0.15 < simulator.hand_reach_m < 0.25  # the Inspire hand is about 0.2 m long
+
+
+def test_hand_reach_bounds_every_configuration(hand):
+    """hand_reach_m is at least the distance of every collision-shape point from the root link
+    origin, in random joint configurations within the limits (real SAPIEN poses)."""
+    import sapien
+
+    sim = TrajectorySimulator(hand.model_dir)
+    lo, hi = np.asarray(sim.robot.get_qlimits(), np.float64).T
+    lo[:6], hi[:6] = -1.0, 1.0  # the floating root: any pose
+    rng = np.random.default_rng(0)
+    farthest = 0.0
+    for _ in range(30):
+        sim.robot.set_qpos(rng.uniform(lo, hi).astype(np.float32))
+        root = sim._root_link.entity_pose
+        for link in sim.links:
+            for shape in link.collision_shapes:
+                assert isinstance(shape, sapien.physx.PhysxCollisionShapeConvexMesh)  # the Inspire hand's
+                m = (link.entity_pose * shape.local_pose).to_transformation_matrix()
+                pts = (np.asarray(shape.get_vertices(), np.float64) * shape.get_scale()) @ m[:3, :3].T + m[:3, 3]
+                farthest = max(farthest, float(np.linalg.norm(pts - root.p, axis=1).max()))
+    assert farthest <= sim.hand_reach_m
+    assert farthest > 0.7 * sim.hand_reach_m  # and not loose by much
 
 
 def test_open_hand_away_from_the_object_never_touches(simulator, hand):
@@ -168,13 +245,48 @@ def test_object_speed_limit_labels_unstable(hand):
 def test_rollouts_are_deterministic_and_independent_of_history(simulator, hand):
     obj = cylinder()
     lift = scripted_lift(hand, obj)
+    drop = scripted_lift(hand, obj, open_at_lift_frame=8)  # stops early once decided
     fresh = rollout_lift(TrajectorySimulator(hand.model_dir), lift, obj)
+    fresh_drop = rollout_lift(TrajectorySimulator(hand.model_dir), drop, obj)
     other = cylinder(radius_m=0.02, height_m=0.09, name="other")
-    rollout_lift(simulator, scripted_lift(hand, obj, open_at_lift_frame=8), obj)  # same object, dropped
+    first_drop = rollout_lift(simulator, drop, obj)  # same object, dropped
     again = rollout_lift(simulator, lift, obj)
     rollout_lift(simulator, scripted_lift(hand, other), other)
     after_other = rollout_lift(simulator, lift, obj)
     assert _fields(fresh) == _fields(again) == _fields(after_other)
+    assert _fields(fresh_drop) == _fields(first_drop) == _fields(rollout_lift(simulator, drop, obj))
+    assert "decided" in fresh_drop.detail
+
+
+def test_parsed_hand_is_reused_and_reread_when_its_files_change(hand, tmp_path):
+    """The hand's URDF is parsed once per file version: a simulator built from the cached
+    articulation builder rolls out exactly as one that parsed the file itself."""
+    import os
+    import shutil
+
+    from dexdata.sim import filter as sim_filter
+
+    def builders_of(urdf):
+        key = sim_filter._file_key(urdf)
+        return [b for k, b in sim_filter._builders.items() if k[0] == key]
+
+    obj = cylinder()
+    lift = scripted_lift(hand, obj)
+    cached = rollout_lift(TrajectorySimulator(hand.model_dir), lift, obj)
+    builder = builders_of(hand.model_dir / "sim_floating.urdf")
+    TrajectorySimulator(hand.model_dir)
+    assert len(builder) == 1 and builders_of(hand.model_dir / "sim_floating.urdf") == builder  # reused
+    model = tmp_path / "model"
+    shutil.copytree(hand.model_dir, model)  # meshes are referenced by absolute path
+    urdf = model / "sim_floating.urdf"
+    parsed = rollout_lift(TrajectorySimulator(model), lift, obj)  # another file: parsed anew
+    first = builders_of(urdf)
+    assert len(first) == 1 and first[0] is not builder[0]
+    st = urdf.stat()
+    os.utime(urdf, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))  # a new version of the file
+    reparsed = rollout_lift(TrajectorySimulator(model), lift, obj)
+    assert len(builders_of(urdf)) == 1 and builders_of(urdf)[0] is not first[0]
+    assert _fields(cached) == _fields(parsed) == _fields(reparsed)
 
 
 def test_rollout_is_reproducible_in_a_new_process(simulator, hand, tmp_path):
