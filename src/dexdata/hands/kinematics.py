@@ -98,6 +98,9 @@ class HandKinematics:
         dtype: torch.float32 or torch.float64.
     """
 
+    # float32 FK runs as one warp kernel per pose (dexdata.kernels.forward_kinematics); False: torch
+    use_kernel: bool = True
+
     def __init__(self, model: HandModel, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32):
         self.model = model
         self.device = torch.device(device)
@@ -153,6 +156,13 @@ class HandKinematics:
             for pos_in_level, k in enumerate(joints):
                 slot[k + 1] = pos_in_level
             level_joints.append(joints)
+        # the same constants in description order for the one-kernel path (float32, warp)
+        self._tree = None
+        if dtype == torch.float32 and len(parent_link):
+            from dexdata.kernels.forward_kinematics import TreeConstants
+
+            self._tree = TreeConstants(self._r0, self._k, self._kk, self._p0, self._r0_axis, self._col, self._moving,
+                                       parent_link, self.device)
         perm = torch.tensor([k for joints in level_joints for k in joints], device=self.device, dtype=torch.long)
         for name in ("_r0", "_p0", "_k", "_kk", "_r0_axis", "_col", "_moving"):
             setattr(self, name, getattr(self, name)[perm].contiguous())
@@ -229,6 +239,10 @@ class HandKinematics:
         root_pos_world = root_pos_world.expand(batch, 3)
         if not self._levels:
             return root_pos_world[:, None], root_rot_world[:, None]
+        if self.use_kernel and self._tree is not None and q_full.dtype == torch.float32:
+            from dexdata.kernels.forward_kinematics import forward_kinematics
+
+            return forward_kinematics(q_full, root_pos_world, root_rot_world, self._tree)
         # every joint's motion at once: R = R0 (I + sin q K + (1 - cos q) K^2), p = p0 + q R0 axis
         q = q_full[:, self._col] * self._moving  # (B, K); K and the slide are zero where they don't apply
         s = torch.sin(q)[..., None, None]
