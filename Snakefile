@@ -18,6 +18,7 @@ wildcard_constraints:
     hand="[A-Za-z0-9_]+",
     shard="shard-[0-9]+",
     arti_id="art-[A-Za-z0-9_]+-[0-9]+",
+    round="[1-9][0-9]*",
 
 
 include: "rules/assets.smk"
@@ -25,6 +26,8 @@ include: "rules/seed.smk"
 include: "rules/trajectories.smk"
 include: "rules/articulation.smk"
 include: "rules/simulate.smk"
+include: "rules/generate.smk"
+include: "rules/evaluate.smk"
 
 
 rule all:

@@ -39,3 +39,12 @@ articulation:
   annealing: {stepsize_period: 1, annealing_period: 1}
 trajectories:
   lift: {reach_iterations: 20}
+generate:
+  rounds: 1
+  max_proposals: 24
+  train: {steps: 300, batch_size: 16}
+  post_opt: {steps: 30}
+evaluate:
+  hands: [inspire]
+  steps: 20
+  samples_per_item: 4

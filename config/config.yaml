@@ -145,6 +145,61 @@ simulate:
     lift_tolerance_m: 0.05
     min_contact_fingers: 2    # ... and this many finger links touch it in the last step
 
+generate:
+  # The iterative engine (docs/generate.md): round r trains DexSimple on round r-1's dataset
+  # (round 0 = the seed lift successes), samples scaling_ratio x |round r-1| debiased proposals,
+  # post-optimises them (E_post), plans and simulates them, and adds the successes.
+  rounds: 2                   # R: rounds 1..R (R = 0: the seed dataset only)
+  scaling_ratio: 10           # pi: proposals per demonstration of the previous round
+  max_proposals: 256          # cap per hand and round (CPU default; null: no cap)
+  model:                      # DexSimple (the paper's appendix table)
+    pointnet_layers: [3, 64, 128, 1024, 256]
+    cvae_layers: [256, 512, 256]
+    latent_dim: 256
+    conditions: [point]       # optional: rotation, translation, joints, point (the debias condition)
+    global_points: 256        # leading cloud points the global feature pools over (CPU; paper, gpu.yaml: all 1024)
+    pos_scale_m: 0.05         # translations are divided by this (weighs them in the MSE)
+  train:
+    steps: 400                # Adam steps per round
+    batch_size: 32
+    lr: 0.001                 # the paper: 1e-5 for its long GPU runs (gpu.yaml); see docs/generate.md
+    contact_threshold_m: 0.005
+    log_every: 50
+    # the paper's weights except KL: 1e-2 on CPU-sized data (tens of poses), so that z ~ N(0, I)
+    # decodes on the data's manifold (docs/generate.md; the schema default and gpu.yaml: 1e-4)
+    weights: {recon: 1.0, kl: 0.01, sdf: 0.0001, dis: 0.0001, smooth: 0.00001}
+  post_opt:                   # E_post = w_dis E_dis + w_sdf E_sdf + w_j E_j + w_s E_s
+    steps: 100                # the paper's 100
+    batch_size: 1024
+    num_contacts: 4
+    weights: {dis: 100.0, sdf: 100.0, self: 10.0, joint: 1.0}
+    # gentle annealing: small steps, no contact switching, low temperature (docs/generate.md)
+    annealing: {step_size: 0.001, starting_temperature: 0.1, switch_possibility: 0.0}
+  keep:                       # a refined proposal is planned when every listed term is at most this
+    max_e_dis: 0.04
+    max_e_sdf: 0.005
+    max_e_self: 0.005
+    max_e_joint: 0.001
+  rebalance:
+    max_per_item: 64          # demonstrations per (object, scale, pose) at most (new rows only are dropped)
+  debias:
+    point_smoothing: 1.0      # condition point weight 1 / (count + this)
+    object_smoothing: 1.0     # object weight 1 / (successes + this)
+    min_proposals_per_object: 1
+    min_point_height_m: 0.02  # condition points at least this far above the table
+    near_side_band_m: null    # associated-point tie band (null: the cloud's point spacing)
+
+evaluate:
+  # Single-frame grasp synthesis on the held-out objects (docs/results.md, `snakemake --cores 2 evaluate`,
+  # not part of the default target): DexSimple (generate.model, no condition besides f_obj) trained on
+  # the train split's seed grasps, sampled on the test split's items, measured with the seed metrics
+  # as sampled and after E_post (generate.post_opt), for the full model and each ablation.
+  hands: [shadow]             # hands to evaluate (each must be in hands.build)
+  train_on: kept              # kept: every kept seed grasp of a train object; success: only those the seed's SAPIEN test held
+  steps: 300                  # Adam steps per variant (generate.train's other keys apply)
+  samples_per_item: 64        # grasps sampled per test (object, scale, stable pose)
+  ablations: [no_sdf, no_dis] # variants besides `full`: no_sdf (SDF loss weight 0), no_dis (distance loss weight 0)
+
 hands:
   # Hands whose assets the DAG builds.
   build: [shadow, inspire, ability]

@@ -28,3 +28,9 @@ hands:
   build: [shadow, inspire, ability, allegro, leap]
   spheres:
     surface_samples: 8192
+generate:
+  rounds: 3
+  max_proposals: null
+  model: {global_points: 1024}
+  train: {steps: 20000, batch_size: 1024, lr: 0.0001, weights: {kl: 0.0001}}
+  post_opt: {batch_size: 65536}

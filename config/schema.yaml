@@ -272,6 +272,7 @@ properties:
         description: the rollout core (dexdata.sim.filter.RolloutParams); control_hz comes from the trajectories
         properties:
           friction: {$ref: "#/$defs/nonneg_number", default: 1.0}
+          stop_when_decided: {type: boolean, default: true}
           object_mass_kg: {$ref: "#/$defs/pos_number", default: 0.1}
           finger_stiffness: {$ref: "#/$defs/pos_number", default: 5.0}
           finger_damping: {$ref: "#/$defs/nonneg_number", default: 0.1}
@@ -387,6 +388,125 @@ properties:
           open_margin_rad: {$ref: "#/$defs/nonneg_number", default: 0.1}
           open_m: {$ref: "#/$defs/pos_number", default: 0.1}
           open_margin_m: {$ref: "#/$defs/nonneg_number", default: 0.02}
+  generate:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: the iterative data engine (dexdata.generate, dexdata.model, dexdata.debias)
+    properties:
+      rounds: {type: integer, minimum: 0, default: 2}
+      scaling_ratio: {$ref: "#/$defs/pos_number", default: 10}
+      max_proposals: {type: [integer, "null"], minimum: 1, default: null}
+      model:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          pointnet_layers:
+            type: array
+            items: {$ref: "#/$defs/pos_int"}
+            minItems: 5
+            maxItems: 5
+            default: [3, 64, 128, 1024, 256]
+          cvae_layers:
+            type: array
+            items: {$ref: "#/$defs/pos_int"}
+            minItems: 1
+            default: [256, 512, 256]
+          latent_dim: {$ref: "#/$defs/pos_int", default: 256}
+          conditions:
+            type: array
+            items: {enum: [rotation, translation, joints, point]}
+            uniqueItems: true
+            default: [point]
+          global_points: {$ref: "#/$defs/pos_int", default: 1024}
+          pos_scale_m: {$ref: "#/$defs/pos_number", default: 0.05}
+      train:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          steps: {type: integer, minimum: 1, default: 300}
+          batch_size: {$ref: "#/$defs/pos_int", default: 32}
+          lr: {$ref: "#/$defs/pos_number", default: 0.001}
+          contact_threshold_m: {$ref: "#/$defs/pos_number", default: 0.005}
+          log_every: {type: integer, minimum: 0, default: 50}
+          weights:
+            type: object
+            additionalProperties: false
+            default: {}
+            properties:
+              recon: {$ref: "#/$defs/nonneg_number", default: 1.0}
+              kl: {$ref: "#/$defs/nonneg_number", default: 0.0001}
+              sdf: {$ref: "#/$defs/nonneg_number", default: 0.0001}
+              dis: {$ref: "#/$defs/nonneg_number", default: 0.0001}
+              smooth: {$ref: "#/$defs/nonneg_number", default: 0.00001}
+      post_opt:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          steps: {type: integer, minimum: 0, default: 100}
+          batch_size: {$ref: "#/$defs/pos_int", default: 1024}
+          num_contacts: {$ref: "#/$defs/pos_int", default: 4}
+          weights:
+            type: object
+            additionalProperties: false
+            default: {}
+            properties:
+              dis: {$ref: "#/$defs/nonneg_number", default: 100.0}
+              sdf: {$ref: "#/$defs/nonneg_number", default: 100.0}
+              self: {$ref: "#/$defs/nonneg_number", default: 10.0}
+              joint: {$ref: "#/$defs/nonneg_number", default: 1.0}
+          annealing:
+            type: object
+            additionalProperties: false
+            default: {}
+            properties:
+              step_size: {$ref: "#/$defs/pos_number", default: 0.001}
+              stepsize_period: {$ref: "#/$defs/pos_int", default: 50}
+              step_decay: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95}
+              mu: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.98}
+              starting_temperature: {$ref: "#/$defs/pos_number", default: 0.1}
+              temperature_decay: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95}
+              annealing_period: {$ref: "#/$defs/pos_int", default: 30}
+              switch_possibility: {type: number, minimum: 0, maximum: 1, default: 0.0}
+      keep:
+        type: object
+        additionalProperties: {$ref: "#/$defs/nonneg_number"}
+        propertyNames: {enum: [max_e_dis, max_e_sdf, max_e_self, max_e_joint, max_energy]}
+        default: {max_e_dis: 0.04, max_e_sdf: 0.005, max_e_self: 0.005, max_e_joint: 0.001}
+      rebalance:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          max_per_item: {type: [integer, "null"], minimum: 1, default: 64}
+      debias:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          point_smoothing: {$ref: "#/$defs/pos_number", default: 1.0}
+          object_smoothing: {$ref: "#/$defs/pos_number", default: 1.0}
+          min_proposals_per_object: {type: integer, minimum: 0, default: 1}
+          min_point_height_m: {$ref: "#/$defs/nonneg_number", default: 0.02}
+          near_side_band_m: {type: [number, "null"], minimum: 0, default: null}
+  evaluate:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: single-frame grasp synthesis on the test split (dexdata.evaluate)
+    properties:
+      hands: {type: array, items: {type: string}, uniqueItems: true, default: [shadow]}
+      train_on: {enum: [kept, success], default: kept}
+      steps: {type: integer, minimum: 1, default: 300}
+      samples_per_item: {type: integer, minimum: 1, default: 64}
+      ablations:
+        type: array
+        items: {enum: [no_sdf, no_dis]}
+        uniqueItems: true
+        default: [no_sdf, no_dis]
   hands:
     type: object
     additionalProperties: false

@@ -60,6 +60,7 @@ def get_final_output():
         get_assets_output()
         + [work(paths.SEED_SUMMARY), work(paths.SIM_SUMMARY)]
         + get_previews()
+        + [work(paths.GEN_SUMMARY)]
     )
 
 
@@ -374,3 +375,180 @@ def get_articulation_results():
 
 def get_articulation_summaries():
     return [work(paths.ARTI_SIM_SUMMARY, hand=h) for h in HANDS]
+
+
+# -- generate: the iterative engine -------------------------------------------------------------
+ROUNDS = int(config.get("generate", {}).get("rounds", 0))
+
+
+def generate_block():
+    """The generate block without `rounds`: raising R must not rerun rounds 1..R-1."""
+    return {k: v for k, v in config["generate"].items() if k != "rounds"}
+
+
+def all_object_dirs():
+    return [object_dir(o) for o in OBJECTS]
+
+
+def all_object_dirs_arg():
+    return " ".join(shlex.quote(d) for d in all_object_dirs())
+
+
+def get_object_step_dirs(*steps):
+    templates = {
+        "prepared": paths.OBJECT_PREPARED_DIR,
+        "points": paths.OBJECT_POINTS_DIR,
+        "stable": paths.OBJECT_STABLE_DIR,
+        "coacd": paths.OBJECT_COACD_DIR,
+    }
+    return [work(templates[s], object_id=o) for s in steps for o in OBJECTS]
+
+
+def hand_dirs(hand):
+    return {
+        "model": work(paths.HAND_MODEL_DIR, hand=hand),
+        "spheres": work(paths.HAND_SPHERES_DIR, hand=hand),
+        "contacts": work(paths.HAND_CONTACTS_DIR, hand=hand),
+    }
+
+
+def previous_dataset(wildcards):
+    return work(paths.GEN_DATASET, hand=wildcards.hand, round=int(wildcards.round) - 1)
+
+
+def get_seed_dataset_input(wildcards):
+    h = wildcards.hand
+    return {
+        **hand_dirs(h),
+        "seed": [work(paths.SEED_SHARD, hand=h, shard=s) for s in SHARDS],
+        "trajectories": [work(paths.TRAJ_SHARD, hand=h, shard=s) for s in SHARDS],
+        "results": [work(paths.SIM_SHARD, hand=h, shard=s) for s in SHARDS],
+        "points": get_object_step_dirs("points"),
+    }
+
+
+def get_train_input(wildcards):
+    return {
+        **hand_dirs(wildcards.hand),
+        "dataset": previous_dataset(wildcards),
+        "points": get_object_step_dirs("points"),
+    }
+
+
+def get_train_args(wildcards):
+    g = config["generate"]
+    return (
+        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f" --object-dirs {all_object_dirs_arg()} --model {as_arg(g['model'])}"
+        f" --train {as_arg(g['train'])} --seed {config['seed']} --round {wildcards.round}"
+        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
+    )
+
+
+def get_propose_input(wildcards):
+    return {
+        **hand_dirs(wildcards.hand),
+        "checkpoint": work(paths.GEN_MODEL, hand=wildcards.hand, round=wildcards.round),
+        "dataset": previous_dataset(wildcards),
+        "objects": get_object_step_dirs("prepared", "points", "stable"),
+    }
+
+
+def get_propose_args(wildcards):
+    return (
+        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f" --object-dirs {all_object_dirs_arg()} --grasp {as_arg(config['grasp'])}"
+        f" --generate {as_arg(generate_block())} --seed {config['seed']} --round {wildcards.round}"
+        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
+    )
+
+
+def get_plan_generated_input(wildcards):
+    return {
+        **hand_dirs(wildcards.hand),
+        "proposals": work(
+            paths.GEN_PROPOSALS, hand=wildcards.hand, round=wildcards.round
+        ),
+        "objects": get_object_step_dirs("prepared", "stable"),
+    }
+
+
+def get_plan_generated_args(wildcards):
+    return (
+        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f" --object-dirs {all_object_dirs_arg()} --grasp {as_arg(config['grasp'])}"
+        f" --trajectories {as_arg(config['trajectories'])} --seed {config['seed']}"
+        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
+    )
+
+
+def get_simulate_generated_input(wildcards):
+    return {
+        "trajectories": work(
+            paths.GEN_TRAJ, hand=wildcards.hand, round=wildcards.round
+        ),
+        "model": work(paths.HAND_MODEL_DIR, hand=wildcards.hand),
+        "coacd": get_object_step_dirs("coacd"),
+    }
+
+
+def get_simulate_generated_args(wildcards):
+    return (
+        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f" --object-dirs {all_object_dirs_arg()} --simulate {as_arg(config['simulate'])}"
+        f" --sim {as_arg(config['objects']['sim'])}"
+    )
+
+
+def get_merge_input(wildcards):
+    h, r = wildcards.hand, wildcards.round
+    return {
+        **hand_dirs(h),
+        "previous": previous_dataset(wildcards),
+        "proposals": work(paths.GEN_PROPOSALS, hand=h, round=r),
+        "trajectories": work(paths.GEN_TRAJ, hand=h, round=r),
+        "results": work(paths.GEN_SIM, hand=h, round=r),
+        "points": get_object_step_dirs("points"),
+    }
+
+
+def get_merge_args(wildcards):
+    return (
+        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f" --object-dirs {all_object_dirs_arg()} --generate {as_arg(generate_block())}"
+        f" --seed {config['seed']} --round {wildcards.round}"
+    )
+
+
+def get_generate_datasets():
+    return [
+        work(paths.GEN_DATASET, hand=h, round=r)
+        for h in HANDS
+        for r in range(ROUNDS + 1)
+    ]
+
+
+def get_generate_summary_input(wildcards):
+    return {
+        "datasets": get_generate_datasets(),
+        "round_summaries": [
+            work(paths.GEN_DATASET_SUMMARY, hand=h, round=r)
+            for h in HANDS
+            for r in range(ROUNDS + 1)
+        ],
+        "proposal_summaries": [
+            work(paths.GEN_PROPOSALS_SUMMARY, hand=h, round=r)
+            for h in HANDS
+            for r in range(1, ROUNDS + 1)
+        ],
+        "hands": [work(paths.HAND_SPHERES_DIR, hand=h) for h in HANDS],
+        "points": get_object_step_dirs("points"),
+    }
+
+
+def get_generate_summary_args(wildcards):
+    hands = " ".join(shlex.quote(work(paths.HAND_DIR, hand=h)) for h in HANDS)
+    return (
+        f"--hand-dirs {hands} --object-dirs {all_object_dirs_arg()}"
+        f" --kernel-cache {shlex.quote(config['kernel_cache'])}"
+    )

@@ -4,6 +4,8 @@
 - ``dexdata hands [--config FILE]``: the configured hands, their DoF and sphere counts
 - ``dexdata config check [FILE]``: validate a config file without running anything
 - ``dexdata metrics GRASPS.parquet [--no-sim] [--limit N]``: the DexGraspNet benchmark metrics, per hand
+- ``dexdata evaluate [--hands H ...] [--steps N] [--out-root DIR]``: grasp synthesis on the test split
+  (DexSimple trained on the train split's seed grasps; docs/results.md)
 """
 
 from __future__ import annotations
@@ -64,6 +66,12 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
     return run(args)
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from dexdata.evaluate.__main__ import run
+
+    return run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dexdata", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"dexdata {__version__}")
@@ -86,6 +94,12 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("metrics", help="success rate, Q1, penetration and joint entropy of a grasp table")
     _metrics_arguments(m)
     m.set_defaults(func=_cmd_metrics)
+
+    from dexdata.evaluate.__main__ import add_arguments as _evaluate_arguments
+
+    e = sub.add_parser("evaluate", help="DexSimple grasp synthesis on the test split, with ablations (docs/results.md)")
+    _evaluate_arguments(e)
+    e.set_defaults(func=_cmd_evaluate)
     return p
 
 

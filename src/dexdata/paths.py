@@ -67,3 +67,35 @@ BENCHMARK = "benchmarks/{stage}/{rule}/{key}.tsv"
 def work_path(workdir: str | Path, template: str, **fields: str) -> Path:
     """``workdir / template`` with the given fields filled in."""
     return Path(workdir) / template.format(**fields)
+
+# -- generate (the iterative engine: docs/generate.md) --
+GEN_ROUND_DIR = "generate/{hand}/round-{round}"
+GEN_SEED_DATASET = "generate/{hand}/round-0/dataset.parquet"  # round 0: the seed lift successes
+GEN_SEED_DATASET_SUMMARY = "generate/{hand}/round-0/dataset.json"
+GEN_DATASET = GEN_ROUND_DIR + "/dataset.parquet"  # round r = round r-1 + new successes
+GEN_DATASET_SUMMARY = GEN_ROUND_DIR + "/dataset.json"
+GEN_MODEL = GEN_ROUND_DIR + "/dexsimple.pt"  # trained on round r-1
+GEN_CURVES_CSV = GEN_ROUND_DIR + "/training_curves.csv"
+GEN_CURVES_PNG = GEN_ROUND_DIR + "/training_curves.png"
+GEN_PROPOSALS = GEN_ROUND_DIR + "/r{round}-proposals.parquet"  # post-optimised, kept key poses
+GEN_PROPOSALS_SUMMARY = GEN_ROUND_DIR + "/r{round}-proposals.json"
+GEN_TRAJ = GEN_ROUND_DIR + "/r{round}-trajectories.parquet"
+GEN_TRAJ_SUMMARY = GEN_ROUND_DIR + "/r{round}-trajectories.json"
+GEN_SIM = GEN_ROUND_DIR + "/r{round}-simulate.parquet"
+GEN_SIM_SUMMARY = GEN_ROUND_DIR + "/r{round}-simulate.json"
+GEN_SUMMARY = "generate/summary.json"
+GEN_SUMMARY_CSV = "generate/summary.csv"
+GEN_REPORT_DIR = "generate/report"  # <hand>/joint_histograms.png, coverage.*, entropy.*
+
+# -- evaluate --
+# single-frame grasp synthesis on the test split (docs/results.md)
+EVAL_DIR = "evaluate/{hand}"
+EVAL_RESULTS = EVAL_DIR + "/results.parquet"  # one row per (variant, post_opt)
+EVAL_RESULTS_JSON = EVAL_DIR + "/results.json"  # the rows, sizes, object lists, machine
+EVAL_GRASPS = EVAL_DIR + "/grasps.parquet"  # every measured grasp (grasp schema + variant, post_opt, metrics)
+EVAL_MODELS_DIR = EVAL_DIR + "/models"
+EVAL_MODEL = EVAL_MODELS_DIR + "/{variant}.pt"  # DexSimple checkpoint of one variant
+EVAL_CURVES_CSV = EVAL_MODELS_DIR + "/{variant}_curves.csv"
+EVAL_CURVES_PNG = EVAL_MODELS_DIR + "/{variant}_curves.png"
+EVAL_SUMMARY_CSV = "evaluate/results.csv"  # every hand's rows
+EVAL_SUMMARY_MD = "evaluate/results.md"

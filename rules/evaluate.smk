@@ -1,0 +1,56 @@
+# The evaluation stage: single-frame grasp synthesis on the test split (docs/results.md).
+# DexSimple trained on the train split's seed grasps per hand and variant (full + ablations),
+# sampled on the test objects, measured as sampled and after E_post. Target `evaluate`
+# (not part of `all`).
+
+
+include: "evaluate_common.smk"
+
+
+rule evaluate_synthesis:
+    input:
+        unpack(get_evaluate_synthesis_input),
+    output:
+        results=work(paths.EVAL_RESULTS),
+        summary=work(paths.EVAL_RESULTS_JSON),
+        grasps=work(paths.EVAL_GRASPS),
+        models=eval_outputs(paths.EVAL_MODEL),
+        curves_csv=eval_outputs(paths.EVAL_CURVES_CSV),
+        curves_png=eval_outputs(paths.EVAL_CURVES_PNG),
+    log:
+        log_path("evaluate", "evaluate_synthesis", "{hand}"),
+    benchmark:
+        benchmark_path("evaluate", "evaluate_synthesis", "{hand}")
+    conda:
+        "../environments/conda.yaml"
+    resources:
+        mem_mb=4000,
+        gpu=1 if config["device"].startswith("cuda") else 0,
+    params:
+        args=get_evaluate_synthesis_args,
+    shell:
+        "python -m dexdata.evaluate synthesis {params.args} --seed-grasps {input.seed}"
+        " --objects-index {input.index} --out {output.results}"
+        " --summary {output.summary} --grasps {output.grasps} > {log} 2>&1"
+
+
+rule evaluate_report:
+    input:
+        summaries=get_evaluate_summaries,
+    output:
+        csv=work(paths.EVAL_SUMMARY_CSV),
+        md=work(paths.EVAL_SUMMARY_MD),
+    log:
+        log_path("evaluate", "evaluate_report", "all"),
+    benchmark:
+        benchmark_path("evaluate", "evaluate_report", "all")
+    conda:
+        "../environments/conda.yaml"
+    shell:
+        "python -m dexdata.evaluate report --summaries {input.summaries}"
+        " --csv {output.csv} --md {output.md} > {log} 2>&1"
+
+
+rule evaluate:
+    input:
+        get_evaluate_targets,

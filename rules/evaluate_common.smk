@@ -1,0 +1,56 @@
+# Input and parameter functions of rules/evaluate.smk (included from there; kept out of
+# rules/common.smk). `snakemake --lint` wants rules and functions in separate files.
+
+
+def eval_variants():
+    ablations = config["evaluate"]["ablations"]
+    return ["full"] + [a for a in ("no_sdf", "no_dis") if a in ablations]
+
+
+def eval_hands():
+    hands = list(config["evaluate"]["hands"])
+    missing = [h for h in hands if h not in HANDS]
+    if missing:
+        raise ValueError(
+            f"evaluate.hands: {missing} not in hands.build {HANDS} (their assets and seed grasps are not built)"
+        )
+    return hands
+
+
+def eval_outputs(template):
+    """One output per variant; {hand} stays a wildcard."""
+    return [work(template, hand="{hand}", variant=v) for v in eval_variants()]
+
+
+def get_evaluate_synthesis_input(wildcards):
+    h = wildcards.hand
+    return {
+        **hand_dirs(h),
+        "seed": [work(paths.SEED_SHARD, hand=h, shard=s) for s in SHARDS],
+        "index": work(paths.OBJECTS_INDEX),
+        "objects": get_object_step_dirs("prepared", "points", "stable", "coacd"),
+    }
+
+
+def get_evaluate_synthesis_args(wildcards):
+    from dexdata.evaluate import config_slice
+
+    h = wildcards.hand
+    return (
+        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=h))}"
+        f" --object-dirs {all_object_dirs_arg()} --workdir {shlex.quote(WORK)}"
+        f" --config {as_arg(config_slice(config))} --seed {config['seed']}"
+        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
+        f" --models-dir {shlex.quote(work(paths.EVAL_MODELS_DIR, hand=h))}"
+    )
+
+
+def get_evaluate_summaries(wildcards):
+    return [work(paths.EVAL_RESULTS_JSON, hand=h) for h in eval_hands()]
+
+
+def get_evaluate_targets(wildcards):
+    return [work(paths.EVAL_RESULTS, hand=h) for h in eval_hands()] + [
+        work(paths.EVAL_SUMMARY_CSV),
+        work(paths.EVAL_SUMMARY_MD),
+    ]

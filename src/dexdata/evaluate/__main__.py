@@ -1,0 +1,116 @@
+"""Entry points of the evaluation stage.
+
+- ``python -m dexdata.evaluate synthesis ...``: one hand (the rule ``evaluate_synthesis``);
+- ``python -m dexdata.evaluate report ...``: every hand's rows as CSV + Markdown (``evaluate_report``);
+- ``dexdata evaluate [--config FILE ...] [--workdir DIR] [--hands H ...] [--out-root DIR]``: both, on a
+  work folder whose seed grasps and assets are built (no Snakemake), printing the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from dexdata.cli_util import json_arg, run_main, setup_logging
+from dexdata.evaluate import config_slice
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m dexdata.evaluate")
+    sub = p.add_subparsers(dest="step", required=True)
+    s = sub.add_parser("synthesis", help="train, sample, refine and measure one hand on the test split")
+    s.add_argument("--hand-dir", type=Path, required=True, help="assets/hands/<hand>")
+    s.add_argument("--seed-grasps", type=Path, nargs="*", default=[], help="seed/<hand>/<shard>.parquet")
+    s.add_argument("--object-dirs", type=Path, nargs="*", default=[])
+    s.add_argument("--objects-index", type=Path, required=True, help="assets/objects.parquet (the split)")
+    s.add_argument("--workdir", type=Path, required=True, help="work folder (hand model, object paths)")
+    s.add_argument("--config", type=json_arg, required=True, help="the config slice (JSON, see config_slice)")
+    s.add_argument("--seed", type=int, required=True)
+    s.add_argument("--device", default="cpu")
+    s.add_argument("--kernel-cache", type=Path, default=None)
+    s.add_argument("--out", type=Path, required=True, help="results table (Parquet)")
+    s.add_argument("--summary", type=Path, required=True, help="results JSON")
+    s.add_argument("--grasps", type=Path, required=True, help="every measured grasp (Parquet)")
+    s.add_argument("--models-dir", type=Path, required=True, help="<variant>.pt and training curves")
+
+    s = sub.add_parser("report", help="every hand's results as one CSV and a Markdown table")
+    s.add_argument("--summaries", type=Path, nargs="+", required=True, help="evaluate/<hand>/results.json")
+    s.add_argument("--csv", type=Path, required=True)
+    s.add_argument("--md", type=Path, required=True)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    log = setup_logging()
+    from dexdata.evaluate import synthesis
+
+    if args.step == "synthesis":
+        from dexdata.kernels_setup import init_warp
+
+        init_warp(args.kernel_cache)
+        result = synthesis.evaluate_synthesis(args.hand_dir, args.seed_grasps, args.object_dirs, args.objects_index,
+                                              args.workdir, args.config, args.seed, args.device, args.out,
+                                              args.summary, args.grasps, args.models_dir)
+    else:
+        result = synthesis.write_report(args.summaries, args.csv, args.md)
+    log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])
+    return 0
+
+
+# -- `dexdata evaluate` --------------------------------------------------------------------------
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", type=Path, nargs="*", default=[], help="overlay config files")
+    p.add_argument("--workdir", type=Path, default=None, help="override the config's workdir (read)")
+    p.add_argument("--out-root", type=Path, default=None,
+                   help="write evaluate/... under this folder instead of the work folder")
+    p.add_argument("--hands", nargs="+", default=None, help="override evaluate.hands")
+    p.add_argument("--steps", type=int, default=None, help="override evaluate.steps")
+    p.add_argument("--samples-per-item", type=int, default=None, help="override evaluate.samples_per_item")
+    p.add_argument("--device", default=None, help="override the config's device")
+    p.add_argument("--kernel-cache", type=Path, default=None, help="override the config's kernel_cache")
+
+
+def run(args: argparse.Namespace) -> int:
+    from dexdata import paths
+    from dexdata.config import load_config, resolve_path
+    from dexdata.evaluate import synthesis
+    from dexdata.kernels_setup import init_warp
+
+    setup_logging()
+    cfg = load_config(*args.config)
+    workdir = resolve_path(args.workdir or cfg["workdir"], Path.cwd())
+    out_root = args.out_root or workdir
+    for key in ("steps", "samples_per_item"):
+        if getattr(args, key) is not None:
+            cfg["evaluate"][key] = getattr(args, key)
+    hands = args.hands or cfg["evaluate"]["hands"]
+    device = args.device or cfg["device"]
+    init_warp(args.kernel_cache or resolve_path(cfg["kernel_cache"], Path.cwd()))
+    object_dirs = sorted(p for p in (workdir / "assets" / "objects").glob("*") if p.is_dir())
+    summaries = []
+    for hand in hands:
+        seeds = sorted(paths.work_path(workdir, paths.SEED_SHARD, hand=hand, shard="x").parent.glob("shard-*.parquet"))
+        if not seeds:
+            print(f"error: no seed grasp tables of {hand!r} under {workdir / 'seed' / hand} "
+                  "(run `snakemake --cores 2 seed` first)", file=sys.stderr)
+            return 1
+        summary = paths.work_path(out_root, paths.EVAL_RESULTS_JSON, hand=hand)
+        synthesis.evaluate_synthesis(
+            paths.work_path(workdir, paths.HAND_DIR, hand=hand), seeds, object_dirs,
+            paths.work_path(workdir, paths.OBJECTS_INDEX), workdir, config_slice(cfg), cfg["seed"], device,
+            paths.work_path(out_root, paths.EVAL_RESULTS, hand=hand), summary,
+            paths.work_path(out_root, paths.EVAL_GRASPS, hand=hand),
+            paths.work_path(out_root, paths.EVAL_MODELS_DIR, hand=hand))
+        summaries.append(summary)
+    rows = synthesis.write_report(summaries, paths.work_path(out_root, paths.EVAL_SUMMARY_CSV),
+                                  paths.work_path(out_root, paths.EVAL_SUMMARY_MD))
+    print(synthesis.markdown_table(rows))
+    print(f"\nwrote {paths.work_path(out_root, paths.EVAL_SUMMARY_MD)}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_main(main)

@@ -1,0 +1,64 @@
+"""Arrow schema of the evaluation table: one row per (hand, variant, post_opt).
+
+The metric columns are :func:`dexdata.metrics.evaluate.evaluate_grasps`' per-hand summary keys
+(DexGraspNet's benchmark; see that module for each definition), measured on every sampled grasp of
+the test split. Grasps whose refinement became non-finite cannot be simulated: they count as
+failures in ``sr_*`` / ``sim_*`` and are left out of the other means (``evaluated`` < ``samples``).
+"""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+from dexdata.assets.schema import _f, to_table, validate_table  # noqa: F401 (re-exported)
+
+SCHEMA_VERSION = "1.0"
+
+VARIANTS = ("full", "no_sdf", "no_dis")
+
+RESULT_FIELDS = [
+    _f("hand", pa.string(), "", "hand name"),
+    _f("variant", pa.string(), "", "full | no_sdf (SDF loss weight 0) | no_dis (contact distance loss weight 0)"),
+    _f("post_opt", pa.bool_(), "", "the samples after E_post (generate.post_opt), or as sampled"),
+    _f("w_sdf", pa.float64(), "", "SDF loss weight the variant was trained with"),
+    _f("w_dis", pa.float64(), "", "contact distance loss weight the variant was trained with"),
+    _f("train_objects", pa.int32(), "", "train-split objects with training poses"),
+    _f("train_poses", pa.int32(), "", "training poses (seed grasps of train-split objects)"),
+    _f("train_steps", pa.int32(), "", "Adam steps"),
+    _f("final_loss", pa.float64(), "", "weighted training loss at the last step"),
+    _f("test_objects", pa.int32(), "", "test-split objects with at least one test item"),
+    _f("test_items", pa.int32(), "", "test (object, scale, stable pose) items"),
+    _f("samples", pa.int32(), "", "grasps sampled (test_items x samples_per_item)"),
+    _f("evaluated", pa.int32(), "", "grasps with a finite pose, measured"),
+    _f("sr_all6", pa.float64(), "", "success rate: held in all six directions and penetration < 5 mm (DexGraspNet)"),
+    _f("sr_any", pa.float64(), "", "success rate: held in at least one direction and penetration < 5 mm (Dex1B)"),
+    _f("sim_all6", pa.float64(), "", "held in all six directions (no penetration limit)"),
+    _f("sim_any", pa.float64(), "", "held in at least one direction (no penetration limit)"),
+    _f("q1_mean", pa.float64(), "", "mean Q1"),
+    _f("q1_valid_mean", pa.float64(), "", "mean Q1 with Q1 = 0 where penetration >= 5 mm (UGG's valid Q1)"),
+    _f("pen_mean_mm", pa.float64(), "mm", "mean over grasps of the maximal penetration depth"),
+    _f("pen_max_mm", pa.float64(), "mm", "largest maximal penetration depth of any grasp"),
+    _f("pen_ok_rate", pa.float64(), "", "share of grasps with maximal penetration < 5 mm"),
+    _f("h_mean", pa.float64(), "nat", "joint entropy (10,000 bins), mean over actuated joints"),
+    _f("h_std", pa.float64(), "nat", "joint entropy (10,000 bins), standard deviation over actuated joints"),
+    _f("h_mean_100", pa.float64(), "nat", "joint entropy (100 bins), mean over actuated joints"),
+    _f("h_std_100", pa.float64(), "nat", "joint entropy (100 bins), standard deviation over actuated joints"),
+    _f("seconds_train", pa.float64(), "s", "training wall time of the variant"),
+    _f("seconds_sample", pa.float64(), "s", "sampling wall time"),
+    _f("seconds_post_opt", pa.float64(), "s", "E_post wall time (0 for post_opt false)"),
+    _f("seconds_metrics", pa.float64(), "s", "metric wall time (SAPIEN test, Q1, penetration, entropy)"),
+]
+
+RESULTS = pa.schema(RESULT_FIELDS, metadata={"dexdata.schema": "synthesis_results",
+                                             "dexdata.schema_version": SCHEMA_VERSION})
+
+# extra columns of the per-grasp table (grasp schema + these + the metric columns)
+GRASP_EXTRA_FIELDS = [
+    _f("variant", pa.string(), "", "model variant that sampled the grasp"),
+    _f("post_opt", pa.bool_(), "", "after E_post (true) or as sampled (false)"),
+]
+
+
+def results_table(rows: list[dict]) -> pa.Table:
+    """The rows as a validated table (raises naming every problem)."""
+    return to_table(rows, RESULTS)

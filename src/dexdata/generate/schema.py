@@ -1,0 +1,58 @@
+"""Arrow schema of a round's dataset: one row per successful lift demonstration.
+
+The grasp columns of :mod:`dexdata.grasp.schema` (the key pose, world frame; energies of the seed
+optimisation or of the post-optimisation), then where the row came from, its trajectory as
+planned (:mod:`dexdata.motion.schema`) and what the simulator measured (:mod:`dexdata.sim`).
+Rows of round r-1 are carried into round r unchanged (``round`` says where each row was made), so
+every round's dataset contains the previous one.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pyarrow as pa
+
+from dexdata.assets.schema import QUAT, VEC3, _f, validate_table  # noqa: F401 (re-exported)
+from dexdata.grasp.schema import GRASP_FIELDS
+
+SCHEMA_VERSION = "1.0"
+# generated grasps of round r get grasp_id = r * GRASP_ID_STRIDE + k, unique within their group
+GRASP_ID_STRIDE = 1_000_000
+
+SOURCE_FIELDS = [
+    _f("demo_id", pa.string(), "", "unique id: <hand>/<object>/<scale>/<pose>/<grasp_id>"),
+    _f("round", pa.int32(), "", "round that produced the row (0: seed optimisation)"),
+    _f("source", pa.string(), "", "seed | generated"),
+    _f("point_index", pa.int32(), "", "associated point of the key pose (row of the object's point cloud)"),
+]
+
+
+def outcome_fields() -> list[pa.Field]:
+    return [
+        _f("key_frame", pa.int32(), "", "index of the frame that reaches the key pose"),
+        _f("base_quat_wxyz_world", QUAT, "", "base frame of the trajectory's root rotation joints"),
+        _f("control_hz", pa.float64(), "Hz", "control frequency of the frames"),
+        _f("lift_height_m", pa.float64(), "m", "object rise at the end of the rollout"),
+        _f("num_contact_fingers", pa.int32(), "", "distinct fingers touching the object in the final frame"),
+    ]
+
+
+def dataset_schema(hand: str, joint_names: list[str], frame_names: list[str], num_frames: int) -> pa.Schema:
+    frame = pa.list_(pa.float32(), len(frame_names))
+    fields = GRASP_FIELDS + SOURCE_FIELDS + [
+        _f("frames", pa.list_(frame, num_frames), "m | rad",
+           "joint targets per frame: root x, y, z (m), root a, b, c (rad, base frame), actuated joints"),
+    ] + outcome_fields()
+    return pa.schema(fields, metadata={
+        "dexdata.schema": "demonstrations", "dexdata.schema_version": SCHEMA_VERSION,
+        "dexdata.joint_names": json.dumps({hand: joint_names}, sort_keys=True),
+        "dexdata.frame_names": json.dumps({hand: frame_names}, sort_keys=True),
+        "dexdata.task": "lift",
+    })
+
+
+def demo_ids(table_like: dict[str, list]) -> list[str]:
+    return [f"{h}/{o}/{s:g}/{p}/{g}" for h, o, s, p, g in zip(
+        table_like["hand"], table_like["object_id"], table_like["scale_m"], table_like["pose_id"],
+        table_like["grasp_id"])]
