@@ -187,29 +187,15 @@ def _conditions(items, n_per: int) -> pa.Table:
 def _grasp_table(hand, items, item_index: np.ndarray, res: dict[str, np.ndarray], mask: np.ndarray, scene: str,
                  variant: str, post_opt: bool, n_per: int) -> pa.Table:
     """The ``mask`` rows of a post_optimise result as a grasp table (+ variant, post_opt)."""
-    from dexdata.grasp.energy import TERMS
-    from dexdata.grasp.hand import matrix_to_quat_wxyz, rot6d_to_matrix
+    from dexdata.grasp.hand import rot6d_to_matrix
+    from dexdata.grasp.seed import append_grasp_row
 
     schema = grasp_schema.grasp_schema({hand.name: list(hand.joint_names)}, eval_schema.GRASP_EXTRA_FIELDS)
     cols: dict[str, list] = {f.name: [] for f in schema}
     idx = np.flatnonzero(mask)
     rot = rot6d_to_matrix(torch.as_tensor(res["root_rot6d"][idx])).numpy() if len(idx) else np.zeros((0, 3, 3))
     for j, i in enumerate(idx):
-        it = items[item_index[i]]
-        cols["object_id"].append(it.object_id)
-        cols["scale_m"].append(float(it.scale_m))
-        cols["pose_id"].append(int(it.pose_id))
-        cols["scene"].append(scene)
-        cols["hand"].append(hand.name)
-        cols["grasp_id"].append(int(i % n_per))
-        cols["object_pos_world_m"].append(it.object_pos_world.astype(float).tolist())
-        cols["object_quat_wxyz_world"].append(it.object_quat_wxyz_world.astype(float).tolist())
-        cols["root_pos_world_m"].append(res["root_pos"][i].astype(float).tolist())
-        cols["root_quat_wxyz_world"].append(matrix_to_quat_wxyz(rot[j][None].astype(float))[0].tolist())
-        cols["joint_pos_rad"].append(res["q"][i].astype(np.float32).tolist())
-        cols["contact_ids"].append(res["contacts"][i].astype(np.int32).tolist())
-        for k in (*TERMS, "energy"):
-            cols[k].append(float(res[k][i]))
+        append_grasp_row(cols, items[item_index[i]], scene, hand.name, int(i % n_per), res, i, rot[j])
         cols["variant"].append(variant)
         cols["post_opt"].append(bool(post_opt))
     return pa.Table.from_pydict(cols, schema=schema)

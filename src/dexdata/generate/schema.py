@@ -13,7 +13,7 @@ import json
 
 import pyarrow as pa
 
-from dexdata.assets.schema import QUAT, VEC3, _f, validate_table  # noqa: F401 (re-exported)
+from dexdata.assets.schema import QUAT, _f, validate_table  # noqa: F401 (re-exported)
 from dexdata.grasp.schema import GRASP_FIELDS
 
 SCHEMA_VERSION = "1.0"

@@ -28,7 +28,7 @@ import torch
 from dexdata.generate import schema as gen_schema
 from dexdata.grasp import schema as grasp_schema
 from dexdata.grasp.energy import TERMS
-from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz
+from dexdata.grasp.hand import HandGeometry
 from dexdata.io import atomic_path, write_json, write_parquet
 from dexdata.seeding import derive_seed, make_rng
 
@@ -83,8 +83,7 @@ def _dataset_table(hand: HandGeometry, grasps: list[dict], trajectories: dict[tu
 
 
 def _frame_layout(trajectory_tables: list[pa.Table], hand: str) -> tuple[list[str], int]:
-    from dexdata.motion.lift import ROOT_NAMES
-
+    """Frame names and frame count of the first table that records them for ``hand``."""
     for t in trajectory_tables:
         meta = t.schema.metadata or {}
         names = json.loads(meta.get(b"dexdata.frame_names", b"{}") or b"{}").get(hand)
@@ -256,7 +255,7 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, dataset_path: st
     from dexdata.debias.conditions import DebiasParams, debias_conditions
     from dexdata.generate.postopt import post_optimise
     from dexdata.grasp.hand import rot6d_to_matrix
-    from dexdata.grasp.seed import _keep_mask, shard_items
+    from dexdata.grasp.seed import _keep_mask, append_grasp_row, shard_items
     from dexdata.model.train import load_checkpoint
 
     hand_dir = Path(hand_dir)
@@ -296,21 +295,9 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, dataset_path: st
     for i in np.flatnonzero(keep):
         r, it = crow[i], items[item_index[i]]
         group = (it.object_id, it.scale_m, it.pose_id)
-        cols["grasp_id"].append(round_index * gen_schema.GRASP_ID_STRIDE + group_count[group])
+        append_grasp_row(cols, it, scene, hand.name, round_index * gen_schema.GRASP_ID_STRIDE + group_count[group],
+                         res, i, rot[i])
         group_count[group] += 1
-        cols["object_id"].append(it.object_id)
-        cols["scale_m"].append(it.scale_m)
-        cols["pose_id"].append(it.pose_id)
-        cols["scene"].append(scene)
-        cols["hand"].append(hand.name)
-        cols["object_pos_world_m"].append(it.object_pos_world.tolist())
-        cols["object_quat_wxyz_world"].append(it.object_quat_wxyz_world.tolist())
-        cols["root_pos_world_m"].append(res["root_pos"][i].astype(float).tolist())
-        cols["root_quat_wxyz_world"].append(matrix_to_quat_wxyz(rot[i][None].astype(float))[0].tolist())
-        cols["joint_pos_rad"].append(res["q"][i].astype(np.float32).tolist())
-        cols["contact_ids"].append(res["contacts"][i].astype(np.int32).tolist())
-        for k in (*TERMS, "energy"):
-            cols[k].append(float(res[k][i]))
         cols["point_index"].append(int(r["point_index"]))
         cols["proposal_id"].append(int(r["proposal_id"]))
     table = pa.Table.from_pydict(cols, schema=schema)

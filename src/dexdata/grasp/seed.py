@@ -169,6 +169,27 @@ def object_rows(object_dirs: list[str | Path], workdir: str | Path, scales_m: li
     return rows
 
 
+def append_grasp_row(cols: dict[str, list], it: Item, scene: str, hand_name: str, grasp_id: int,
+                     res: dict[str, np.ndarray], i: int, root_rot: np.ndarray) -> None:
+    """Append grasp ``i`` of an optimiser result (``res``: root_pos, q, contacts and every term, as
+    :func:`optimise_items` returns) on item ``it`` to the grasp-table columns ``cols``;
+    ``root_rot`` (3, 3) is its root rotation matrix."""
+    cols["object_id"].append(it.object_id)
+    cols["scale_m"].append(float(it.scale_m))
+    cols["pose_id"].append(int(it.pose_id))
+    cols["scene"].append(scene)
+    cols["hand"].append(hand_name)
+    cols["grasp_id"].append(int(grasp_id))
+    cols["object_pos_world_m"].append(np.asarray(it.object_pos_world, float).tolist())
+    cols["object_quat_wxyz_world"].append(np.asarray(it.object_quat_wxyz_world, float).tolist())
+    cols["root_pos_world_m"].append(res["root_pos"][i].astype(float).tolist())
+    cols["root_quat_wxyz_world"].append(matrix_to_quat_wxyz(np.asarray(root_rot, float)[None])[0].tolist())
+    cols["joint_pos_rad"].append(res["q"][i].astype(np.float32).tolist())
+    cols["contact_ids"].append(res["contacts"][i].astype(np.int32).tolist())
+    for k in (*TERMS, "energy"):
+        cols[k].append(float(res[k][i]))
+
+
 def grasp_table(hand_name: str, joint_names: list[str], items: list[Item], res: dict[str, np.ndarray],
                 keep: dict[str, float], scene: str, n_per: int) -> pa.Table:
     """The kept grasps of :func:`optimise_items`' result as a grasp table (no metric columns)."""
@@ -179,21 +200,7 @@ def grasp_table(hand_name: str, joint_names: list[str], items: list[Item], res: 
         mask = np.zeros(0, dtype=bool)
     rows: dict[str, list] = {f.name: [] for f in grasp_schema.GRASP_FIELDS}
     for i in np.flatnonzero(mask):
-        it = items[res["item"][i]]
-        rows["object_id"].append(it.object_id)
-        rows["scale_m"].append(it.scale_m)
-        rows["pose_id"].append(it.pose_id)
-        rows["scene"].append(scene)
-        rows["hand"].append(hand_name)
-        rows["grasp_id"].append(int(i % n_per))
-        rows["object_pos_world_m"].append(it.object_pos_world.tolist())
-        rows["object_quat_wxyz_world"].append(it.object_quat_wxyz_world.tolist())
-        rows["root_pos_world_m"].append(res["root_pos"][i].astype(float).tolist())
-        rows["root_quat_wxyz_world"].append(matrix_to_quat_wxyz(res["root_rot"][i][None].astype(float))[0].tolist())
-        rows["joint_pos_rad"].append(res["q"][i].astype(np.float32).tolist())
-        rows["contact_ids"].append(res["contacts"][i].astype(np.int32).tolist())
-        for k in (*TERMS, "energy"):
-            rows[k].append(float(res[k][i]))
+        append_grasp_row(rows, items[res["item"][i]], scene, hand_name, int(i % n_per), res, i, res["root_rot"][i])
     return pa.Table.from_pydict(rows, schema=grasp_schema.grasp_schema({hand_name: joint_names}))
 
 
