@@ -27,6 +27,7 @@ include: "rules/trajectories.smk"
 include: "rules/articulation.smk"
 include: "rules/simulate.smk"
 include: "rules/generate.smk"
+include: "rules/release.smk"
 include: "rules/evaluate.smk"
 
 

@@ -200,6 +200,16 @@ evaluate:
   samples_per_item: 64        # grasps sampled per test (object, scale, stable pose)
   ablations: [no_sdf, no_dis] # variants besides `full`: no_sdf (SDF loss weight 0), no_dis (distance loss weight 0)
 
+release:
+  # The published dataset (docs/release.md): <root>/<name>/<version>/ with data/<task>/<hand>/
+  # part-NNNNN.parquet, meta/info.json, meta/manifest.json (provenance) and a dataset card.
+  # A published version is immutable: a rebuild with other content fails until the version is bumped.
+  name: dexdata-default
+  version: 0.1.0              # semantic version
+  root: data/releases         # relative to the repository root (or absolute)
+  rows_per_group: 4096        # Parquet row groups (rows read together)
+  rows_per_file: 100000       # rows per part file
+
 hands:
   # Hands whose assets the DAG builds.
   build: [shadow, inspire, ability]

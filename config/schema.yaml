@@ -507,6 +507,17 @@ properties:
         items: {enum: [no_sdf, no_dis]}
         uniqueItems: true
         default: [no_sdf, no_dis]
+  release:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: the versioned release (dexdata.release)
+    properties:
+      name: {type: string, pattern: "^[A-Za-z0-9_.-]+$", default: dexdata-default}
+      version: {type: string, pattern: "^[0-9]+\\.[0-9]+\\.[0-9]+([-+][0-9A-Za-z.-]+)?$", default: 0.1.0}
+      root: {type: string, minLength: 1, default: data/releases}
+      rows_per_group: {$ref: "#/$defs/pos_int", default: 4096}
+      rows_per_file: {$ref: "#/$defs/pos_int", default: 100000}
   hands:
     type: object
     additionalProperties: false

@@ -60,7 +60,7 @@ def get_final_output():
         get_assets_output()
         + [work(paths.SEED_SUMMARY), work(paths.SIM_SUMMARY)]
         + get_previews()
-        + [work(paths.GEN_SUMMARY)]
+        + [work(paths.GEN_SUMMARY), release_receipt()]
     )
 
 
@@ -552,3 +552,27 @@ def get_generate_summary_args(wildcards):
         f"--hand-dirs {hands} --object-dirs {all_object_dirs_arg()}"
         f" --kernel-cache {shlex.quote(config['kernel_cache'])}"
     )
+
+
+# -- release -------------------------------------------------------------------------------------
+def release_receipt():
+    rel = config["release"]
+    return work(paths.RELEASE_RECEIPT.format(name=rel["name"], version=rel["version"]))
+
+
+def get_release_input(wildcards):
+    return {
+        "lift": [work(paths.GEN_DATASET, hand=h, round=ROUNDS) for h in HANDS],
+        "articulation": [
+            work(p, hand=h)
+            for h in HANDS
+            for p in (paths.ARTI_SEED, paths.ARTI_TRAJ, paths.ARTI_SIM)
+        ],
+        "index": work(paths.OBJECTS_INDEX),
+        "summary": work(paths.GEN_SUMMARY),
+    }
+
+
+def get_release_args(wildcards):
+    licences = {h: config["hands"]["registry"][h].get("license") or "" for h in HANDS}
+    return f"--workdir {shlex.quote(WORK)} --config {as_arg(config)} --licences {as_arg(licences)}"

@@ -6,6 +6,8 @@
 - ``dexdata metrics GRASPS.parquet [--no-sim] [--limit N]``: the DexGraspNet benchmark metrics, per hand
 - ``dexdata evaluate [--hands H ...] [--steps N] [--out-root DIR]``: grasp synthesis on the test split
   (DexSimple trained on the train split's seed grasps; docs/results.md)
+- ``dexdata verify RELEASE``: every checksum and the schema of a release folder (docs/release.md)
+- ``dexdata info RELEASE``: a release's counts per task/hand, split and round
 """
 
 from __future__ import annotations
@@ -72,6 +74,30 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return run(args)
 
 
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from dexdata.release import verify_release
+
+    problems = verify_release(args.release)
+    for p in problems:
+        print(p)
+    print(f"{args.release}: {'verified' if not problems else f'{len(problems)} problem(s)'}")
+    return 0 if not problems else 1
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from dexdata.release import release_info
+
+    info = release_info(args.release)
+    counts = info["counts"]
+    print(f"{info['name']} {info['version']} (format {info['format_version']}, {info['fps']} Hz): "
+          f"{counts['total']} demonstrations")
+    for key in ("by_task_hand", "by_split", "by_round"):
+        print(f"  {key.removeprefix('by_').replace('_', '/')}:")
+        for k, v in sorted(counts[key].items()):
+            print(f"    {k:<32} {v:>8}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dexdata", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"dexdata {__version__}")
@@ -100,6 +126,13 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", help="DexSimple grasp synthesis on the test split, with ablations (docs/results.md)")
     _evaluate_arguments(e)
     e.set_defaults(func=_cmd_evaluate)
+
+    v = sub.add_parser("verify", help="check every checksum and the schema of a release")
+    v.add_argument("release", type=Path, help="<root>/<name>/<version> folder")
+    v.set_defaults(func=_cmd_verify)
+    i = sub.add_parser("info", help="counts of a release per task/hand, split and round")
+    i.add_argument("release", type=Path)
+    i.set_defaults(func=_cmd_info)
     return p
 
 

@@ -86,6 +86,7 @@ GEN_SIM_SUMMARY = GEN_ROUND_DIR + "/r{round}-simulate.json"
 GEN_SUMMARY = "generate/summary.json"
 GEN_SUMMARY_CSV = "generate/summary.csv"
 GEN_REPORT_DIR = "generate/report"  # <hand>/joint_histograms.png, coverage.*, entropy.*
+RELEASE_RECEIPT = "release/{name}/{version}.json"  # where the release went and its content digest
 
 # -- evaluate --
 # single-frame grasp synthesis on the test split (docs/results.md)

@@ -1,0 +1,10 @@
+"""Versioned releases of the dataset (docs/release.md).
+
+- :mod:`dexdata.release.schema`: the columns of a release's demonstration files.
+- :mod:`dexdata.release.build`: gather the demonstrations, write ``<root>/<name>/<version>/``
+  (data, meta/info.json, meta/manifest.json, README.md), refuse to change a published version.
+- :mod:`dexdata.release.verify`: ``verify_release`` (checksums and schema), ``release_info``,
+  ``load_release``.
+"""
+
+from dexdata.release.verify import load_release, release_info, verify_release  # noqa: F401

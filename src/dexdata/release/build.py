@@ -1,0 +1,328 @@
+"""Write a versioned release: ``<root>/<name>/<version>/`` (layout in docs/release.md).
+
+The release is built in a temporary sibling folder and renamed into place whole, so a killed job
+leaves no partial release. A published version is immutable: the *content digest* (sha256 over the
+data files and ``meta/info.json``, which hold no timestamps, paths or commit ids) of a rebuild is
+compared with the published one; equal is a no-op (the published folder is kept as it is),
+different is an error naming the version to bump.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Sequence
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from dexdata.errors import DexdataError
+from dexdata.io import write_json
+from dexdata.release import schema as rel_schema
+
+log = logging.getLogger(__name__)
+
+KEYS = ("object_id", "scale_m", "pose_id", "hand", "grasp_id")
+PACKAGES = ("numpy", "scipy", "torch", "warp-lang", "sapien", "mani-skill", "trimesh", "coacd", "pyarrow",
+            "pandas", "snakemake", "rtree", "dexdata")
+STAGE_PACKAGES = ("assets", "hands", "kernels", "grasp", "motion", "sim", "model", "debias", "generate", "release")
+
+
+class ReleaseError(DexdataError):
+    """A release cannot be written or read (names the folder or file and the reason)."""
+
+
+def sha256_file(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def content_digest(files: dict[str, str]) -> str:
+    """sha256 over sorted ``relative path -> sha256`` of the content files."""
+    h = hashlib.sha256()
+    for rel in sorted(files):
+        h.update(f"{rel}\0{files[rel]}\n".encode())
+    return h.hexdigest()
+
+
+def _read(path: str | Path, what: str) -> pa.Table:
+    path = Path(path)
+    if not path.is_file():
+        raise ReleaseError(f"{path}: {what} is missing")
+    return pq.read_table(path)
+
+
+def _split_map(objects_index: str | Path) -> dict[str, str]:
+    t = _read(objects_index, "objects index")
+    return dict(zip(t.column("object_id").to_pylist(), t.column("split").to_pylist()))
+
+
+def lift_rows(dataset_path: str | Path, splits: dict[str, str]) -> tuple[pa.Table, dict]:
+    """The lift demonstrations of one hand's final round dataset, as release columns (a table
+    with the hand's frame width) and the hand's joint/frame names."""
+    t = _read(dataset_path, "round dataset")
+    meta = t.schema.metadata or {}
+    hand = json.loads(meta[b"dexdata.joint_names"])
+    (hand_name, joint_names), = hand.items()
+    frame_names = json.loads(meta[b"dexdata.frame_names"])[hand_name]
+    num_frames = t.schema.field("frames").type.list_size
+    rows = t.to_pylist()
+    missing = sorted({r["object_id"] for r in rows} - set(splits))
+    if missing:
+        raise ReleaseError(f"{dataset_path}: objects {missing[:3]} are not in the objects index")
+    cols = {
+        "demo_id": [f"lift/{r['demo_id']}" for r in rows], "task": ["lift"] * len(rows),
+        "hand": [r["hand"] for r in rows], "object_id": [r["object_id"] for r in rows],
+        "object_scale_m": [r["scale_m"] for r in rows], "pose_id": [r["pose_id"] for r in rows],
+        "articulation_joint": [""] * len(rows), "split": [splits[r["object_id"]] for r in rows],
+        "round": [r["round"] for r in rows], "source": [r["source"] for r in rows],
+        "key_frame": [r["key_frame"] for r in rows], "trajectory": [r["frames"] for r in rows],
+        "control_hz": [r["control_hz"] for r in rows], "base_quat_wxyz_world": [r["base_quat_wxyz_world"] for r in rows],
+        "object_pos_world_m": [r["object_pos_world_m"] for r in rows],
+        "object_quat_wxyz_world": [r["object_quat_wxyz_world"] for r in rows],
+        "key_root_pos_world_m": [r["root_pos_world_m"] for r in rows],
+        "key_root_quat_wxyz_world": [r["root_quat_wxyz_world"] for r in rows],
+        "key_joint_pos_rad": [r["joint_pos_rad"] for r in rows], "e_task": [r["e_fc"] for r in rows],
+        **{k: [r[k] for r in rows] for k in ("e_dis", "e_sdf", "e_self", "e_joint", "lift_height_m",
+                                              "num_contact_fingers")},
+        "opening": [float("nan")] * len(rows),
+    }
+    schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames)
+    return pa.Table.from_pydict(cols, schema=schema), {"hand": hand_name, "joint_names": joint_names,
+                                                        "frame_names": frame_names, "num_frames": num_frames}
+
+
+def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: str | Path,
+                      test_fraction: float) -> tuple[pa.Table, dict]:
+    """The successful articulation demonstrations of one hand (key poses, trajectories, labels)."""
+    from dexdata.assets.index import split_of
+    from dexdata.motion.schema import frame_names_of
+
+    seed, traj, sim = _read(seed_path, "articulation key poses"), _read(traj_path, "articulation trajectories"), \
+        _read(sim_path, "articulation labels")
+    keys = {(r["object_id"], r["hand"], r["grasp_id"]): r for r in seed.to_pylist()}
+    trajs = {(r["object_id"], r["hand"], r["grasp_id"]): r for r in traj.to_pylist()}
+    frames = frame_names_of(traj.schema)
+    (hand_name, frame_names), = frames.items()
+    joint_names = json.loads((seed.schema.metadata or {})[b"dexdata.joint_names"])[hand_name]
+    num_frames = traj.schema.field("frames").type.list_size
+    rows = [r for r in sim.to_pylist() if r["success"]]
+    cols: dict[str, list] = {f.name: [] for f in rel_schema.release_schema(hand_name, joint_names, frame_names,
+                                                                           num_frames)}
+    for r in rows:
+        k = (r["object_id"], r["hand"], r["grasp_id"])
+        if k not in keys or k not in trajs:
+            raise ReleaseError(f"{sim_path}: labelled demonstration {k} has no key pose or trajectory")
+        g, t = keys[k], trajs[k]
+        cols["demo_id"].append(f"articulation/{hand_name}/{r['object_id']}/1/-1/{r['grasp_id']}")
+        cols["task"].append("articulation")
+        cols["hand"].append(hand_name)
+        cols["object_id"].append(r["object_id"])
+        cols["object_scale_m"].append(1.0)
+        cols["pose_id"].append(-1)
+        cols["articulation_joint"].append(r["joint_name"])
+        cols["split"].append(split_of(r["object_id"], test_fraction))
+        cols["round"].append(0)
+        cols["source"].append("seed")
+        cols["key_frame"].append(t["key_frame"])
+        cols["trajectory"].append(t["frames"])
+        cols["control_hz"].append(t["control_hz"])
+        cols["base_quat_wxyz_world"].append(t["base_quat_wxyz_world"])
+        cols["object_pos_world_m"].append(t["object_pos_world_m"])
+        cols["object_quat_wxyz_world"].append(t["object_quat_wxyz_world"])
+        cols["key_root_pos_world_m"].append(g["root_pos_world_m"])
+        cols["key_root_quat_wxyz_world"].append(g["root_quat_wxyz_world"])
+        cols["key_joint_pos_rad"].append(g["joint_pos_rad"])
+        cols["e_task"].append(g["e_tws"])
+        for e in ("e_dis", "e_sdf", "e_self", "e_joint"):
+            cols[e].append(g[e])
+        cols["lift_height_m"].append(float("nan"))
+        cols["opening"].append(r["opening"])
+        cols["num_contact_fingers"].append(r["num_contact_fingers"])
+    schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames)
+    return pa.Table.from_pydict(cols, schema=schema), {"hand": hand_name, "joint_names": joint_names,
+                                                        "frame_names": frame_names, "num_frames": num_frames}
+
+
+def write_parts(table: pa.Table, out_dir: Path, rows_per_group: int, rows_per_file: int) -> list[Path]:
+    """``part-NNNNN.parquet`` files of at most ``rows_per_file`` rows, row groups of ``rows_per_group``
+    (deterministic: rows sorted by demo_id, zstd, no timestamps)."""
+    table = table.sort_by("demo_id")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i, start in enumerate(range(0, max(1, table.num_rows), rows_per_file)):
+        path = out_dir / f"part-{i:05d}.parquet"
+        pq.write_table(table.slice(start, rows_per_file), path, compression="zstd", row_group_size=rows_per_group,
+                       write_statistics=True)
+        paths.append(path)
+    return paths
+
+
+def _features(layouts: dict[tuple[str, str], dict]) -> dict[str, Any]:
+    """LeRobot-style feature descriptions, per (task, hand) where shapes differ."""
+    out = {}
+    for f in rel_schema.BASE_FIELDS:
+        out[f.name] = {"dtype": str(f.type), "unit": f.metadata[b"unit"].decode(), "doc": f.metadata[b"doc"].decode()}
+    out["trajectory"] = {"dtype": "float32", "unit": "m | rad", "per": {
+        f"{task}/{hand}": {"shape": [lay["num_frames"], len(lay["frame_names"])], "names": lay["frame_names"]}
+        for (task, hand), lay in sorted(layouts.items())}}
+    out["key_joint_pos_rad"]["per"] = {f"{task}/{hand}": {"shape": [len(lay["joint_names"])],
+                                                          "names": lay["joint_names"]}
+                                       for (task, hand), lay in sorted(layouts.items())}
+    return out
+
+
+def _counts(tables: dict[tuple[str, str], pa.Table]) -> dict[str, Any]:
+    out: dict[str, Any] = {"total": 0, "by_task_hand": {}, "by_split": {}, "by_round": {}}
+    for (task, hand), t in sorted(tables.items()):
+        n = t.num_rows
+        out["total"] += n
+        out["by_task_hand"][f"{task}/{hand}"] = n
+        for col, key in (("split", "by_split"), ("round", "by_round")):
+            for v in t.column(col).to_pylist():
+                k = f"{task}/{hand}/{v}"
+                out[key][k] = out[key].get(k, 0) + 1
+    return out
+
+
+def _git(repo: Path) -> dict[str, Any]:
+    try:
+        commit = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                check=True).stdout.strip()
+        dirty = bool(subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+                                    capture_output=True, text=True, check=True).stdout.strip())
+        return {"commit": commit, "dirty": dirty}
+    except (OSError, subprocess.CalledProcessError):
+        return {"commit": None, "dirty": None}
+
+
+def _versions() -> dict[str, str | None]:
+    out: dict[str, str | None] = {"python": sys.version.split()[0]}
+    for p in PACKAGES:
+        try:
+            out[p] = metadata.version(p)
+        except metadata.PackageNotFoundError:
+            out[p] = None
+    return out
+
+
+def _code_hashes(src: Path) -> dict[str, str]:
+    out = {}
+    for pkg in STAGE_PACKAGES:
+        h = hashlib.sha256()
+        for f in sorted((src / pkg).rglob("*.py")):
+            h.update(f.relative_to(src).as_posix().encode() + b"\0" + f.read_bytes())
+        out[pkg] = h.hexdigest()
+    return out
+
+
+def _asset_hashes(workdir: Path) -> dict[str, str]:
+    assets = workdir / "assets"
+    return {p.relative_to(workdir).as_posix(): sha256_file(p) for p in sorted(assets.rglob("*"))
+            if p.is_file() and not p.name.startswith(".")}
+
+
+def dataset_card(name: str, version: str, info: dict[str, Any], licences: dict[str, str]) -> str:
+    """README.md with Hugging Face YAML front matter (configs per task, one data_files glob each)."""
+    tasks = sorted({k.split("/")[0] for k in info["counts"]["by_task_hand"]})
+    lines = ["---", "license: other", f"license_name: dexdata-{name}", "license_details: >-",
+             "  Demonstrations generated by dexdata (Apache-2.0). Hand models keep their own licences:",
+             *[f"  {h}: {lic}." for h, lic in sorted(licences.items())],
+             "  Procedural objects are generated by the code (no third-party assets).",
+             "configs:"]
+    for task in tasks:
+        lines += [f"- config_name: {task}", "  data_files:", "  - split: all", f"    path: data/{task}/*/part-*.parquet"]
+    lines += ["tags:", "- robotics", "- dexterous-manipulation", "---", "",
+              f"# {name} {version}", "",
+              "Dexterous-hand demonstrations (lift and articulation) generated by the dexdata engine: seed "
+              "optimisation, SAPIEN filtering and DexSimple rounds. Every row is a trajectory the simulator accepted.",
+              "", "| task/hand | demonstrations |", "|---|---:|"]
+    lines += [f"| {k} | {v} |" for k, v in info["counts"]["by_task_hand"].items()]
+    lines += ["", f"Frame rate {info['fps']} Hz. Columns: `meta/info.json` (`features`); provenance: "
+                  "`meta/manifest.json`. Load with `dexdata.load_release(path)` or "
+                  "`datasets.load_dataset(\"parquet\", data_files=...)`; check with `dexdata verify <path>`.", ""]
+    return "\n".join(lines)
+
+
+def build_release(name: str, version: str, root: str | Path, lift_datasets: Sequence[str | Path],
+                  articulation: Sequence[tuple[str | Path, str | Path, str | Path]], objects_index: str | Path,
+                  test_fraction: float, workdir: str | Path, generate_summary: str | Path | None,
+                  config: dict[str, Any], licences: dict[str, str], out_receipt: str | Path,
+                  rows_per_group: int = 4096, rows_per_file: int = 100_000,
+                  repo: str | Path | None = None) -> dict[str, Any]:
+    """Gather every accepted demonstration and publish ``<root>/<name>/<version>/`` (module doc)."""
+    from dexdata.config import REPO_ROOT
+
+    target = Path(root) / name / version
+    splits = _split_map(objects_index)
+    tables: dict[tuple[str, str], pa.Table] = {}
+    layouts: dict[tuple[str, str], dict] = {}
+    for p in lift_datasets:
+        t, lay = lift_rows(p, splits)
+        tables[("lift", lay["hand"])], layouts[("lift", lay["hand"])] = t, lay
+    for seed, traj, sim in articulation:
+        t, lay = articulation_rows(seed, traj, sim, test_fraction)
+        tables[("articulation", lay["hand"])], layouts[("articulation", lay["hand"])] = t, lay
+    rates = {t.column("control_hz").to_pylist()[0] for t in tables.values() if t.num_rows}
+    info = {"format_version": rel_schema.FORMAT_VERSION, "name": name, "version": version,
+            "fps": rates.pop() if len(rates) == 1 else sorted(rates),
+            "counts": _counts(tables), "features": _features(layouts),
+            "files": "data/<task>/<hand>/part-NNNNN.parquet"}
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{version}.", suffix=".tmp", dir=target.parent))
+    try:
+        files: dict[str, str] = {}
+        for (task, hand), t in sorted(tables.items()):
+            for p in write_parts(t, tmp / "data" / task / hand, rows_per_group, rows_per_file):
+                files[p.relative_to(tmp).as_posix()] = sha256_file(p)
+        (tmp / "meta").mkdir()
+        (tmp / "meta" / "info.json").write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
+        files["meta/info.json"] = sha256_file(tmp / "meta" / "info.json")
+        digest = content_digest(files)
+        if target.exists():
+            old = json.loads((target / "meta" / "manifest.json").read_text())
+            if old.get("content_sha256") != digest:
+                raise ReleaseError(f"{target}: version {version} is already published with other content "
+                                   f"(content sha256 {old.get('content_sha256', '?')[:12]} != {digest[:12]}); "
+                                   "bump release.version to publish this build")
+            log.info("%s: same content as the published version, nothing written", target)
+            receipt = {"path": str(target), "content_sha256": digest, "written": False}
+            write_json(out_receipt, receipt)
+            return receipt
+        summary = json.loads(Path(generate_summary).read_text()) if generate_summary else {}
+        (tmp / "README.md").write_text(dataset_card(name, version, info, licences))
+        files["README.md"] = sha256_file(tmp / "README.md")
+        manifest = {
+            "format_version": rel_schema.FORMAT_VERSION, "name": name, "version": version,
+            "content_sha256": digest, "git": _git(Path(repo or REPO_ROOT)),
+            "config": config, "config_sha256": hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest(),
+            "seed": config.get("seed"), "device": config.get("device"), "versions": _versions(),
+            "platform": {"system": platform.platform(), "machine": platform.machine(),
+                         "processor": platform.processor(), "cpus": os.cpu_count()},
+            "code_sha256": _code_hashes(Path(__file__).resolve().parents[1]),
+            "inputs_sha256": _asset_hashes(Path(workdir)), "files_sha256": files,
+            "rounds": summary.get("rounds", []),
+        }
+        (tmp / "meta" / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+        for p in [tmp, *tmp.rglob("*")]:  # mkdtemp makes 0700: a published release is world-readable
+            os.chmod(p, 0o755 if p.is_dir() else 0o644)
+        os.replace(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    receipt = {"path": str(target), "content_sha256": digest, "written": True, "counts": info["counts"]}
+    write_json(out_receipt, receipt)
+    log.info("%s: published %d demonstrations", target, info["counts"]["total"])
+    return receipt
