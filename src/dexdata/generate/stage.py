@@ -357,8 +357,13 @@ def merge_round(hand_dir: str | Path, previous_path: str | Path, proposals_path:
         frame_names, num_frames = meta.get(hand.name, []), previous.schema.field("frames").type.list_size
     for r in kept:
         r["round"], r["source"] = round_index, "generated"
-    new = _dataset_table(hand, kept, trajectories, results, [r["point_index"] for r in kept], round_index,
-                         "generated", frame_names, num_frames)
+    # the associated point of the refined key pose (the column's meaning), not the condition point
+    # the proposal was sampled for: the pose may have moved, and the next round trains on this one
+    kept_table = pa.Table.from_pylist([{c: r[c] for c in GRASP_COLUMNS} for r in kept],
+                                      schema=grasp_schema.grasp_schema({hand.name: list(hand.joint_names)}))
+    points = _associated(hand_dir, kept_table, object_dirs, f"round {round_index} successes")
+    new = _dataset_table(hand, kept, trajectories, results, points, round_index, "generated", frame_names,
+                         num_frames)
     table = pa.concat_tables([previous.cast(new.schema), new])
     dup = [k for k, c in Counter(table.column("demo_id").to_pylist()).items() if c > 1]
     if dup:
