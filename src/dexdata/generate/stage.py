@@ -17,6 +17,7 @@ import logging
 import math
 import time
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -38,6 +39,27 @@ KEYS = ("object_id", "scale_m", "pose_id", "hand", "grasp_id")
 GRASP_COLUMNS = [f.name for f in grasp_schema.GRASP_FIELDS]
 
 
+@dataclass(frozen=True)
+class HandJoints:
+    """What the table-building steps need of a hand: its name, actuated joints and their limits
+    (from the model step alone: no spheres, pair pruning or kernels, unlike HandGeometry)."""
+
+    name: str
+    joint_names: list[str]
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @staticmethod
+    def load(hand_dir: str | Path) -> "HandJoints":
+        from dexdata.hands import build
+        from dexdata.hands.kinematics import HandKinematics
+
+        spec, model, _ = build.load_model_dir(Path(hand_dir) / "model")
+        kin = HandKinematics(model, dtype=torch.float64)
+        lo, hi = kin.joint_limits()
+        return HandJoints(spec.name, list(kin.actuated_names), lo.numpy(), hi.numpy())
+
+
 def _read(path: str | Path, what: str) -> pa.Table:
     path = Path(path)
     if not path.is_file():
@@ -56,7 +78,7 @@ def _object_dirs(object_dirs: Sequence[str | Path]) -> dict[str, Path]:
     return {Path(d).name: Path(d) for d in object_dirs}
 
 
-def _dataset_table(hand: HandGeometry, grasps: list[dict], trajectories: dict[tuple, dict],
+def _dataset_table(hand: HandJoints, grasps: list[dict], trajectories: dict[tuple, dict],
                    results: dict[tuple, dict], point_index: list[int], round_index: int, source: str,
                    frame_names: list[str], num_frames: int) -> pa.Table:
     schema = gen_schema.dataset_schema(hand.name, list(hand.joint_names), frame_names, num_frames)
@@ -118,7 +140,7 @@ def seed_dataset(hand_dir: str | Path, seed_paths: Sequence[str | Path], traj_pa
                  summary_path: str | Path | None = None) -> dict[str, Any]:
     """Round 0: every seed grasp of one hand whose lift trajectory succeeded in the simulator."""
     hand_dir = Path(hand_dir)
-    hand = HandGeometry.load(hand_dir)
+    hand = HandJoints.load(hand_dir)
     grasps = [_read(p, "seed grasp table") for p in seed_paths]
     grasps = pa.concat_tables([g.select(GRASP_COLUMNS).cast(grasp_schema.grasp_schema({hand.name: hand.joint_names}))
                                for g in grasps]) if grasps else grasp_schema.grasp_schema({}).empty_table()
@@ -252,7 +274,10 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, dataset_path: st
     """Proposals of round r for one hand: debiased conditions, DexSimple samples, E_post refinement,
     the energy thresholds ``gen_cfg['keep']``; written as a grasp table (+ ``point_index``,
     ``proposal_id``, and the sampled pose's energies before refinement)."""
-    from dexdata.debias.conditions import DebiasParams, debias_conditions
+    from dexdata.debias.associate import point_indices_by_object
+    from dexdata.debias.conditions import DebiasParams, conditions_from_counts
+    from dexdata.debias.frequency import point_counts_table
+    from dexdata.debias.objects import PointClouds, scene_rows
     from dexdata.generate.postopt import post_optimise
     from dexdata.grasp.hand import rot6d_to_matrix
     from dexdata.grasp.seed import _keep_mask, append_grasp_row, shard_items
@@ -267,9 +292,13 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, dataset_path: st
     scene = grasp_cfg["scene"]
     scales, per_scale = list(grasp_cfg["scales"]), int(grasp_cfg["poses_per_scale"])
     t0 = time.perf_counter()
-    conditions = debias_conditions(dataset.select(GRASP_COLUMNS), list(dirs.values()), hand_dir, n,
-                                   make_rng(seed, "debias", hand.name, round_index), scales, scene, per_scale,
-                                   DebiasParams.from_config(gen_cfg.get("debias", {})))
+    # the point counts from the dataset's stored associated points (no second association pass)
+    clouds = PointClouds(list(dirs.values()))
+    counts = point_counts_table(point_indices_by_object(dataset.select(["object_id", "point_index"])),
+                                {o: clouds.num_points(o) for o in clouds.object_ids})
+    conditions = conditions_from_counts(counts, scene_rows(list(clouds.dirs.values()), scales, scene, per_scale),
+                                        hand.name, n, make_rng(seed, "debias", hand.name, round_index), clouds,
+                                        DebiasParams.from_config(gen_cfg.get("debias", {})))
     t_cond = time.perf_counter() - t0
     gen = torch.Generator(device=hand.device).manual_seed(derive_seed(seed, "dexsimple_sample", hand.name,
                                                                       round_index) % (2**63))
@@ -343,7 +372,7 @@ def merge_round(hand_dir: str | Path, previous_path: str | Path, proposals_path:
                 summary_path: str | Path | None = None) -> dict[str, Any]:
     """Round r's dataset: round r-1's rows, then the round's successful proposals, rebalanced."""
     hand_dir = Path(hand_dir)
-    hand = HandGeometry.load(hand_dir)
+    hand = HandJoints.load(hand_dir)
     previous = _read(previous_path, "previous round dataset")
     proposals = _read(proposals_path, "proposal table")
     traj = _read(trajectories_path, "trajectory table")
@@ -405,14 +434,16 @@ def summarise_rounds(hand_dirs: Sequence[str | Path], dataset_paths: Sequence[st
     for p in proposal_summaries:
         s = json.loads(Path(p).read_text())
         stats.setdefault((s["hand"], int(s["round"])), {}).update(proposals=s["proposals"])
-    rows, by_hand = [], {}
+    rows, by_hand, joints = [], {}, {}
     for p in dataset_paths:
         t = _read(p, "round dataset")
         hand_name = Path(p).parent.parent.name
         rnd = int(Path(p).parent.name.removeprefix("round-"))
-        hand = HandGeometry.load(hands[hand_name])
-        q = np.asarray(t.column("joint_pos_rad").to_pylist(), float).reshape(t.num_rows, hand.num_dof)
-        lo, hi = hand.lower.numpy(), hand.upper.numpy()
+        if hand_name not in joints:
+            joints[hand_name] = HandJoints.load(hands[hand_name])
+        hand = joints[hand_name]
+        q = np.asarray(t.column("joint_pos_rad").to_pylist(), float).reshape(t.num_rows, len(hand.joint_names))
+        lo, hi = hand.lower, hand.upper
         hm, hs = entropy_summary(q, lo, hi) if t.num_rows else (0.0, 0.0)
         hm100, hs100 = entropy_summary(q, lo, hi, 100) if t.num_rows else (0.0, 0.0)
         s = stats.get((hand_name, rnd), {})

@@ -119,8 +119,8 @@ def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: st
     joint_names = json.loads((seed.schema.metadata or {})[b"dexdata.joint_names"])[hand_name]
     num_frames = traj.schema.field("frames").type.list_size
     rows = [r for r in sim.to_pylist() if r["success"]]
-    cols: dict[str, list] = {f.name: [] for f in rel_schema.release_schema(hand_name, joint_names, frame_names,
-                                                                           num_frames)}
+    schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames)
+    cols: dict[str, list] = {f.name: [] for f in schema}
     for r in rows:
         k = (r["object_id"], r["hand"], r["grasp_id"])
         if k not in keys or k not in trajs:
@@ -151,7 +151,6 @@ def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: st
         cols["lift_height_m"].append(float("nan"))
         cols["opening"].append(r["opening"])
         cols["num_contact_fingers"].append(r["num_contact_fingers"])
-    schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames)
     return pa.Table.from_pydict(cols, schema=schema), {"hand": hand_name, "joint_names": joint_names,
                                                         "frame_names": frame_names, "num_frames": num_frames}
 
