@@ -209,6 +209,8 @@ release:
   root: data/releases         # relative to the repository root (or absolute)
   rows_per_group: 4096        # Parquet row groups (rows read together)
   rows_per_file: 100000       # rows per part file
+  date_published: null        # YYYY-MM-DD for croissant.json; null = the date of the git commit
+  url: null                   # where the release is published (croissant.json, dataset card)
 
 hands:
   # Hands whose assets the DAG builds.

@@ -518,6 +518,15 @@ properties:
       root: {type: string, minLength: 1, default: data/releases}
       rows_per_group: {$ref: "#/$defs/pos_int", default: 4096}
       rows_per_file: {$ref: "#/$defs/pos_int", default: 100000}
+      date_published:
+        type: [string, "null"]
+        pattern: "^[0-9]{4}-[0-9]{2}-[0-9]{2}$"
+        default: null
+        description: croissant.json datePublished (YYYY-MM-DD); null = the date of the git commit
+      url:
+        type: [string, "null"]
+        default: null
+        description: where the release is published (croissant.json url, dataset card)
   hands:
     type: object
     additionalProperties: false

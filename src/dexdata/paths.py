@@ -87,6 +87,7 @@ GEN_SUMMARY = "generate/summary.json"
 GEN_SUMMARY_CSV = "generate/summary.csv"
 GEN_REPORT_DIR = "generate/report"  # <hand>/joint_histograms.png, coverage.*, entropy.*
 RELEASE_RECEIPT = "release/{name}/{version}.json"  # where the release went and its content digest
+RELEASE_REPORT = "release/{name}/{version}-report.html"  # copy of the published report.html
 
 # -- evaluate --
 # single-frame grasp synthesis on the test split (docs/results.md)

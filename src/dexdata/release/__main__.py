@@ -22,6 +22,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--config", type=json_arg, required=True, help="the resolved config (JSON)")
     s.add_argument("--licences", type=json_arg, required=True, help="hand -> licence (JSON)")
     s.add_argument("--out", type=Path, required=True, help="receipt JSON")
+    s.add_argument("--out-report", type=Path, default=None, help="copy of the published report.html")
     return p
 
 
@@ -38,7 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     result = build_release(rel["name"], rel["version"], resolve_path(rel["root"]), args.lift_datasets, arti,
                            args.objects_index, float(args.config["objects"]["test_fraction"]), args.workdir,
                            args.generate_summary, args.config, args.licences, args.out,
-                           int(rel["rows_per_group"]), int(rel["rows_per_file"]))
+                           int(rel["rows_per_group"]), int(rel["rows_per_file"]),
+                           date_published=rel.get("date_published"), url=rel.get("url"),
+                           out_report=args.out_report)
     log.info("release: %s", json.dumps(result, sort_keys=True, default=str)[:2000])
     return 0
 

@@ -25,7 +25,7 @@ def verify_release(path: str | Path) -> list[str]:
     """Every problem of a release (empty list: it verifies): a file listed in the manifest that is
     missing or whose sha256 differs, a data file not listed, the content digest, and each data
     file's columns against ``meta/info.json``'s features."""
-    from dexdata.release.build import content_digest, sha256_file
+    from dexdata.release.build import DERIVED, content_digest, sha256_file
     from dexdata.release.schema import BASE_FIELDS
 
     path = Path(path)
@@ -42,9 +42,19 @@ def verify_release(path: str | Path) -> list[str]:
     for f in sorted((path / "data").rglob("*")):
         if f.is_file() and f.relative_to(path).as_posix() not in listed:
             problems.append(f"{f}: not listed in the manifest")
-    content = {k: v for k, v in files.items() if k != "README.md"}
+    content = {k: v for k, v in files.items() if k not in DERIVED}
     if content_digest(content) != manifest.get("content_sha256"):
         problems.append(f"{path}: content sha256 differs from the manifest's")
+    croissant = path / "croissant.json"
+    if croissant.is_file():
+        try:
+            doc = json.loads(croissant.read_text())
+        except json.JSONDecodeError as exc:
+            doc = {}
+            problems.append(f"{croissant}: not valid JSON ({exc})")
+        for obj in doc.get("distribution", []):
+            if obj.get("@type") == "cr:FileObject" and files.get(obj.get("contentUrl")) != obj.get("sha256"):
+                problems.append(f"{croissant}: sha256 of {obj.get('contentUrl')} differs from the manifest's")
     names = {f.name for f in BASE_FIELDS} | {"trajectory"}
     for rel in sorted(k for k in files if k.startswith("data/") and k.endswith(".parquet")):
         f = path / rel

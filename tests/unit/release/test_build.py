@@ -1,0 +1,225 @@
+"""Release building on small real round datasets: the layout, the dataset card, Croissant 1.1
+metadata (checked with mlcroissant, records read back), loading through pyarrow, pandas and
+Hugging Face ``datasets``, byte-identical rebuilds, immutability, verify catching a flipped byte."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from dexdata.generate import schema as gen_schema
+from dexdata.release import load_release, release_info, verify_release
+from dexdata.release.build import ReleaseError, build_release
+
+HANDS = {"inspire": ["j1", "j2"], "ability": ["a1", "a2", "a3"]}
+OBJECTS = {"proc-box-0000": "train", "proc-cyl-0001": "test"}
+NUM_FRAMES = 5
+
+
+def _round_dataset(path: Path, hand: str, joints: list[str], rows: int, seed: int) -> pa.Table:
+    rng = np.random.default_rng(seed)
+    frames = ["x", "y", "z", "a", "b", "c", *joints]
+    schema = gen_schema.dataset_schema(hand, joints, frames, NUM_FRAMES)
+    objects = sorted(OBJECTS)
+    cols = {
+        "object_id": [objects[i % 2] for i in range(rows)], "scale_m": [0.08] * rows,
+        "pose_id": [i % 3 for i in range(rows)], "scene": ["table"] * rows, "hand": [hand] * rows,
+        "grasp_id": [i if i < rows // 2 else gen_schema.GRASP_ID_STRIDE + i for i in range(rows)],
+        "object_pos_world_m": rng.normal(size=(rows, 3)).tolist(),
+        "object_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * rows,
+        "root_pos_world_m": rng.normal(size=(rows, 3)).tolist(),
+        "root_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * rows,
+        "joint_pos_rad": rng.uniform(0, 1, (rows, len(joints))).astype(np.float32).tolist(),
+        "contact_ids": [[0, 1]] * rows,
+        **{k: rng.uniform(0, 0.01, rows).tolist() for k in ("e_fc", "e_dis", "e_sdf", "e_self", "e_joint",
+                                                            "energy")},
+        "round": [0 if i < rows // 2 else 1 for i in range(rows)],
+        "source": ["seed" if i < rows // 2 else "generated" for i in range(rows)],
+        "point_index": list(range(rows)),
+        "frames": rng.normal(size=(rows, NUM_FRAMES, len(frames))).astype(np.float32).tolist(),
+        "key_frame": [3] * rows, "base_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * rows,
+        "control_hz": [20.0] * rows, "lift_height_m": rng.uniform(0.4, 0.5, rows).tolist(),
+        "num_contact_fingers": [3] * rows,
+    }
+    cols["demo_id"] = gen_schema.demo_ids(cols)
+    table = pa.Table.from_pydict(cols, schema=schema)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(table, path)
+    return table
+
+
+@pytest.fixture
+def inputs(tmp_path):
+    work = tmp_path / "work"
+    datasets = {hand: _round_dataset(work / "generate" / hand / "round-1" / "dataset.parquet", hand, joints,
+                                     6 + 2 * k, k) for k, (hand, joints) in enumerate(sorted(HANDS.items()))}
+    index = work / "assets" / "objects.parquet"
+    index.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.table({"object_id": list(OBJECTS), "split": list(OBJECTS.values())}), index)
+    summary = work / "generate" / "summary.json"
+    summary.write_text(json.dumps({"rounds": [
+        {"hand": h, "round": r, "size": 4 + r, "new": 2, "proposals": 10 * r, "proposals_kept": 5 * r,
+         "rollouts": 5 * r, "success_rate": 0.2 * r, "h_mean": 1.0 + r, "h_std": 0.1, "h_mean_100": 0.5 + r,
+         "h_std_100": 0.1} for h in sorted(HANDS) for r in (0, 1)]}))
+    return {"work": work, "datasets": datasets, "index": index, "summary": summary}
+
+
+def _build(tmp_path, inputs, root="releases", version="0.1.0", **kw):
+    config = {"seed": 0, "device": "cpu", "release": {"name": "test-release", "version": version}}
+    return build_release("test-release", version, tmp_path / root,
+                         [inputs["work"] / "generate" / h / "round-1" / "dataset.parquet" for h in sorted(HANDS)],
+                         [], inputs["index"], 0.25, inputs["work"], inputs["summary"], config,
+                         {"inspire": "CC BY-NC-SA 4.0", "ability": "see vendor"}, tmp_path / f"receipt-{root}.json",
+                         rows_per_group=4, **kw)
+
+
+def test_release_layout_counts_and_loading(tmp_path, inputs):
+    receipt = _build(tmp_path, inputs)
+    rel = Path(receipt["path"])
+    assert rel == tmp_path / "releases" / "test-release" / "0.1.0" and receipt["written"]
+    assert verify_release(rel) == []
+    names = sorted(p.relative_to(rel).as_posix() for p in rel.rglob("*") if p.is_file())
+    assert names == ["README.md", "croissant.json", "data/lift/ability/part-00000.parquet",
+                     "data/lift/inspire/part-00000.parquet", "meta/info.json", "meta/manifest.json", "report.html"]
+    info = release_info(rel)
+    assert info["counts"]["by_task_hand"] == {"lift/ability": 6, "lift/inspire": 8}
+    assert info["counts"]["by_split"]["lift/inspire/train"] == 4 and info["counts"]["by_round"]["lift/inspire/1"] == 4
+    assert info["features"]["trajectory"]["per"]["lift/inspire"]["shape"] == [NUM_FRAMES, 8]
+    # pyarrow dataset and pandas: the values are the round dataset's
+    frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
+    src = inputs["datasets"]["inspire"].to_pandas().set_index("demo_id")
+    assert len(frame) == 8 and list(frame["demo_id"]) == sorted("lift/" + d for d in src.index)
+    row = frame.iloc[0]
+    orig = src.loc[row["demo_id"].removeprefix("lift/")]
+    np.testing.assert_array_equal(np.stack(row["trajectory"]), np.stack(orig["frames"]))
+    assert row["split"] == OBJECTS[row["object_id"]] and row["e_task"] == orig["e_fc"]
+    both = load_release(rel)
+    assert both.count_rows() == 14 and "trajectory" not in both.schema.names
+    part = pq.ParquetFile(rel / "data" / "lift" / "inspire" / "part-00000.parquet")
+    assert part.metadata.num_row_groups == 2  # rows_per_group 4
+    assert json.loads(part.schema_arrow.metadata[b"dexdata.joint_names"]) == {"inspire": ["j1", "j2"]}
+    manifest = json.loads((rel / "meta" / "manifest.json").read_text())
+    assert set(manifest["files_sha256"]) == set(names) - {"meta/manifest.json"}
+    assert manifest["rounds"][0]["hand"] == "ability" and manifest["seed"] == 0
+
+
+def test_dataset_card_front_matter(tmp_path, inputs):
+    rel = Path(_build(tmp_path, inputs)["path"])
+    text = (rel / "README.md").read_text()
+    assert text.startswith("---\n")
+    front = yaml.safe_load(text.split("---\n")[1])
+    assert front["license"] == "other" and "inspire: CC BY-NC-SA 4.0" in front["license_details"]
+    assert front["configs"] == [
+        {"config_name": "lift-ability", "default": True,
+         "data_files": [{"split": "full", "path": "data/lift/ability/part-*.parquet"}]},
+        {"config_name": "lift-inspire", "data_files": [{"split": "full", "path": "data/lift/inspire/part-*.parquet"}]}]
+    assert "| lift/inspire | 8 |" in text
+
+
+def test_croissant_metadata_fields_and_checksums(tmp_path, inputs):
+    rel = Path(_build(tmp_path, inputs)["path"])
+    doc = json.loads((rel / "croissant.json").read_text())
+    manifest = json.loads((rel / "meta" / "manifest.json").read_text())
+    assert doc["conformsTo"] == "http://mlcommons.org/croissant/1.1" and doc["@type"] == "sc:Dataset"
+    assert doc["name"] == "test-release" and doc["version"] == "0.1.0"
+    assert any("CC BY-NC-SA 4.0" in lic for lic in doc["license"])
+    objects = {d["contentUrl"]: d for d in doc["distribution"] if d["@type"] == "cr:FileObject"}
+    assert set(objects) == {k for k in manifest["files_sha256"] if k.startswith("data/")}
+    for path, obj in objects.items():
+        assert obj["sha256"] == manifest["files_sha256"][path] and obj["encodingFormat"] == "application/x-parquet"
+    sets = {r["@id"]: r for r in doc["recordSet"]}
+    assert set(sets) == {"lift/inspire", "lift/ability"}
+    fields = {f["name"]: f for f in sets["lift/inspire"]["field"]}
+    assert fields["trajectory"]["isArray"] and fields["trajectory"]["arrayShape"] == f"{NUM_FRAMES},8"
+    assert fields["trajectory"]["dataType"] == "cr:Float32"
+    assert fields["key_joint_pos_rad"]["arrayShape"] == "2" and fields["demo_id"]["dataType"] == "sc:Text"
+    assert fields["object_pos_world_m"]["arrayShape"] == "3" and fields["round"]["dataType"] == "cr:Int32"
+    # a tampered checksum in croissant.json is caught by verify
+    doc["distribution"][0]["sha256"] = "0" * 64
+    (rel / "croissant.json").write_text(json.dumps(doc))
+    problems = verify_release(rel)
+    assert any("croissant.json: sha256 of" in p for p in problems)
+
+
+def test_croissant_loads_with_mlcroissant(tmp_path, inputs):
+    mlc = pytest.importorskip("mlcroissant")
+    rel = Path(_build(tmp_path, inputs)["path"])
+    ds = mlc.Dataset(jsonld=str(rel / "croissant.json"))
+    records = list(ds.records(record_set="lift/inspire"))
+    assert len(records) == 8
+    frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
+    got = sorted(r["lift/inspire/demo_id"].decode() for r in records)
+    assert got == sorted(frame["demo_id"])
+    first = next(r for r in records if r["lift/inspire/demo_id"].decode() == frame["demo_id"].iloc[0])
+    np.testing.assert_allclose(np.asarray(first["lift/inspire/key_joint_pos_rad"], np.float32),
+                               frame["key_joint_pos_rad"].iloc[0])
+
+
+def test_hugging_face_datasets_loads_the_parquet_files(tmp_path, inputs):
+    datasets = pytest.importorskip("datasets")
+    rel = Path(_build(tmp_path, inputs)["path"])
+    files = sorted(str(p) for p in (rel / "data" / "lift" / "inspire").glob("part-*.parquet"))
+    ds = datasets.load_dataset("parquet", data_files=files, split="train", cache_dir=str(tmp_path / "hf-cache"))
+    assert ds.num_rows == 8 and "trajectory" in ds.column_names
+    frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
+    assert ds["demo_id"] == list(frame["demo_id"])
+    np.testing.assert_array_equal(np.asarray(ds[0]["trajectory"], np.float32), np.stack(frame["trajectory"].iloc[0]))
+    # through the dataset card's configs: one per task and hand, split "full"
+    by_card = datasets.load_dataset(str(rel), "lift-inspire", split="full", cache_dir=str(tmp_path / "hf-cache"))
+    assert by_card["demo_id"] == list(frame["demo_id"])
+    assert datasets.load_dataset(str(rel), split="full", cache_dir=str(tmp_path / "hf-cache")).num_rows == 6  # default
+
+
+def test_rebuild_from_the_same_inputs_is_byte_identical(tmp_path, inputs):
+    a = Path(_build(tmp_path, inputs, root="a")["path"])
+    b = Path(_build(tmp_path, inputs, root="b")["path"])
+    for name in ("data/lift/inspire/part-00000.parquet", "data/lift/ability/part-00000.parquet", "meta/info.json",
+                 "croissant.json", "README.md", "report.html"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_published_version_is_immutable(tmp_path, inputs):
+    first = _build(tmp_path, inputs)
+    rel = Path(first["path"])
+    before = {p: p.read_bytes() for p in rel.rglob("*") if p.is_file()}
+    again = _build(tmp_path, inputs)
+    assert not again["written"] and again["content_sha256"] == first["content_sha256"]
+    assert {p: p.read_bytes() for p in rel.rglob("*") if p.is_file()} == before
+    with pytest.raises(ReleaseError, match="bump release.version"):
+        _build(tmp_path, inputs, rows_per_file=3)
+    assert {p: p.read_bytes() for p in rel.rglob("*") if p.is_file()} == before
+    assert sorted(p.name for p in rel.parent.iterdir()) == ["0.1.0"]  # no temp folder left
+    newer = _build(tmp_path, inputs, version="0.2.0", rows_per_file=3)
+    assert newer["written"] and verify_release(newer["path"]) == []
+
+
+def test_verify_catches_a_flipped_byte(tmp_path, inputs):
+    rel = Path(_build(tmp_path, inputs)["path"])
+    bad = tmp_path / "bad"
+    shutil.copytree(rel, bad)
+    part = bad / "data" / "lift" / "inspire" / "part-00000.parquet"
+    data = bytearray(part.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    part.write_bytes(bytes(data))
+    problems = verify_release(bad)
+    assert any("part-00000.parquet: sha256 differs" in p for p in problems)
+    assert not any("content sha256 differs" in p for p in problems)  # the manifest itself is intact
+    (bad / "meta" / "info.json").unlink()
+    assert any("info.json: listed in the manifest but missing" in p for p in verify_release(bad))
+
+
+def test_croissant_validates_without_warnings(tmp_path, inputs):
+    mlc = pytest.importorskip("mlcroissant")
+    rel = Path(_build(tmp_path, inputs, date_published="2026-12-01", url="https://example.org/d")["path"])
+    ds = mlc.Dataset(jsonld=str(rel / "croissant.json"))
+    assert not ds.metadata.ctx.issues.errors and not ds.metadata.ctx.issues.warnings
+    doc = json.loads((rel / "croissant.json").read_text())
+    assert doc["datePublished"] == "2026-12-01" and doc["url"] == "https://example.org/d"
+    assert doc["citeAs"].startswith("@misc{test-release-0_1_0") and doc["citeAs"] in (rel / "README.md").read_text()
