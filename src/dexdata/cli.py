@@ -8,6 +8,8 @@
   (DexSimple trained on the train split's seed grasps; docs/results.md)
 - ``dexdata verify RELEASE``: every checksum and the schema of a release folder (docs/release.md)
 - ``dexdata info RELEASE``: a release's counts per task/hand, split and round
+- ``dexdata export lerobot RELEASE --out DIR [--hand H] [--overwrite]``: the release as LeRobot
+  datasets (v3.0 layout), one per hand (docs/export.md)
 """
 
 from __future__ import annotations
@@ -98,6 +100,18 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_lerobot(args: argparse.Namespace) -> int:
+    from dexdata.export import export_lerobot
+
+    summary = export_lerobot(args.release, args.out, hand=args.hand, overwrite=args.overwrite)
+    for hand, s in summary["datasets"].items():
+        print(f"{s['path']}: LeRobot {summary['codebase_version']} dataset of {hand}, {s['episodes']} episodes, "
+              f"{s['frames']} frames, {s['tasks']} tasks, {s['fps']} fps")
+    for hand in summary["skipped"]:
+        print(f"{hand}: no demonstrations, not exported")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dexdata", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"dexdata {__version__}")
@@ -133,6 +147,16 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="counts of a release per task/hand, split and round")
     i.add_argument("release", type=Path)
     i.set_defaults(func=_cmd_info)
+
+    x = sub.add_parser("export", help="export a release into another dataset layout")
+    xsub = x.add_subparsers(dest="export_command", required=True)
+    xl = xsub.add_parser("lerobot", help="LeRobot datasets (v3.0 layout), one per hand (docs/export.md)")
+    xl.add_argument("release", type=Path, help="<root>/<name>/<version> folder")
+    xl.add_argument("--out", type=Path, required=True,
+                    help="output folder: one sub-folder per hand, or the dataset itself with --hand")
+    xl.add_argument("--hand", default=None, help="export only this hand, into --out itself")
+    xl.add_argument("--overwrite", action="store_true", help="replace an existing non-empty --out (a previous export)")
+    xl.set_defaults(func=_cmd_export_lerobot)
     return p
 
 

@@ -54,8 +54,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         write_parquet(args.out, with_metrics(table, per_grasp))
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(summary_json(summary) + "\n")
+        from dexdata.io import atomic_path
+
+        with atomic_path(args.json) as tmp:
+            tmp.write_text(summary_json(summary) + "\n")
     return 0
 
 
