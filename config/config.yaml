@@ -209,7 +209,7 @@ release:
   root: data/releases         # relative to the repository root (or absolute)
   rows_per_group: 4096        # Parquet row groups (rows read together)
   rows_per_file: 100000       # rows per part file
-  date_published: null        # YYYY-MM-DD for croissant.json; null = the date of the git commit
+  date_published: null        # "YYYY-MM-DD" (quoted) for croissant.json; null = the date of the git commit
   url: null                   # where the release is published (croissant.json, dataset card)
 
 hands:

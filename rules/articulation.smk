@@ -32,7 +32,8 @@ rule seed_articulation:
         "../environments/conda.yaml"
     resources:
         mem_mb=4000,
-        gpu=1 if config["device"].startswith("cuda") else 0,
+        runtime=10,
+        gpu=gpus(),
     params:
         args=get_seed_articulation_args,
     shell:
@@ -54,6 +55,8 @@ rule plan_articulation:
         "../environments/conda.yaml"
     resources:
         mem_mb=4000,
+        runtime=10,
+        gpu=gpus(),
     params:
         args=get_plan_articulation_args,
     shell:
@@ -75,6 +78,7 @@ rule simulate_articulation:
         "../environments/conda.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     params:
         args=get_simulate_articulation_args,
     shell:

@@ -15,6 +15,7 @@ rule prepare_object:
         "../environments/conda.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     params:
         args=get_prepare_object_args,
     shell:
@@ -34,6 +35,7 @@ rule decompose_object:
         "../environments/conda.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     params:
         coacd=as_arg(config["objects"]["coacd"]),
         seed=config["seed"],
@@ -55,6 +57,7 @@ rule sample_object_points:
         "../environments/conda.yaml"
     resources:
         mem_mb=1000,
+        runtime=10,
     params:
         points=as_arg(config["objects"]["point_cloud"]),
         seed=config["seed"],
@@ -77,6 +80,7 @@ rule check_object_poses:
         "../environments/conda.yaml"
     resources:
         mem_mb=1000,
+        runtime=10,
     params:
         scales=as_arg(config["objects"]["scales"]),
         stable=as_arg(config["objects"]["stable_poses"]),
@@ -126,6 +130,7 @@ rule hand_model:
         "../environments/conda.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     params:
         args=get_hand_model_args,
     shell:
@@ -136,7 +141,14 @@ rule fit_hand_spheres:
     input:
         model=work(paths.HAND_MODEL_DIR),
     output:
-        directory(work(paths.HAND_SPHERES_DIR)),
+        report(
+            directory(work(paths.HAND_SPHERES_DIR)),
+            patterns=["{figure}.png"],
+            caption="../report/hand_spheres.rst",
+            category="Assets",
+            subcategory="Hands",
+            labels={"hand": "{hand}", "figure": "collision spheres"},
+        ),
     log:
         log_path("assets", "fit_hand_spheres", "{hand}"),
     benchmark:
@@ -145,6 +157,7 @@ rule fit_hand_spheres:
         "../environments/conda.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     params:
         args=get_hand_spheres_args,
     shell:
@@ -164,6 +177,7 @@ rule find_hand_contacts:
         "../environments/conda.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     params:
         args=get_hand_contacts_args,
     shell:

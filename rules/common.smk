@@ -3,6 +3,7 @@ import json
 import os
 import shlex
 
+from snakemake.io import get_flag_value
 from snakemake.utils import validate
 
 from dexdata import paths
@@ -45,6 +46,35 @@ def as_arg(value):
     return shlex.quote(json.dumps(value, sort_keys=True))
 
 
+def gpus():
+    """The `gpu` resource of the steps that run on the configured device: 1 on CUDA, else unset."""
+    return 1 if config["device"].startswith("cuda") else None
+
+
+# -- paths as a job sees them -------------------------------------------------------------------
+# Rules pass work-folder paths in `params` (a hand's folder, object folders, the work folder). On a
+# shared file system a job reads them in place. Without one (the Kubernetes profile: every
+# work-folder file goes through a default storage provider, docs/scaling.md) a job sees local
+# copies of its declared inputs and outputs, so job_path() names the copy, the same path Snakemake
+# puts in {input} and {output}. Files outside the work folder (object meshes, PartNet folders,
+# hand descriptions) are local(): read in place, from the software environment or the sources.
+def job_path(path):
+    """A work-folder path as the job sees it: itself on a shared file system, else its copy."""
+    if workflow.storage_settings.default_storage_provider is None:
+        return path
+    stored = workflow.modifier.path_modifier.modify(path)
+    return str(get_flag_value(stored, "storage_object").local_path())
+
+
+def job_paths_arg(work_paths):
+    """Work-folder paths as shell arguments, as the job sees them."""
+    return " ".join(shlex.quote(job_path(p)) for p in work_paths)
+
+
+def hand_dir_arg(hand):
+    return shlex.quote(job_path(work(paths.HAND_DIR, hand=hand)))
+
+
 # -- final targets ------------------------------------------------------------------------------
 def get_assets_output():
     return [
@@ -66,7 +96,7 @@ def get_final_output():
 
 # -- objects ------------------------------------------------------------------------------------
 def get_prepare_object_input(wildcards):
-    return list(OBJECTS[wildcards.object_id].files)
+    return [local(f) for f in OBJECTS[wildcards.object_id].files]
 
 
 def get_prepare_object_args(wildcards):
@@ -75,15 +105,11 @@ def get_prepare_object_args(wildcards):
 
 
 def get_index_objects_input(wildcards):
-    return [work(paths.OBJECT_STABLE_DIR, object_id=o) for o in OBJECTS] + [
-        work(paths.OBJECT_POINTS_DIR, object_id=o) for o in OBJECTS
-    ]
+    return get_object_step_dirs("stable", "points", "prepared", "coacd")
 
 
 def get_index_objects_stable_dirs(wildcards):
-    return " ".join(
-        shlex.quote(work(paths.OBJECT_STABLE_DIR, object_id=o)) for o in OBJECTS
-    )
+    return job_paths_arg(get_object_step_dirs("stable"))
 
 
 # -- hands --------------------------------------------------------------------------------------
@@ -129,11 +155,13 @@ def get_index_hands_args(wildcards):
 
 
 def get_hand_description(wildcards):
+    """The hand's URDF/MJCF, so that editing it reruns the hand. local(): it belongs to the
+    software environment (package://) or the repository, never to a storage provider; the job
+    resolves the entry again where it runs (docs/scaling.md)."""
     from dexdata.hands.registry import resolve_description
 
-    return str(
-        resolve_description(hand_entry(wildcards.hand)["description"], workflow.basedir)
-    )
+    entry = hand_entry(wildcards.hand)
+    return local(str(resolve_description(entry["description"], workflow.basedir)))
 
 
 # -- seed grasps --------------------------------------------------------------------------------
@@ -167,12 +195,11 @@ def get_seed_grasps_input(wildcards):
 
 
 def get_seed_grasps_args(wildcards):
-    ids = SHARDS[wildcards.shard]
-    dirs = " ".join(shlex.quote(object_dir(o)) for o in ids)
+    dirs = job_paths_arg(object_dir(o) for o in SHARDS[wildcards.shard])
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))} --object-dirs {dirs}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
         f" --grasp {as_arg(config['grasp'])} --seed {config['seed']} --device {config['device']}"
-        f" --kernel-cache {shlex.quote(config['kernel_cache'])} --workdir {shlex.quote(WORK)}"
+        f" --kernel-cache {shlex.quote(config['kernel_cache'])} --workdir {shlex.quote(job_path(WORK))}"
         f" --sim {as_arg(config['objects']['sim'])}"
     )
 
@@ -196,10 +223,9 @@ def get_plan_trajectories_input(wildcards):
 
 
 def get_plan_trajectories_args(wildcards):
-    ids = SHARDS[wildcards.shard]
-    dirs = " ".join(shlex.quote(object_dir(o)) for o in ids)
+    dirs = job_paths_arg(object_dir(o) for o in SHARDS[wildcards.shard])
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))} --object-dirs {dirs}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
         f" --grasp {as_arg(config['grasp'])} --trajectories {as_arg(config['trajectories'])}"
         f" --seed {config['seed']} --device {config['device']}"
         f" --kernel-cache {shlex.quote(config['kernel_cache'])}"
@@ -222,10 +248,9 @@ def get_simulate_lift_input(wildcards):
 
 
 def get_simulate_lift_args(wildcards):
-    ids = SHARDS[wildcards.shard]
-    dirs = " ".join(shlex.quote(object_dir(o)) for o in ids)
+    dirs = job_paths_arg(object_dir(o) for o in SHARDS[wildcards.shard])
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))} --object-dirs {dirs}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
         f" --simulate {as_arg(config['simulate'])} --sim {as_arg(config['objects']['sim'])}"
     )
 
@@ -242,20 +267,20 @@ def get_simulate_summaries():
 
 def get_preview_input(wildcards):
     return {
+        **hand_dirs(wildcards.hand),
         "trajectories": [
             work(paths.TRAJ_SHARD, hand=wildcards.hand, shard=s) for s in SHARDS
         ],
         "results": [
             work(paths.SIM_SHARD, hand=wildcards.hand, shard=s) for s in SHARDS
         ],
-        "spheres": work(paths.HAND_SPHERES_DIR, hand=wildcards.hand),
+        "objects": get_object_step_dirs("prepared", "stable"),
     }
 
 
 def get_preview_args(wildcards):
-    dirs = " ".join(shlex.quote(object_dir(o)) for o in OBJECTS)
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))} --object-dirs {dirs}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {all_object_dirs_arg()}"
         f" --grasp {as_arg(config['grasp'])}"
         f" --reach-frames {config['trajectories']['lift']['reach_frames']}"
         f" --count {config['simulate']['preview_count']}"
@@ -307,7 +332,7 @@ def get_make_articulated_input(wildcards):
     spec = ARTICULATED[wildcards.arti_id]
     if "partnet" not in spec:
         return []
-    return [os.path.join(partnet_folder(spec["partnet"]), "mobility.urdf")]
+    return [local(os.path.join(partnet_folder(spec["partnet"]), "mobility.urdf"))]
 
 
 def articulated_dirs():
@@ -324,9 +349,9 @@ def get_seed_articulation_input(wildcards):
 
 
 def get_seed_articulation_args(wildcards):
-    dirs = " ".join(shlex.quote(d) for d in articulated_dirs())
+    dirs = job_paths_arg(articulated_dirs())
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))} --object-dirs {dirs}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
         f" --articulation {as_arg(config['articulation'])} --seed {config['seed']}"
         f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
     )
@@ -340,9 +365,9 @@ def get_plan_articulation_input(wildcards):
 
 
 def get_plan_articulation_args(wildcards):
-    dirs = " ".join(shlex.quote(d) for d in articulated_dirs())
+    dirs = job_paths_arg(articulated_dirs())
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))} --object-dirs {dirs}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
         f" --trajectories {as_arg(config['trajectories'])}"
         f" --articulation {as_arg(config['articulation'])} --seed {config['seed']}"
         f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
@@ -362,9 +387,9 @@ def get_simulate_articulation_input(wildcards):
 
 
 def get_simulate_articulation_args(wildcards):
-    dirs = " ".join(shlex.quote(d) for d in articulated_dirs())
+    dirs = job_paths_arg(articulated_dirs())
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))} --object-dirs {dirs}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
         f" --simulate {as_arg(config['simulate'])} --sim {as_arg(config['objects']['sim'])}"
     )
 
@@ -391,7 +416,7 @@ def all_object_dirs():
 
 
 def all_object_dirs_arg():
-    return " ".join(shlex.quote(d) for d in all_object_dirs())
+    return job_paths_arg(all_object_dirs())
 
 
 def get_object_step_dirs(*steps):
@@ -427,6 +452,14 @@ def get_seed_dataset_input(wildcards):
     }
 
 
+def get_seed_dataset_hand_dir(wildcards):
+    return hand_dir_arg(wildcards.hand)
+
+
+def get_seed_dataset_object_dirs(wildcards):
+    return all_object_dirs_arg()
+
+
 def get_train_input(wildcards):
     return {
         **hand_dirs(wildcards.hand),
@@ -438,7 +471,7 @@ def get_train_input(wildcards):
 def get_train_args(wildcards):
     g = config["generate"]
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
         f" --object-dirs {all_object_dirs_arg()} --model {as_arg(g['model'])}"
         f" --train {as_arg(g['train'])} --seed {config['seed']} --round {wildcards.round}"
         f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
@@ -456,7 +489,7 @@ def get_propose_input(wildcards):
 
 def get_propose_args(wildcards):
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
         f" --object-dirs {all_object_dirs_arg()} --grasp {as_arg(config['grasp'])}"
         f" --generate {as_arg(generate_block())} --seed {config['seed']} --round {wildcards.round}"
         f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
@@ -475,7 +508,7 @@ def get_plan_generated_input(wildcards):
 
 def get_plan_generated_args(wildcards):
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
         f" --object-dirs {all_object_dirs_arg()} --grasp {as_arg(config['grasp'])}"
         f" --trajectories {as_arg(config['trajectories'])} --seed {config['seed']}"
         f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
@@ -494,7 +527,7 @@ def get_simulate_generated_input(wildcards):
 
 def get_simulate_generated_args(wildcards):
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
         f" --object-dirs {all_object_dirs_arg()} --simulate {as_arg(config['simulate'])}"
         f" --sim {as_arg(config['objects']['sim'])}"
     )
@@ -514,7 +547,7 @@ def get_merge_input(wildcards):
 
 def get_merge_args(wildcards):
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=wildcards.hand))}"
+        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
         f" --object-dirs {all_object_dirs_arg()} --generate {as_arg(generate_block())}"
         f" --seed {config['seed']} --round {wildcards.round}"
     )
@@ -542,12 +575,13 @@ def get_generate_summary_input(wildcards):
             for r in range(1, ROUNDS + 1)
         ],
         "hands": [work(paths.HAND_SPHERES_DIR, hand=h) for h in HANDS],
+        "models": [work(paths.HAND_MODEL_DIR, hand=h) for h in HANDS],
         "points": get_object_step_dirs("points"),
     }
 
 
 def get_generate_summary_args(wildcards):
-    hands = " ".join(shlex.quote(work(paths.HAND_DIR, hand=h)) for h in HANDS)
+    hands = job_paths_arg(work(paths.HAND_DIR, hand=h) for h in HANDS)
     return (
         f"--hand-dirs {hands} --object-dirs {all_object_dirs_arg()}"
         f" --kernel-cache {shlex.quote(config['kernel_cache'])}"
@@ -575,4 +609,4 @@ def get_release_input(wildcards):
 
 def get_release_args(wildcards):
     licences = {h: config["hands"]["registry"][h].get("license") or "" for h in HANDS}
-    return f"--workdir {shlex.quote(WORK)} --config {as_arg(config)} --licences {as_arg(licences)}"
+    return f"--workdir {shlex.quote(job_path(WORK))} --config {as_arg(config)} --licences {as_arg(licences)}"

@@ -16,7 +16,7 @@ rule evaluate_synthesis:
         grasps=work(paths.EVAL_GRASPS),
         models=eval_outputs(paths.EVAL_MODEL),
         curves_csv=eval_outputs(paths.EVAL_CURVES_CSV),
-        curves_png=eval_outputs(paths.EVAL_CURVES_PNG),
+        curves_png=eval_figures(paths.EVAL_CURVES_PNG, "../report/evaluate_curves.rst"),
     log:
         log_path("evaluate", "evaluate_synthesis", "{hand}"),
     benchmark:
@@ -25,7 +25,8 @@ rule evaluate_synthesis:
         "../environments/conda.yaml"
     resources:
         mem_mb=4000,
-        gpu=1 if config["device"].startswith("cuda") else 0,
+        runtime=90,
+        gpu=gpus(),
     params:
         args=get_evaluate_synthesis_args,
     shell:
@@ -38,7 +39,12 @@ rule evaluate_report:
     input:
         summaries=get_evaluate_summaries,
     output:
-        csv=work(paths.EVAL_SUMMARY_CSV),
+        csv=report(
+            work(paths.EVAL_SUMMARY_CSV),
+            caption="../report/evaluate_results.rst",
+            category="Evaluation",
+            labels={"table": "results"},
+        ),
         md=work(paths.EVAL_SUMMARY_MD),
     log:
         log_path("evaluate", "evaluate_report", "all"),

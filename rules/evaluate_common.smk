@@ -22,6 +22,24 @@ def eval_outputs(template):
     return [work(template, hand="{hand}", variant=v) for v in eval_variants()]
 
 
+def eval_figure(template, variant, caption):
+    """One variant's output, marked for the report with the variant as a label."""
+    path = work(template, hand="{hand}", variant=variant)
+    labels = {"hand": "{hand}", "variant": variant}
+    return report(
+        path,
+        caption=caption,
+        category="Evaluation",
+        subcategory="DexSimple variants",
+        labels=labels,
+    )
+
+
+def eval_figures(template, caption):
+    """eval_outputs(template), each marked for the report."""
+    return [eval_figure(template, v, caption) for v in eval_variants()]
+
+
 def get_evaluate_synthesis_input(wildcards):
     h = wildcards.hand
     return {
@@ -37,11 +55,11 @@ def get_evaluate_synthesis_args(wildcards):
 
     h = wildcards.hand
     return (
-        f"--hand-dir {shlex.quote(work(paths.HAND_DIR, hand=h))}"
-        f" --object-dirs {all_object_dirs_arg()} --workdir {shlex.quote(WORK)}"
+        f"--hand-dir {hand_dir_arg(h)}"
+        f" --object-dirs {all_object_dirs_arg()} --workdir {shlex.quote(job_path(WORK))}"
         f" --config {as_arg(config_slice(config))} --seed {config['seed']}"
         f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
-        f" --models-dir {shlex.quote(work(paths.EVAL_MODELS_DIR, hand=h))}"
+        f" --models-dir {shlex.quote(job_path(work(paths.EVAL_MODELS_DIR, hand=h)))}"
     )
 
 

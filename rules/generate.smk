@@ -14,9 +14,12 @@ rule seed_dataset:
         benchmark_path("generate", "seed_dataset", "{hand}")
     conda:
         "../environments/conda.yaml"
+    resources:
+        mem_mb=2000,
+        runtime=10,
     params:
-        hand_dir=lambda w: work(paths.HAND_DIR, hand=w.hand),
-        objects=all_object_dirs_arg(),
+        hand_dir=get_seed_dataset_hand_dir,
+        objects=get_seed_dataset_object_dirs,
     shell:
         "python -m dexdata.generate seed-dataset --hand-dir {params.hand_dir}"
         " --seed-grasps {input.seed} --trajectories {input.trajectories}"
@@ -29,8 +32,20 @@ rule train_dexsimple:
         unpack(get_train_input),
     output:
         checkpoint=work(paths.GEN_MODEL),
-        curves_csv=work(paths.GEN_CURVES_CSV),
-        curves_png=work(paths.GEN_CURVES_PNG),
+        curves_csv=report(
+            work(paths.GEN_CURVES_CSV),
+            caption="../report/training_curves.rst",
+            category="Generate",
+            subcategory="DexSimple training",
+            labels={"hand": "{hand}", "round": "{round}", "file": "table"},
+        ),
+        curves_png=report(
+            work(paths.GEN_CURVES_PNG),
+            caption="../report/training_curves.rst",
+            category="Generate",
+            subcategory="DexSimple training",
+            labels={"hand": "{hand}", "round": "{round}", "file": "figure"},
+        ),
     log:
         log_path("generate", "train_dexsimple", "{hand}/round-{round}"),
     benchmark:
@@ -40,7 +55,8 @@ rule train_dexsimple:
     threads: 1
     resources:
         mem_mb=4000,
-        gpu=1 if config["device"].startswith("cuda") else 0,
+        runtime=60,
+        gpu=gpus(),
     params:
         args=get_train_args,
     shell:
@@ -64,7 +80,8 @@ rule propose:
     threads: 1
     resources:
         mem_mb=4000,
-        gpu=1 if config["device"].startswith("cuda") else 0,
+        runtime=10,
+        gpu=gpus(),
     params:
         args=get_propose_args,
     shell:
@@ -88,7 +105,8 @@ rule plan_generated:
         "../environments/conda.yaml"
     resources:
         mem_mb=4000,
-        gpu=1 if config["device"].startswith("cuda") else 0,
+        runtime=10,
+        gpu=gpus(),
     params:
         args=get_plan_generated_args,
     shell:
@@ -110,6 +128,7 @@ rule simulate_generated:
         "../environments/conda.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     params:
         args=get_simulate_generated_args,
     shell:
@@ -129,6 +148,9 @@ rule merge_round:
         benchmark_path("generate", "merge_round", "{hand}/round-{round}")
     conda:
         "../environments/conda.yaml"
+    resources:
+        mem_mb=2000,
+        runtime=10,
     params:
         args=get_merge_args,
     shell:
@@ -143,14 +165,30 @@ rule generate_summary:
         unpack(get_generate_summary_input),
     output:
         summary=work(paths.GEN_SUMMARY),
-        csv=work(paths.GEN_SUMMARY_CSV),
-        report=directory(work(paths.GEN_REPORT_DIR)),
+        csv=report(
+            work(paths.GEN_SUMMARY_CSV),
+            caption="../report/generate_summary.rst",
+            category="Generate",
+            subcategory="Rounds",
+            labels={"table": "rounds"},
+        ),
+        report=report(
+            directory(work(paths.GEN_REPORT_DIR)),
+            patterns=["{hand}/{name}.png", "{hand}/{name}.csv"],
+            caption="../report/generate_report.rst",
+            category="Generate",
+            subcategory="Debias report",
+            labels={"hand": "{hand}", "file": "{name}"},
+        ),
     log:
         log_path("generate", "generate_summary", "all"),
     benchmark:
         benchmark_path("generate", "generate_summary", "all")
     conda:
         "../environments/conda.yaml"
+    resources:
+        mem_mb=2000,
+        runtime=10,
     params:
         args=get_generate_summary_args,
     shell:

@@ -15,7 +15,8 @@ rule seed_grasps:
         "../environments/conda.yaml"
     resources:
         mem_mb=4000,
-        gpu=1 if config["device"].startswith("cuda") else 0,
+        runtime=10,
+        gpu=gpus(),
     params:
         args=get_seed_grasps_args,
     shell:
@@ -27,7 +28,12 @@ rule seed_summary:
     input:
         get_seed_summaries(),
     output:
-        work(paths.SEED_SUMMARY),
+        report(
+            work(paths.SEED_SUMMARY),
+            caption="../report/seed_summary.rst",
+            category="Seed grasps",
+            labels={"table": "seed summary"},
+        ),
     log:
         log_path("seed", "seed_summary", "all"),
     benchmark:

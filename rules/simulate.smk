@@ -15,6 +15,7 @@ rule simulate_lift:
         "../environments/conda.yaml"
     resources:
         mem_mb=2000,
+        runtime=10,
     params:
         args=get_simulate_lift_args,
     shell:
@@ -27,7 +28,13 @@ rule simulate_summary:
         get_simulate_summaries(),
         get_articulation_summaries(),
     output:
-        work(paths.SIM_SUMMARY),
+        report(
+            work(paths.SIM_SUMMARY),
+            caption="../report/simulate_summary.rst",
+            category="Simulation",
+            subcategory="Labels",
+            labels={"table": "simulator labels"},
+        ),
     log:
         log_path("simulate", "simulate_summary", "all"),
     benchmark:
@@ -42,13 +49,22 @@ rule preview_trajectories:
     input:
         unpack(get_preview_input),
     output:
-        work(paths.SIM_PREVIEW),
+        report(
+            work(paths.SIM_PREVIEW),
+            caption="../report/preview.rst",
+            category="Simulation",
+            subcategory="Previews",
+            labels={"hand": "{hand}"},
+        ),
     log:
         log_path("simulate", "preview_trajectories", "{hand}"),
     benchmark:
         benchmark_path("simulate", "preview_trajectories", "{hand}")
     conda:
         "../environments/conda.yaml"
+    resources:
+        mem_mb=2000,
+        runtime=10,
     params:
         args=get_preview_args,
     shell:

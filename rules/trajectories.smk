@@ -15,7 +15,8 @@ rule plan_trajectories:
         "../environments/conda.yaml"
     resources:
         mem_mb=4000,
-        gpu=1 if config["device"].startswith("cuda") else 0,
+        runtime=10,
+        gpu=gpus(),
     params:
         args=get_plan_trajectories_args,
     shell:

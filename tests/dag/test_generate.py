@@ -1,21 +1,37 @@
-"""The generate stage and the release through the real Snakemake DAG: seed -> round 1 on a small
-config, the dataset grows, raising the number of rounds plans only the new round (and what
-aggregates it), the release verifies, a rebuild with other content under the same version fails."""
+"""The generate stage and the release through the real Snakemake DAG, on one small build shared
+by the tests of this module (a procedural box and cylinder in shard-0000, a mesh-folder can alone
+in shard-0001, the inspire hand, one round):
+
+- seed -> round 1: the dataset grows, the release verifies, a corrupted copy does not;
+- a second build from an empty work folder gives byte-identical work tables and release files;
+- stale-only reruns, by the list of planned jobs: nothing after a full build; a model
+  hyperparameter reruns from training on; raising the rounds plans only the new round; editing one
+  object's mesh reruns only that object's jobs, its shard and the aggregations downstream;
+- immutability: the same version with other content fails and leaves the published files alone.
+"""
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import subprocess
+import sys
+import time
+import zipfile
 from pathlib import Path
 
 import pytest
 
 import pyarrow.parquet as pq
+import trimesh
 import yaml
 from snakemake.api import SnakemakeApi
 from snakemake.settings.types import ConfigSettings, DAGSettings, ExecutionSettings, OutputSettings, ResourceSettings
 
 REPO = Path(__file__).resolve().parents[2]
+CI = REPO / "config" / "ci.yaml"
+TARGETS = ("generate", "release")
 
 
 def _workflow(api, configfiles, workdir):
@@ -30,33 +46,63 @@ def _run(configfiles, workdir, targets):
         dag.execute_workflow(executor="local", execution_settings=ExecutionSettings(latency_wait=1))
 
 
-def _planned(configfiles, workdir, targets):
+def _planned_jobs(configfiles, workdir, targets):
+    """(rule, wildcards) of every job a dry run plans, sorted."""
     with SnakemakeApi(OutputSettings(quiet=None, dryrun=True)) as api:
         dag = _workflow(api, configfiles, workdir).dag(DAGSettings(targets=set(targets)))
         dag.execute_workflow(executor="dryrun")
-        return sorted((job.rule.name, dict(job.wildcards).get("round")) for job in
+        return sorted((job.rule.name, tuple(sorted(dict(job.wildcards).items()))) for job in
                       dag.workflow_api._workflow.dag.needrun_jobs(exclude_finished=False))
 
 
-def _overlay(tmp_path: Path, name: str, release: dict | None = None, **generate) -> Path:
-    release = release or {}
-    cfg = yaml.safe_load((REPO / "config" / "ci.yaml").read_text())
-    cfg["workdir"] = str(tmp_path / "work")
-    cfg["kernel_cache"] = str(tmp_path / "work" / "cache")
-    cfg["objects"]["sources"] = [{"type": "procedural", "name": "proc", "count": 2, "families": ["box", "cylinder"]}]
+def _planned(configfiles, workdir, targets):
+    return [(rule, dict(wc).get("round")) for rule, wc in _planned_jobs(configfiles, workdir, targets)]
+
+
+def _overlay(tmp_path: Path, name: str, release: dict | None = None, train: dict | None = None,
+             work: str = "work", **generate) -> Path:
+    cfg = yaml.safe_load(CI.read_text())
+    cfg["workdir"] = str(tmp_path / work)
+    cfg["kernel_cache"] = str(tmp_path / work / "cache")
+    cfg["objects"]["sources"] = [
+        {"type": "procedural", "name": "proc", "count": 2, "families": ["box", "cylinder"]},
+        {"type": "mesh_dir", "name": "mine", "path": str(tmp_path / "meshes")},
+    ]
     # enough seed grasps that some lift: the round needs successes to learn from
-    cfg["grasp"].update(grasps_per_item=12, steps=150, annealing={"stepsize_period": 5, "annealing_period": 3})
+    cfg["grasp"].update(grasps_per_item=12, steps=150, shard_size=2,
+                        annealing={"stepsize_period": 5, "annealing_period": 3})
     cfg["generate"] = {**cfg["generate"], **generate}
-    cfg["release"] = {"root": str(tmp_path / "releases"), **release}
+    if train:
+        cfg["generate"]["train"] = {**cfg["generate"]["train"], **train}
+    cfg["release"] = {"root": str(tmp_path / f"releases-{work}"), **(release or {})}
     path = tmp_path / name
     path.write_text(yaml.safe_dump(cfg))
     return path
 
 
-def test_one_round_grows_the_dataset_and_a_new_round_reruns_only_itself(tmp_path):
-    ci = REPO / "config" / "ci.yaml"
-    overlay = _overlay(tmp_path, "r1.yaml", rounds=1)
-    _run([ci, overlay], tmp_path, ("generate", "release"))
+def _meshes(tmp_path: Path) -> Path:
+    d = tmp_path / "meshes"
+    d.mkdir(exist_ok=True)
+    trimesh.creation.cylinder(radius=0.025, height=0.07, sections=24).export(d / "can.stl")
+    return d
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """One full build of the module's config (work folder ``work``), shared by the tests below."""
+    tmp = tmp_path_factory.mktemp("generate")
+    _meshes(tmp)
+    overlay = _overlay(tmp, "r1.yaml", rounds=1)
+    _run([CI, overlay], tmp, TARGETS)
+    return tmp, overlay
+
+
+def _release(tmp: Path, work: str = "work", version: str = "0.1.0") -> Path:
+    return tmp / f"releases-{work}" / "dexdata-default" / version
+
+
+def test_one_round_grows_the_dataset_and_the_release_verifies(built):
+    tmp_path, overlay = built
     work = tmp_path / "work" / "generate"
     r0 = pq.read_table(work / "inspire" / "round-0" / "dataset.parquet")
     r1 = pq.read_table(work / "inspire" / "round-1" / "dataset.parquet")
@@ -80,16 +126,29 @@ def test_one_round_grows_the_dataset_and_a_new_round_reruns_only_itself(tmp_path
     from dexdata import load_release
     from dexdata.release import release_info, verify_release
 
-    rel = tmp_path / "releases" / "dexdata-default" / "0.1.0"
+    rel = _release(tmp_path)
     assert verify_release(rel) == []
     info = release_info(rel)
     assert info["counts"]["by_task_hand"]["lift/inspire"] == r1.num_rows
+    # articulation rows are listed even when none succeeded (often on this tiny config; the LeRobot
+    # and release unit tests cover articulation rows)
+    assert "articulation/inspire" in info["counts"]["by_task_hand"]
     frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
     assert len(frame) == r1.num_rows and set(frame["split"]) <= {"train", "test"}
     assert frame["trajectory"].iloc[0].shape == (64,)  # 64 frames, each a fixed-size list
     manifest = json.loads((rel / "meta" / "manifest.json").read_text())
     assert manifest["git"]["commit"] and manifest["inputs_sha256"] and manifest["code_sha256"]["model"]
+    assert set(manifest["files_sha256"]) >= {"README.md", "croissant.json", "report.html", "meta/info.json"}
     assert (rel / "README.md").read_text().startswith("---\nlicense:")
+    croissant = json.loads((rel / "croissant.json").read_text())
+    assert {r["@id"] for r in croissant["recordSet"]} == set(info["counts"]["by_task_hand"])
+    # the LeRobot export of the real release: one episode per demonstration of the hand
+    from dexdata.export import export_lerobot
+
+    exported = export_lerobot(rel, tmp_path / "lerobot", hand="inspire")
+    episodes = pq.read_table(tmp_path / "lerobot" / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    assert episodes.num_rows == sum(info["counts"]["by_task_hand"][f"{t}/inspire"] for t in ("lift", "articulation"))
+    assert exported["datasets"]["inspire"]["frames"] == sum(episodes.column("length").to_pylist()) > 0
     # a corrupted copy does not verify
     bad = tmp_path / "bad"
     shutil.copytree(rel, bad)
@@ -99,24 +158,124 @@ def test_one_round_grows_the_dataset_and_a_new_round_reruns_only_itself(tmp_path
     problems = verify_release(bad)
     assert any("sha256 differs" in p for p in problems) and any("not listed" in p for p in problems)
 
-    # nothing changed: nothing to do; R 1 -> 2: only round 2's jobs and the aggregations
-    assert _planned([ci, overlay], tmp_path, ("generate", "release")) == []
+
+def _files(root: Path, patterns: tuple[str, ...]) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for pat in patterns for p in sorted(root.glob(pat))}
+
+
+def test_a_build_from_scratch_is_byte_identical(built):
+    tmp_path, _ = built
+    overlay = _overlay(tmp_path, "again.yaml", work="again", rounds=1)
+    _run([CI, overlay], tmp_path, TARGETS)
+    a, b = _release(tmp_path), _release(tmp_path, work="again")
+    patterns = ("data/*/*/*.parquet", "meta/info.json", "croissant.json", "README.md", "report.html")
+    first, second = _files(a, patterns), _files(b, patterns)
+    assert len([k for k in first if k.endswith(".parquet")]) >= 2 and list(first) == list(second)
+    assert [k for k in first if first[k] != second[k]] == []
+    digests = [json.loads((r / "meta" / "manifest.json").read_text())["content_sha256"] for r in (a, b)]
+    assert digests[0] == digests[1]
+    # the work tables on the way are identical too (seed grasps, trajectories, round datasets) ...
+    tables = ("seed/inspire/*.parquet", "trajectories/inspire/*.parquet", "generate/inspire/round-*/dataset.parquet",
+              "generate/inspire/round-*/r*-proposals.parquet", "generate/inspire/round-*/r*-trajectories.parquet")
+    wa, wb = _files(tmp_path / "work", tables), _files(tmp_path / "again", tables)
+    assert len(wa) >= 7 and list(wa) == list(wb) and [k for k in wa if wa[k] != wb[k]] == []
+    # ... and the simulator labels are, but for each rollout's wall time (a measurement by design)
+    labels = ("simulate/inspire/*.parquet", "generate/inspire/round-*/r*-simulate.parquet")
+    la, lb = _files(tmp_path / "work", labels), _files(tmp_path / "again", labels)
+    assert len(la) >= 3 and list(la) == list(lb)
+    for name in la:
+        a, b = (pq.read_table(root / name) for root in (tmp_path / "work", tmp_path / "again"))
+        assert a.drop_columns(["wall_seconds"]).equals(b.drop_columns(["wall_seconds"])), name
+
+
+def test_nothing_to_do_after_a_full_build_and_a_new_round_plans_only_itself(built):
+    tmp_path, overlay = built
+    assert _planned([CI, overlay], tmp_path, TARGETS) == []
     overlay2 = _overlay(tmp_path, "r2.yaml", rounds=2)
-    planned = _planned([ci, overlay2], tmp_path, ("generate",))
+    planned = _planned([CI, overlay2], tmp_path, ("generate",))
     rules = {name for name, _ in planned}
     assert rules == {"train_dexsimple", "propose", "plan_generated", "simulate_generated", "merge_round",
                      "generate_summary", "generate"}
     assert {r for name, r in planned if name not in ("generate_summary", "generate")} == {"2"}
 
+
+DOWNSTREAM_OF_TRAINING = {"train_dexsimple", "propose", "plan_generated", "simulate_generated", "merge_round",
+                          "generate_summary", "generate", "release"}
+
+
+def test_a_model_hyperparameter_reruns_from_training_on(built):
+    tmp_path, _ = built
+    overlay = _overlay(tmp_path, "lr.yaml", train={"lr": 5e-4}, rounds=1)
+    planned = _planned_jobs([CI, overlay], tmp_path, TARGETS)
+    assert {rule for rule, _ in planned} == DOWNSTREAM_OF_TRAINING
+    assert sorted(dict(wc)["round"] for rule, wc in planned if rule == "train_dexsimple") == ["1"]
+
+
+def test_editing_one_mesh_reruns_only_that_object_and_what_aggregates_it(built):
+    tmp_path, overlay = built
+    index = pq.read_table(tmp_path / "work" / "assets" / "objects.parquet").to_pylist()
+    ids = sorted({r["object_id"] for r in index})
+    assert ids == ["mine-can", "proc-box-0000", "proc-cylinder-0001"]
+    mesh = tmp_path / "meshes" / "can.stl"
+    stat = mesh.stat()
+    original = mesh.read_bytes()
+    time.sleep(1.1)
+    trimesh.creation.cylinder(radius=0.027, height=0.07, sections=24).export(mesh)
+    try:
+        planned = _planned_jobs([CI, overlay], tmp_path, TARGETS)
+    finally:  # put the mesh back as it was (bytes and time): the build is current again
+        mesh.write_bytes(original)
+        os.utime(mesh, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    rules = {rule for rule, _ in planned}
+    per_object = {"prepare_object", "decompose_object", "sample_object_points", "check_object_poses"}
+    per_shard = {"seed_grasps", "plan_trajectories", "simulate_lift"}
+    assert per_object | per_shard <= rules
+    for rule, wc in planned:
+        wc = dict(wc)
+        if rule in per_object:
+            assert wc["object_id"] == "mine-can", (rule, wc)
+        if "shard" in wc:  # two objects per shard in enumeration order: shard-0001 is mine-can alone
+            assert wc["shard"] == "shard-0001", (rule, wc)
+    # nothing of the hand, of the articulated objects, or of the procedural objects' shard-0000
+    assert not rules & {"hand_model", "fit_hand_spheres", "find_hand_contacts", "index_hands", "make_articulated",
+                        "seed_articulation", "plan_articulation", "simulate_articulation"}
+    # the aggregations downstream do rerun: indexes, summaries, the rounds (trained on all objects), the release
+    assert {"index_objects", "seed_dataset", "generate_summary", "release"} <= rules
+    assert DOWNSTREAM_OF_TRAINING <= rules
+    assert _planned([CI, overlay], tmp_path, TARGETS) == []  # mesh restored: current again
+
+
+def test_the_snakemake_report_holds_the_release_report(built):
+    tmp_path, overlay = built
+    zip_path = tmp_path / "report.zip"
+    subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory",
+                    str(tmp_path), "--configfile", str(CI), str(overlay), "--report", str(zip_path), *TARGETS],
+                   check=True, capture_output=True, text=True)
+    with zipfile.ZipFile(zip_path) as z:
+        names = z.namelist()
+        tagged = [n for n in names if n.endswith("0.1.0-report.html")]
+        assert len(tagged) == 1, names
+        assert z.read(tagged[0]) == (_release(tmp_path) / "report.html").read_bytes()
+        text = z.read(next(n for n in names if n.endswith("report/report.html"))).decode("utf-8", "replace")
+    assert "The published release's" in text and "Release" in text
+    assert any(n.endswith("training_curves.png") for n in names)
+
+
+def test_the_same_version_with_other_content_fails_and_a_new_version_publishes(built):
+    from dexdata.release import verify_release
+
+    tmp_path, _ = built
+    rel = _release(tmp_path)
     # the same version with other content (one row per part file) fails and keeps the published one
-    before = {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*.parquet")}
+    before = {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*") if p.is_file()}
     overlay3 = _overlay(tmp_path, "r1b.yaml", release={"rows_per_file": 1}, rounds=1)
     with pytest.raises(Exception):
-        _run([ci, overlay3], tmp_path, ("release",))
+        _run([CI, overlay3], tmp_path, ("release",))
     log = (tmp_path / "work" / "logs" / "release" / "release" / "dexdata-default-0.1.0.log").read_text()
     assert "already published with other content" in log and "bump release.version" in log
-    assert {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*.parquet")} == before
+    assert {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*") if p.is_file()} == before
+    assert sorted(p.name for p in rel.parent.iterdir()) == ["0.1.0"]
     # ... and a new version publishes next to it
     overlay4 = _overlay(tmp_path, "r1c.yaml", release={"rows_per_file": 1, "version": "0.2.0"}, rounds=1)
-    _run([ci, overlay4], tmp_path, ("release",))
-    assert verify_release(tmp_path / "releases" / "dexdata-default" / "0.2.0") == []
+    _run([CI, overlay4], tmp_path, ("release",))
+    assert verify_release(_release(tmp_path, version="0.2.0")) == []

@@ -520,12 +520,25 @@ def _dataset_card(hand: str, summary: dict[str, Any], release_meta: dict[str, An
 # the export
 
 
+def _is_one_export(path: Path) -> bool:
+    """A LeRobot dataset this exporter wrote: its provenance file names the exporter, and it is not
+    a dexdata release (which also has meta/info.json, but a meta/manifest.json too)."""
+    if (path / "meta" / "manifest.json").exists():
+        return False
+    try:
+        meta = json.loads((path / PROVENANCE_PATH).read_text())
+    except (OSError, json.JSONDecodeError):
+        return False
+    return isinstance(meta, dict) and meta.get("exporter") == "dexdata.export.lerobot"
+
+
 def _is_export(path: Path) -> bool:
-    """An empty folder, a LeRobot dataset, or a folder of LeRobot datasets (what an export writes)."""
+    """An empty folder, a LeRobot dataset written by this exporter, or a folder of them (what an
+    export writes): the only folders ``overwrite`` may replace."""
     children = [c for c in path.iterdir() if not c.name.startswith(".")]
-    if not children or (path / INFO_PATH).is_file():
+    if not children or _is_one_export(path):
         return True
-    return all(c.is_dir() and (c / INFO_PATH).is_file() for c in children)
+    return all(c.is_dir() and _is_one_export(c) for c in children)
 
 
 def export_lerobot(release: str | Path, out: str | Path, hand: str | None = None, overwrite: bool = False,

@@ -455,6 +455,7 @@ def summarise_rounds(hand_dirs: Sequence[str | Path], dataset_paths: Sequence[st
         by_hand.setdefault(hand_name, {})[rnd] = t.select(GRASP_COLUMNS)
     rows.sort(key=lambda r: (r["hand"], r["round"]))
     reports = {}
+    Path(report_dir).mkdir(parents=True, exist_ok=True)  # the rule's output, even when every round is empty
     for hand_name, rounds in sorted(by_hand.items()):
         nonempty = {r: t for r, t in rounds.items() if t.num_rows}
         if nonempty:

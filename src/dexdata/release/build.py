@@ -73,39 +73,50 @@ def _split_map(objects_index: str | Path) -> dict[str, str]:
     return dict(zip(t.column("object_id").to_pylist(), t.column("split").to_pylist()))
 
 
+def _constant(value: Any, n: int, type_: pa.DataType) -> pa.Array:
+    return pa.repeat(pa.scalar(value, type_), n)
+
+
 def lift_rows(dataset_path: str | Path, splits: dict[str, str]) -> tuple[pa.Table, dict]:
     """The lift demonstrations of one hand's final round dataset, as release columns (a table
-    with the hand's frame width) and the hand's joint/frame names."""
+    with the hand's frame width) and the hand's joint/frame names. Column operations in Arrow
+    (no Python object per value), so a hand's million demonstrations stay within memory."""
+    import pyarrow.compute as pc
+
     t = _read(dataset_path, "round dataset")
     meta = t.schema.metadata or {}
     hand = json.loads(meta[b"dexdata.joint_names"])
     (hand_name, joint_names), = hand.items()
     frame_names = json.loads(meta[b"dexdata.frame_names"])[hand_name]
     num_frames = t.schema.field("frames").type.list_size
-    rows = t.to_pylist()
-    missing = sorted({r["object_id"] for r in rows} - set(splits))
+    n = t.num_rows
+    missing = sorted(set(pc.unique(t.column("object_id")).to_pylist()) - set(splits))
     if missing:
         raise ReleaseError(f"{dataset_path}: objects {missing[:3]} are not in the objects index")
+    keys = sorted(splits)
+    split = pc.take(pa.array([splits[k] for k in keys], pa.string()),
+                    pc.index_in(t.column("object_id"), value_set=pa.array(keys, pa.string())))
     cols = {
-        "demo_id": [f"lift/{r['demo_id']}" for r in rows], "task": ["lift"] * len(rows),
-        "hand": [r["hand"] for r in rows], "object_id": [r["object_id"] for r in rows],
-        "object_scale_m": [r["scale_m"] for r in rows], "pose_id": [r["pose_id"] for r in rows],
-        "articulation_joint": [""] * len(rows), "split": [splits[r["object_id"]] for r in rows],
-        "round": [r["round"] for r in rows], "source": [r["source"] for r in rows],
-        "key_frame": [r["key_frame"] for r in rows], "trajectory": [r["frames"] for r in rows],
-        "control_hz": [r["control_hz"] for r in rows], "base_quat_wxyz_world": [r["base_quat_wxyz_world"] for r in rows],
-        "object_pos_world_m": [r["object_pos_world_m"] for r in rows],
-        "object_quat_wxyz_world": [r["object_quat_wxyz_world"] for r in rows],
-        "key_root_pos_world_m": [r["root_pos_world_m"] for r in rows],
-        "key_root_quat_wxyz_world": [r["root_quat_wxyz_world"] for r in rows],
-        "key_joint_pos_rad": [r["joint_pos_rad"] for r in rows], "e_task": [r["e_fc"] for r in rows],
-        **{k: [r[k] for r in rows] for k in ("e_dis", "e_sdf", "e_self", "e_joint", "lift_height_m",
-                                              "num_contact_fingers")},
-        "opening": [float("nan")] * len(rows),
+        "demo_id": pc.binary_join_element_wise(_constant("lift", n, pa.string()), t.column("demo_id"), "/"),
+        "task": _constant("lift", n, pa.string()), "hand": t.column("hand"), "object_id": t.column("object_id"),
+        "object_scale_m": t.column("scale_m"), "pose_id": t.column("pose_id"),
+        "articulation_joint": _constant("", n, pa.string()), "split": split,
+        "round": t.column("round"), "source": t.column("source"), "key_frame": t.column("key_frame"),
+        "trajectory": t.column("frames"), "control_hz": t.column("control_hz"),
+        "base_quat_wxyz_world": t.column("base_quat_wxyz_world"),
+        "object_pos_world_m": t.column("object_pos_world_m"),
+        "object_quat_wxyz_world": t.column("object_quat_wxyz_world"),
+        "key_root_pos_world_m": t.column("root_pos_world_m"),
+        "key_root_quat_wxyz_world": t.column("root_quat_wxyz_world"),
+        "key_joint_pos_rad": t.column("joint_pos_rad"), "e_task": t.column("e_fc"),
+        **{k: t.column(k) for k in ("e_dis", "e_sdf", "e_self", "e_joint", "lift_height_m", "num_contact_fingers")},
+        "opening": _constant(float("nan"), n, pa.float64()),
     }
     schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames)
-    return pa.Table.from_pydict(cols, schema=schema), {"hand": hand_name, "joint_names": joint_names,
-                                                        "frame_names": frame_names, "num_frames": num_frames}
+    table = pa.Table.from_arrays([pa.chunked_array(cols[f.name]) if not isinstance(cols[f.name], pa.ChunkedArray)
+                                  else cols[f.name] for f in schema], schema=schema)
+    return table, {"hand": hand_name, "joint_names": joint_names, "frame_names": frame_names,
+                   "num_frames": num_frames}
 
 
 def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: str | Path,
@@ -307,11 +318,34 @@ def _copy_report(release: Path, out: str | Path | None) -> None:
         return
     from dexdata.io import atomic_path
 
-    src = release / "report.html"
-    if not src.is_file():
-        raise ReleaseError(f"{src}: the published release has no report.html (built by an older dexdata?)")
     with atomic_path(out) as tmp:
-        shutil.copyfile(src, tmp)
+        shutil.copyfile(release / "report.html", tmp)
+
+
+def _published_as_is(target: Path, version: str, digest: str, files: dict[str, str]) -> dict[str, Any]:
+    """The rebuild of a published version: same content, the receipt of a no-op (derived files that
+    came out differently, e.g. after ``release.url`` changed, are named in a warning and kept as
+    published); other content, an error asking for a new version."""
+    manifest = target / "meta" / "manifest.json"
+    try:
+        old = json.loads(manifest.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ReleaseError(f"{target}: exists but is not a readable dexdata release ({manifest}: {exc}); "
+                           "remove it or bump release.version") from exc
+    if old.get("content_sha256") != digest:
+        raise ReleaseError(f"{target}: version {version} is already published with other content "
+                           f"(content sha256 {str(old.get('content_sha256', '?'))[:12]} != {digest[:12]}); "
+                           "bump release.version to publish this build")
+    published = old.get("files_sha256", {})
+    differ = sorted(k for k in DERIVED if k in files and published.get(k) != files[k])
+    if differ:
+        log.warning("%s: same content as the published version, but %s came out differently (metadata such as "
+                    "release.url or release.date_published, or the report's previous version, changed); the "
+                    "published files stay as they are: bump release.version to publish new ones",
+                    target, ", ".join(differ))
+    else:
+        log.info("%s: same content as the published version, nothing written", target)
+    return {"path": str(target), "content_sha256": digest, "written": False, "derived_differ": differ}
 
 
 def build_release(name: str, version: str, root: str | Path, lift_datasets: Sequence[str | Path],
@@ -351,17 +385,6 @@ def build_release(name: str, version: str, root: str | Path, lift_datasets: Sequ
         write_json_sorted(tmp / "meta" / "info.json", info)
         files["meta/info.json"] = sha256_file(tmp / "meta" / "info.json")
         digest = content_digest(files)
-        if target.exists():
-            old = json.loads((target / "meta" / "manifest.json").read_text())
-            if old.get("content_sha256") != digest:
-                raise ReleaseError(f"{target}: version {version} is already published with other content "
-                                   f"(content sha256 {old.get('content_sha256', '?')[:12]} != {digest[:12]}); "
-                                   "bump release.version to publish this build")
-            log.info("%s: same content as the published version, nothing written", target)
-            receipt = {"path": str(target), "content_sha256": digest, "written": False}
-            _copy_report(target, out_report)
-            write_json(out_receipt, receipt)
-            return receipt
         summary = json.loads(Path(generate_summary).read_text()) if generate_summary else {}
         (tmp / "README.md").write_text(dataset_card(name, version, info, licences, url))
         files["README.md"] = sha256_file(tmp / "README.md")
@@ -375,6 +398,11 @@ def build_release(name: str, version: str, root: str | Path, lift_datasets: Sequ
         previous = previous_release(Path(root), name, version)
         report = write_report(tmp, tmp / "report.html", info, summary.get("rounds", []), previous)
         files["report.html"] = sha256_file(tmp / "report.html")
+        if target.exists():
+            receipt = _published_as_is(target, version, digest, files)
+            _copy_report(target if (target / "report.html").is_file() else tmp, out_report)
+            write_json(out_receipt, receipt)
+            return receipt
         manifest = {
             "format_version": rel_schema.FORMAT_VERSION, "name": name, "version": version,
             "content_sha256": digest, "git": _git(Path(repo or REPO_ROOT)),

@@ -35,6 +35,16 @@ ROUND_COLUMNS = ("hand", "round", "size", "new", "proposals", "proposals_kept", 
                  "h_mean", "h_std", "h_mean_100", "h_std_100")
 HIST_BINS = 30                  # bins of the key-pose joint histograms
 DIVERSITY_BINS = COARSE_BINS    # bins of the diversity entropy (100, over the common range)
+# nearest-neighbour distances in 20+ joint dimensions cost ~n^2: at most this many poses per side,
+# a fixed-seed subsample (the same release gives the same numbers)
+NN_MAX_POSES = 20_000
+
+
+def _subsample(q: np.ndarray, limit: int = NN_MAX_POSES) -> np.ndarray:
+    if len(q) <= limit:
+        return q
+    keep = np.sort(np.random.default_rng(0).choice(len(q), limit, replace=False))
+    return q[keep]
 DPI = 72
 PANEL_COLS = 6                  # joint panels per row
 
@@ -202,15 +212,16 @@ def diversity(current: KeyPoses | None, previous: KeyPoses | None, bins: int = D
 
     out["h_mean_before"], out["h_mean_after"] = h_mean(qb), h_mean(qa)
     if len(qb):
-        tree = cKDTree(qb)
+        qb_nn = _subsample(qb)
+        tree = cKDTree(qb_nn)
         q_new = np.zeros((0, len(names)))
         if current is not None:
             q_new = _finite_rows(current.q[np.array([d not in prev_ids for d in current.demo_id], bool)])
         if len(q_new):
-            d, _ = tree.query(q_new, k=1)
+            d, _ = tree.query(_subsample(q_new), k=1)
             out["nn_new_to_previous_rad"] = float(np.mean(d))
-        if len(qb) >= 2:
-            d, _ = tree.query(qb, k=2)
+        if len(qb_nn) >= 2:
+            d, _ = tree.query(qb_nn, k=2)
             out["nn_within_previous_rad"] = float(np.mean(d[:, 1]))
     return out
 
@@ -498,7 +509,8 @@ def _section_diversity(groups: dict[tuple[str, str], KeyPoses], previous_dir: Pa
             "<b>NN new→previous</b>: mean Euclidean distance [rad] over the actuated joints from each new key "
             "pose to its nearest key pose in the previous release. <b>NN within previous</b>: mean distance "
             "from each previous key pose to its nearest other previous one, the scale to read the former "
-            "against. — : undefined (no rows on a side, joint names that differ).</p>"]
+            f"against. Both NN measures use at most {NN_MAX_POSES:,} poses per side (a fixed-seed subsample). "
+            "— : undefined (no rows on a side, joint names that differ).</p>"]
     header = ["task", "hand", "before", "after", "new", "removed", "joints", "H before", "H after", "ΔH",
               "NN new→previous [rad]", "NN within previous [rad]", "note"]
     rows = []

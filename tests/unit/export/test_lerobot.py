@@ -7,6 +7,7 @@ loading the files the way LeRobot does (its features through Hugging Face ``data
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,7 @@ import pytest
 
 from dexdata.export import ExportError, export_lerobot
 from dexdata.export import lerobot as lr
-from dexdata.release import load_release
+from dexdata.release import load_release, verify_release
 from dexdata.release.build import ReleaseError, content_digest, sha256_file
 from dexdata.release.schema import FORMAT_VERSION, release_schema
 
@@ -334,6 +335,13 @@ def test_refuses_to_overwrite_unless_asked(release, tmp_path):
     with pytest.raises(ExportError, match="does not hold a LeRobot export"):
         export_lerobot(release, other, overwrite=True)
     assert (other / "notes" / "keep.txt").read_text() == "precious"
+    # ... nor a folder of releases, nor a release (both have meta/info.json, as a LeRobot dataset does)
+    releases = tmp_path / "releases" / "other"
+    shutil.copytree(release, releases / "0.1.0")
+    for target in (releases, releases / "0.1.0"):
+        with pytest.raises(ExportError, match="does not hold a LeRobot export"):
+            export_lerobot(release, target, hand="inspire", overwrite=True)
+    assert verify_release(releases / "0.1.0") == []
     # an existing empty folder is fine; the release itself never is an output
     (tmp_path / "empty").mkdir()
     export_lerobot(release, tmp_path / "empty", hand="shadow")

@@ -191,6 +191,11 @@ def test_published_version_is_immutable(tmp_path, inputs):
     before = {p: p.read_bytes() for p in rel.rglob("*") if p.is_file()}
     again = _build(tmp_path, inputs)
     assert not again["written"] and again["content_sha256"] == first["content_sha256"]
+    assert again["derived_differ"] == []
+    assert {p: p.read_bytes() for p in rel.rglob("*") if p.is_file()} == before
+    # new metadata, same content: still a no-op (the published card and croissant.json stay), named
+    moved = _build(tmp_path, inputs, url="https://example.org/moved")
+    assert not moved["written"] and moved["derived_differ"] == ["README.md", "croissant.json"]
     assert {p: p.read_bytes() for p in rel.rglob("*") if p.is_file()} == before
     with pytest.raises(ReleaseError, match="bump release.version"):
         _build(tmp_path, inputs, rows_per_file=3)
