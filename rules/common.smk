@@ -608,5 +608,12 @@ def get_release_input(wildcards):
 
 
 def get_release_args(wildcards):
+    """The release root relative to the workflow's folder (the repository root, as the docs say),
+    which is also the checkout whose git commit the manifest records."""
     licences = {h: config["hands"]["registry"][h].get("license") or "" for h in HANDS}
-    return f"--workdir {shlex.quote(job_path(WORK))} --config {as_arg(config)} --licences {as_arg(licences)}"
+    root = config["release"]["root"]
+    root = root if os.path.isabs(root) else os.path.join(workflow.basedir, root)
+    return (
+        f"--workdir {shlex.quote(job_path(WORK))} --config {as_arg(config)} --licences {as_arg(licences)}"
+        f" --root {shlex.quote(root)} --repo {shlex.quote(str(workflow.basedir))}"
+    )

@@ -23,6 +23,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--licences", type=json_arg, required=True, help="hand -> licence (JSON)")
     s.add_argument("--out", type=Path, required=True, help="receipt JSON")
     s.add_argument("--out-report", type=Path, default=None, help="copy of the published report.html")
+    s.add_argument("--root", type=Path, default=None,
+                   help="where releases go (default: release.root of --config, relative to the repository root)")
+    s.add_argument("--repo", type=Path, default=None, help="the workflow's checkout (git commit in the manifest)")
     return p
 
 
@@ -36,12 +39,13 @@ def main(argv: list[str] | None = None) -> int:
         raise ValueError("--articulation takes three paths per hand (seed, trajectories, simulate)")
     arti = [tuple(args.articulation[i:i + 3]) for i in range(0, len(args.articulation), 3)]
     rel = args.config["release"]
-    result = build_release(rel["name"], rel["version"], resolve_path(rel["root"]), args.lift_datasets, arti,
+    root = args.root if args.root is not None else resolve_path(rel["root"])
+    result = build_release(rel["name"], rel["version"], root, args.lift_datasets, arti,
                            args.objects_index, float(args.config["objects"]["test_fraction"]), args.workdir,
                            args.generate_summary, args.config, args.licences, args.out,
                            int(rel["rows_per_group"]), int(rel["rows_per_file"]),
                            date_published=rel.get("date_published"), url=rel.get("url"),
-                           out_report=args.out_report)
+                           out_report=args.out_report, repo=args.repo)
     log.info("release: %s", json.dumps(result, sort_keys=True, default=str)[:2000])
     return 0
 
