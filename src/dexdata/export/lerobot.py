@@ -229,21 +229,12 @@ def _release_hands(release: Path, tasks: Sequence[str]) -> dict[str, list[Path]]
 
 def _check_release(release: Path, verify: bool) -> tuple[dict[str, Any], dict[str, Any]]:
     from dexdata.release.build import ReleaseError
-    from dexdata.release.verify import release_info, verify_release
+    from dexdata.release.verify import release_info, release_manifest, verify_release
 
     if not release.is_dir():
         raise ReleaseError(f"{release}: no such release folder")
-    try:
-        info = release_info(release)
-    except json.JSONDecodeError as exc:
-        raise ReleaseError(f"{release / 'meta' / 'info.json'}: not valid JSON ({exc})") from exc
-    m = release / "meta" / "manifest.json"
-    if not m.is_file():
-        raise ReleaseError(f"{release}: not a dexdata release (no meta/manifest.json)")
-    try:
-        manifest = json.loads(m.read_text())
-    except json.JSONDecodeError as exc:
-        raise ReleaseError(f"{m}: not valid JSON ({exc})") from exc
+    info = release_info(release)
+    manifest = release_manifest(release)
     fmt = str(info.get("format_version", ""))
     if fmt.split(".")[0] != RELEASE_FORMAT_MAJOR:
         raise ReleaseError(f"{release / 'meta' / 'info.json'}: release format {fmt or '(none)'} is not supported "

@@ -2,9 +2,12 @@
 
 - :mod:`dexdata.release.schema`: the columns of a release's demonstration files.
 - :mod:`dexdata.release.build`: gather the demonstrations, write ``<root>/<name>/<version>/``
-  (data, meta/info.json, meta/manifest.json, README.md), refuse to change a published version.
+  (data, meta/info.json, meta/manifest.json, README.md, croissant.json, report.html), refuse to
+  change a published version.
+- :mod:`dexdata.release.croissant`: the Croissant 1.1 metadata; :mod:`dexdata.release.report`:
+  report.html.
 - :mod:`dexdata.release.verify`: ``verify_release`` (checksums and schema), ``release_info``,
-  ``load_release``.
+  ``release_manifest``, ``load_release``.
 """
 
-from dexdata.release.verify import load_release, release_info, verify_release  # noqa: F401
+from dexdata.release.verify import load_release, release_info, release_manifest, verify_release  # noqa: F401

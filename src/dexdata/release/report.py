@@ -262,8 +262,8 @@ def _num(r: dict, key: str) -> float:
     return float("nan") if v is None else float(v)
 
 
-def plot_rounds(rounds: Sequence[dict]) -> str:
-    """Per hand: success rate (left axis) and dataset size (right axis) vs round; base64 PNG."""
+def _per_hand_figure(rounds: Sequence[dict], title: str, draw) -> str:
+    """One panel per hand (``draw(ax, hand, x, rows)``, x the rounds), 3 columns; base64 PNG."""
     by_hand = _rounds_by_hand(rounds)
     nrows, ncols = _grid(len(by_hand), 3)
     fig = _figure(3.6 * ncols, 2.6 * nrows + 0.4)
@@ -275,48 +275,41 @@ def plot_rounds(rounds: Sequence[dict]) -> str:
             continue
         hand, rs = list(by_hand.items())[i]
         x = [int(r.get("round", 0)) for r in rs]
-        ax.plot(x, [_num(r, "success_rate") for r in rs], "o-", color="tab:blue", label="success rate")
-        ax.set_ylim(0.0, 1.05)
-        ax.set_ylabel("success rate", color="tab:blue", fontsize=8)
+        draw(ax, x, rs)
         ax.set_xlabel("round", fontsize=8)
         ax.set_xticks(x)
         ax.tick_params(labelsize=7)
+        ax.set_title(hand, fontsize=9)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return _png_b64(fig)
+
+
+def plot_rounds(rounds: Sequence[dict]) -> str:
+    """Per hand: success rate (left axis) and dataset size (right axis) vs round; base64 PNG."""
+    def draw(ax, x, rs):
+        ax.plot(x, [_num(r, "success_rate") for r in rs], "o-", color="tab:blue", label="success rate")
+        ax.set_ylim(0.0, 1.05)
+        ax.set_ylabel("success rate", color="tab:blue", fontsize=8)
         ax2 = ax.twinx()
         ax2.plot(x, [_num(r, "size") for r in rs], "s--", color="tab:orange", label="dataset size")
         ax2.set_ylabel("dataset size", color="tab:orange", fontsize=8)
         ax2.set_ylim(bottom=0)
         ax2.tick_params(labelsize=7)
-        ax.set_title(hand, fontsize=9)
-    fig.suptitle("success rate (o, left) and dataset size (s, right) per round", fontsize=10)
-    fig.tight_layout()
-    return _png_b64(fig)
+
+    return _per_hand_figure(rounds, "success rate (o, left) and dataset size (s, right) per round", draw)
 
 
 def plot_entropy(rounds: Sequence[dict]) -> str:
     """Per hand: H mean (bars: H std) vs round, 10,000 and 100 bins; base64 PNG."""
-    by_hand = _rounds_by_hand(rounds)
-    nrows, ncols = _grid(len(by_hand), 3)
-    fig = _figure(3.6 * ncols, 2.6 * nrows + 0.4)
-    axes = fig.subplots(nrows, ncols, squeeze=False)
-    for i in range(nrows * ncols):
-        ax = axes[i // ncols][i % ncols]
-        if i >= len(by_hand):
-            ax.set_visible(False)
-            continue
-        hand, rs = list(by_hand.items())[i]
-        x = [int(r.get("round", 0)) for r in rs]
+    def draw(ax, x, rs):
         for col, std, lab in (("h_mean", "h_std", "10,000 bins"), ("h_mean_100", "h_std_100", "100 bins")):
             ax.errorbar(x, [_num(r, col) for r in rs], yerr=[_num(r, std) for r in rs], marker="o", capsize=3,
                         label=lab)
-        ax.set_xlabel("round", fontsize=8)
         ax.set_ylabel("joint entropy [nats]", fontsize=8)
-        ax.set_xticks(x)
-        ax.tick_params(labelsize=7)
-        ax.set_title(hand, fontsize=9)
         ax.legend(fontsize=7)
-    fig.suptitle("joint entropy of the round datasets (H mean, bars: H std)", fontsize=10)
-    fig.tight_layout()
-    return _png_b64(fig)
+
+    return _per_hand_figure(rounds, "joint entropy of the round datasets (H mean, bars: H std)", draw)
 
 
 def plot_joint_histograms(groups: Sequence[KeyPoses], title: str) -> str:

@@ -9,6 +9,11 @@ from typing import Any
 import pyarrow.parquet as pq
 
 
+def release_manifest(path: str | Path) -> dict[str, Any]:
+    """``meta/manifest.json`` of a release (provenance and every file's sha256)."""
+    return _manifest(Path(path))
+
+
 def _manifest(path: Path) -> dict[str, Any]:
     from dexdata.release.build import ReleaseError
 
@@ -79,7 +84,10 @@ def release_info(path: str | Path) -> dict[str, Any]:
     info = path / "meta" / "info.json"
     if not info.is_file():
         raise ReleaseError(f"{path}: not a dexdata release (no meta/info.json)")
-    return json.loads(info.read_text())
+    try:
+        return json.loads(info.read_text())
+    except json.JSONDecodeError as exc:
+        raise ReleaseError(f"{info}: not valid JSON ({exc})") from exc
 
 
 def load_release(path: str | Path, task: str | None = None, hand: str | None = None, as_pandas: bool = False):
