@@ -65,7 +65,18 @@ def _read(path: str | Path, what: str) -> pa.Table:
     path = Path(path)
     if not path.is_file():
         raise ReleaseError(f"{path}: {what} is missing")
-    return pq.read_table(path)
+    try:
+        return pq.read_table(path)
+    except (pa.ArrowException, OSError) as exc:
+        raise ReleaseError(f"{path}: {what} is not a readable Parquet file ({exc})") from exc
+
+
+def _names(table: pa.Table, path: str | Path, key: str) -> dict[str, list[str]]:
+    """A ``dexdata.<key>`` JSON map of the table's schema metadata (hand -> names)."""
+    raw = (table.schema.metadata or {}).get(f"dexdata.{key}".encode())
+    if raw is None:
+        raise ReleaseError(f"{path}: no dexdata.{key} in the schema metadata (not written by dexdata?)")
+    return json.loads(raw)
 
 
 def _split_map(objects_index: str | Path) -> dict[str, str]:
@@ -84,10 +95,8 @@ def lift_rows(dataset_path: str | Path, splits: dict[str, str]) -> tuple[pa.Tabl
     import pyarrow.compute as pc
 
     t = _read(dataset_path, "round dataset")
-    meta = t.schema.metadata or {}
-    hand = json.loads(meta[b"dexdata.joint_names"])
-    (hand_name, joint_names), = hand.items()
-    frame_names = json.loads(meta[b"dexdata.frame_names"])[hand_name]
+    (hand_name, joint_names), = _names(t, dataset_path, "joint_names").items()
+    frame_names = _names(t, dataset_path, "frame_names")[hand_name]
     num_frames = t.schema.field("frames").type.list_size
     n = t.num_rows
     missing = sorted(set(pc.unique(t.column("object_id")).to_pylist()) - set(splits))
@@ -131,7 +140,7 @@ def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: st
     trajs = {(r["object_id"], r["hand"], r["grasp_id"]): r for r in traj.to_pylist()}
     frames = frame_names_of(traj.schema)
     (hand_name, frame_names), = frames.items()
-    joint_names = json.loads((seed.schema.metadata or {})[b"dexdata.joint_names"])[hand_name]
+    joint_names = _names(seed, seed_path, "joint_names")[hand_name]
     num_frames = traj.schema.field("frames").type.list_size
     rows = [r for r in sim.to_pylist() if r["success"]]
     schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames)

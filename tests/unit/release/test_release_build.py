@@ -228,3 +228,41 @@ def test_croissant_validates_without_warnings(tmp_path, inputs):
     doc = json.loads((rel / "croissant.json").read_text())
     assert doc["datePublished"] == "2026-12-01" and doc["url"] == "https://example.org/d"
     assert doc["citeAs"].startswith("@misc{test-release-0_1_0") and doc["citeAs"] in (rel / "README.md").read_text()
+
+
+def test_verify_and_info_commands(tmp_path, inputs, capsys):
+    from dexdata.cli import main
+
+    rel = Path(_build(tmp_path, inputs)["path"])
+    assert main(["verify", str(rel)]) == 0
+    assert capsys.readouterr().out.strip().endswith(": verified")
+    assert main(["info", str(rel)]) == 0
+    out = capsys.readouterr().out
+    assert "test-release 0.1.0" in out and "14 demonstrations" in out
+    assert any(line.split() == ["lift/inspire", "8"] for line in out.splitlines())
+    part = rel / "data" / "lift" / "ability" / "part-00000.parquet"
+    data = bytearray(part.read_bytes())
+    data[100] ^= 0xFF
+    part.write_bytes(bytes(data))
+    assert main(["verify", str(rel)]) == 1
+    out = capsys.readouterr().out
+    assert f"{part}: sha256 differs from the manifest" in out and "1 problem(s)" in out
+    assert main(["verify", str(tmp_path / "nowhere")]) == 1
+    assert "no meta/manifest.json" in capsys.readouterr().err
+
+
+def test_bad_inputs_name_the_file_and_publish_nothing(tmp_path, inputs):
+    dataset = inputs["work"] / "generate" / "inspire" / "round-1" / "dataset.parquet"
+    good = dataset.read_bytes()
+    dataset.write_bytes(b"not parquet at all")
+    with pytest.raises(ReleaseError, match=f"{dataset}: round dataset is not a readable Parquet file"):
+        _build(tmp_path, inputs)
+    table = pq.read_table(pa.BufferReader(good))
+    pq.write_table(table.replace_schema_metadata({}), dataset)
+    with pytest.raises(ReleaseError, match=f"{dataset}: no dexdata.joint_names"):
+        _build(tmp_path, inputs)
+    dataset.unlink()
+    with pytest.raises(ReleaseError, match=f"{dataset}: round dataset is missing"):
+        _build(tmp_path, inputs)
+    root = tmp_path / "releases" / "test-release"
+    assert not root.exists() or list(root.iterdir()) == []  # nothing published, no temp folder left
