@@ -266,3 +266,26 @@ def test_bad_inputs_name_the_file_and_publish_nothing(tmp_path, inputs):
         _build(tmp_path, inputs)
     root = tmp_path / "releases" / "test-release"
     assert not root.exists() or list(root.iterdir()) == []  # nothing published, no temp folder left
+
+
+def test_a_failed_or_killed_build_leaves_nothing_a_later_build_trusts(tmp_path, inputs, monkeypatch):
+    import dexdata.release.build as build
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("killed while writing report.html")
+
+    monkeypatch.setattr(build, "write_report", broken)
+    with pytest.raises(RuntimeError, match="killed"):
+        _build(tmp_path, inputs)
+    parent = tmp_path / "releases" / "test-release"
+    assert list(parent.iterdir()) == []  # no version folder, no temp folder
+    monkeypatch.undo()
+    # a SIGKILL leaves its dot-prefixed temp folder behind: the next build ignores it
+    stale = parent / ".0.1.0.abcdef.tmp"
+    (stale / "data").mkdir(parents=True)
+    (stale / "data" / "half.parquet").write_bytes(b"PAR1")
+    receipt = _build(tmp_path, inputs)
+    assert receipt["written"] and verify_release(receipt["path"]) == []
+    newer = _build(tmp_path, inputs, version="0.2.0")
+    manifest = json.loads((Path(newer["path"]) / "meta" / "manifest.json").read_text())
+    assert manifest["previous_release"] == "0.1.0"
