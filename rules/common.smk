@@ -496,20 +496,31 @@ def get_propose_args(wildcards):
     )
 
 
+def shard_object_dirs_arg(shard):
+    return job_paths_arg(object_dir(o) for o in SHARDS[shard])
+
+
 def get_plan_generated_input(wildcards):
+    ids = SHARDS[wildcards.shard]
     return {
         **hand_dirs(wildcards.hand),
         "proposals": work(
             paths.GEN_PROPOSALS, hand=wildcards.hand, round=wildcards.round
         ),
-        "objects": get_object_step_dirs("prepared", "stable"),
+        "objects": [
+            work(t, object_id=o)
+            for o in ids
+            for t in (paths.OBJECT_PREPARED_DIR, paths.OBJECT_STABLE_DIR)
+        ],
     }
 
 
 def get_plan_generated_args(wildcards):
+    """One shard's objects: the planner takes the proposals of those objects only."""
     return (
         f"--hand-dir {hand_dir_arg(wildcards.hand)}"
-        f" --object-dirs {all_object_dirs_arg()} --grasp {as_arg(config['grasp'])}"
+        f" --object-dirs {shard_object_dirs_arg(wildcards.shard)} --only-given-objects"
+        f" --grasp {as_arg(config['grasp'])}"
         f" --trajectories {as_arg(config['trajectories'])} --seed {config['seed']}"
         f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
     )
@@ -518,18 +529,23 @@ def get_plan_generated_args(wildcards):
 def get_simulate_generated_input(wildcards):
     return {
         "trajectories": work(
-            paths.GEN_TRAJ, hand=wildcards.hand, round=wildcards.round
+            paths.GEN_TRAJ,
+            hand=wildcards.hand,
+            round=wildcards.round,
+            shard=wildcards.shard,
         ),
         "model": work(paths.HAND_MODEL_DIR, hand=wildcards.hand),
-        "coacd": get_object_step_dirs("coacd"),
+        "coacd": [
+            work(paths.OBJECT_COACD_DIR, object_id=o) for o in SHARDS[wildcards.shard]
+        ],
     }
 
 
 def get_simulate_generated_args(wildcards):
     return (
         f"--hand-dir {hand_dir_arg(wildcards.hand)}"
-        f" --object-dirs {all_object_dirs_arg()} --simulate {as_arg(config['simulate'])}"
-        f" --sim {as_arg(config['objects']['sim'])}"
+        f" --object-dirs {shard_object_dirs_arg(wildcards.shard)}"
+        f" --simulate {as_arg(config['simulate'])} --sim {as_arg(config['objects']['sim'])}"
     )
 
 
@@ -539,8 +555,10 @@ def get_merge_input(wildcards):
         **hand_dirs(h),
         "previous": previous_dataset(wildcards),
         "proposals": work(paths.GEN_PROPOSALS, hand=h, round=r),
-        "trajectories": work(paths.GEN_TRAJ, hand=h, round=r),
-        "results": work(paths.GEN_SIM, hand=h, round=r),
+        "trajectories": [
+            work(paths.GEN_TRAJ, hand=h, round=r, shard=s) for s in SHARDS
+        ],
+        "results": [work(paths.GEN_SIM, hand=h, round=r, shard=s) for s in SHARDS],
         "points": get_object_step_dirs("points"),
     }
 

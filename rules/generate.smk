@@ -98,9 +98,9 @@ rule plan_generated:
         trajectories=work(paths.GEN_TRAJ),
         summary=work(paths.GEN_TRAJ_SUMMARY),
     log:
-        log_path("generate", "plan_generated", "{hand}/round-{round}"),
+        log_path("generate", "plan_generated", "{hand}/round-{round}/{shard}"),
     benchmark:
-        benchmark_path("generate", "plan_generated", "{hand}/round-{round}")
+        benchmark_path("generate", "plan_generated", "{hand}/round-{round}/{shard}")
     conda:
         "../environments/conda.yaml"
     resources:
@@ -121,9 +121,9 @@ rule simulate_generated:
         results=work(paths.GEN_SIM),
         summary=work(paths.GEN_SIM_SUMMARY),
     log:
-        log_path("generate", "simulate_generated", "{hand}/round-{round}"),
+        log_path("generate", "simulate_generated", "{hand}/round-{round}/{shard}"),
     benchmark:
-        benchmark_path("generate", "simulate_generated", "{hand}/round-{round}")
+        benchmark_path("generate", "simulate_generated", "{hand}/round-{round}/{shard}")
     conda:
         "../environments/conda.yaml"
     resources:

@@ -79,10 +79,11 @@ GEN_CURVES_CSV = GEN_ROUND_DIR + "/training_curves.csv"
 GEN_CURVES_PNG = GEN_ROUND_DIR + "/training_curves.png"
 GEN_PROPOSALS = GEN_ROUND_DIR + "/r{round}-proposals.parquet"  # post-optimised, kept key poses
 GEN_PROPOSALS_SUMMARY = GEN_ROUND_DIR + "/r{round}-proposals.json"
-GEN_TRAJ = GEN_ROUND_DIR + "/r{round}-trajectories.parquet"
-GEN_TRAJ_SUMMARY = GEN_ROUND_DIR + "/r{round}-trajectories.json"
-GEN_SIM = GEN_ROUND_DIR + "/r{round}-simulate.parquet"
-GEN_SIM_SUMMARY = GEN_ROUND_DIR + "/r{round}-simulate.json"
+# the round's proposals are planned and simulated per shard of objects (grasp.shard_size), like the seed stage
+GEN_TRAJ = GEN_ROUND_DIR + "/r{round}-trajectories/{shard}.parquet"
+GEN_TRAJ_SUMMARY = GEN_ROUND_DIR + "/r{round}-trajectories/{shard}.json"
+GEN_SIM = GEN_ROUND_DIR + "/r{round}-simulate/{shard}.parquet"
+GEN_SIM_SUMMARY = GEN_ROUND_DIR + "/r{round}-simulate/{shard}.json"
 GEN_SUMMARY = "generate/summary.json"
 GEN_SUMMARY_CSV = "generate/summary.csv"
 GEN_REPORT_DIR = "generate/report"  # <hand>/joint_histograms.png, coverage.*, entropy.*

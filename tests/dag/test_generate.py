@@ -176,13 +176,13 @@ def test_a_build_from_scratch_is_byte_identical(built):
     assert digests[0] == digests[1]
     # the work tables on the way are identical too (seed grasps, trajectories, round datasets) ...
     tables = ("seed/inspire/*.parquet", "trajectories/inspire/*.parquet", "generate/inspire/round-*/dataset.parquet",
-              "generate/inspire/round-*/r*-proposals.parquet", "generate/inspire/round-*/r*-trajectories.parquet")
+              "generate/inspire/round-*/r*-proposals.parquet", "generate/inspire/round-*/r*-trajectories/*.parquet")
     wa, wb = _files(tmp_path / "work", tables), _files(tmp_path / "again", tables)
-    assert len(wa) >= 7 and list(wa) == list(wb) and [k for k in wa if wa[k] != wb[k]] == []
+    assert len(wa) >= 8 and list(wa) == list(wb) and [k for k in wa if wa[k] != wb[k]] == []
     # ... and the simulator labels are, but for each rollout's wall time (a measurement by design)
-    labels = ("simulate/inspire/*.parquet", "generate/inspire/round-*/r*-simulate.parquet")
+    labels = ("simulate/inspire/*.parquet", "generate/inspire/round-*/r*-simulate/*.parquet")
     la, lb = _files(tmp_path / "work", labels), _files(tmp_path / "again", labels)
-    assert len(la) >= 3 and list(la) == list(lb)
+    assert len(la) >= 4 and list(la) == list(lb)
     for name in la:
         a, b = (pq.read_table(root / name) for root in (tmp_path / "work", tmp_path / "again"))
         assert a.drop_columns(["wall_seconds"]).equals(b.drop_columns(["wall_seconds"])), name
@@ -234,8 +234,8 @@ def test_editing_one_mesh_reruns_only_that_object_and_what_aggregates_it(built):
         wc = dict(wc)
         if rule in per_object:
             assert wc["object_id"] == "mine-can", (rule, wc)
-        if "shard" in wc:  # two objects per shard in enumeration order: shard-0001 is mine-can alone
-            assert wc["shard"] == "shard-0001", (rule, wc)
+        if "shard" in wc and "round" not in wc:  # two objects per shard in enumeration order: shard-0001
+            assert wc["shard"] == "shard-0001", (rule, wc)  # is mine-can alone (the rounds retrain on all)
     # nothing of the hand, of the articulated objects, or of the procedural objects' shard-0000
     assert not rules & {"hand_model", "fit_hand_spheres", "find_hand_contacts", "index_hands", "make_articulated",
                         "seed_articulation", "plan_articulation", "simulate_articulation"}

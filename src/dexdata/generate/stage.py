@@ -367,20 +367,30 @@ def rebalance(new_rows: list[dict], previous: pa.Table, max_per_item: int | None
 
 
 def merge_round(hand_dir: str | Path, previous_path: str | Path, proposals_path: str | Path,
-                trajectories_path: str | Path, simulate_path: str | Path, object_dirs: Sequence[str | Path],
-                gen_cfg: dict[str, Any], seed: int, round_index: int, out_path: str | Path,
-                summary_path: str | Path | None = None) -> dict[str, Any]:
-    """Round r's dataset: round r-1's rows, then the round's successful proposals, rebalanced."""
+                trajectories_paths: Sequence[str | Path], simulate_paths: Sequence[str | Path],
+                object_dirs: Sequence[str | Path], gen_cfg: dict[str, Any], seed: int, round_index: int,
+                out_path: str | Path, summary_path: str | Path | None = None) -> dict[str, Any]:
+    """Round r's dataset: round r-1's rows, then the round's successful proposals, rebalanced.
+    ``trajectories_paths`` / ``simulate_paths``: the round's shards (one or more), in the same order."""
     hand_dir = Path(hand_dir)
     hand = HandJoints.load(hand_dir)
     previous = _read(previous_path, "previous round dataset")
     proposals = _read(proposals_path, "proposal table")
-    traj = _read(trajectories_path, "trajectory table")
-    sim = _read(simulate_path, "simulate table")
-    rows, trajectories, results = _successful(proposals, [traj], [sim])
+    if isinstance(trajectories_paths, (str, Path)):
+        trajectories_paths, simulate_paths = [trajectories_paths], [simulate_paths]
+    if len(trajectories_paths) != len(simulate_paths):
+        raise ValueError(f"{out_path}: {len(trajectories_paths)} trajectory tables but {len(simulate_paths)} label tables")
+    trajs = [_read(p, "trajectory table") for p in trajectories_paths]
+    sims = [_read(p, "simulate table") for p in simulate_paths]
+    planned = sum(t.num_rows for t in trajs)
+    if planned != proposals.num_rows:
+        raise ValueError(f"{out_path}: the trajectory shards hold {planned} rows, the proposals {proposals.num_rows} "
+                         "(a shard missing, or one from another round)")
+    sim = pa.concat_tables(sims, promote_options="permissive") if len(sims) > 1 else sims[0]
+    rows, trajectories, results = _successful(proposals, trajs, sims)
     max_per_item = gen_cfg.get("rebalance", {}).get("max_per_item")
     kept = rebalance(rows, previous, max_per_item, make_rng(seed, "rebalance", hand.name, round_index))
-    frame_names, num_frames = _frame_layout([traj, previous], hand.name)
+    frame_names, num_frames = _frame_layout([*trajs, previous], hand.name)
     if not frame_names:
         meta = json.loads((previous.schema.metadata or {}).get(b"dexdata.frame_names", b"{}"))
         frame_names, num_frames = meta.get(hand.name, []), previous.schema.field("frames").type.list_size

@@ -21,6 +21,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, required=True)
     s.add_argument("--device", default="cpu")
     s.add_argument("--kernel-cache", type=Path, default=None)
+    s.add_argument("--only-given-objects", action="store_true",
+                   help="plan only the grasps of --object-dirs' objects (a shard of a round's proposals)")
     s.add_argument("--out", type=Path, required=True)
     s.add_argument("--summary", type=Path, default=None)
     s = sub.add_parser("articulation", help="an opening trajectory for every articulation key pose of one hand")
@@ -46,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     init_warp(args.kernel_cache)
     if args.step == "plan":
         result = run_trajectory_shard(args.hand_dir, args.seed_grasps, args.object_dirs, args.grasp,
-                                      args.trajectories, args.seed, args.device, args.out, args.summary)
+                                      args.trajectories, args.seed, args.device, args.out, args.summary,
+                                      only_given_objects=args.only_given_objects)
     else:
         result = run_articulation_trajectories(args.hand_dir, args.seed_grasps, args.object_dirs, args.trajectories,
                                                args.articulation, args.seed, args.device, args.out, args.summary)

@@ -72,8 +72,11 @@ def _write_trajectories(hand: HandGeometry, task: str, keys: dict[str, list], pl
 
 def run_trajectory_shard(hand_dir: str | Path, seed_path: str | Path, object_dirs: list[str | Path],
                          grasp_cfg: dict[str, Any], traj_cfg: dict[str, Any], seed: int, device: str,
-                         out_path: str | Path, summary_path: str | Path | None = None) -> dict[str, Any]:
-    """Plan a lift trajectory for every grasp of ``seed_path``; write the trajectory table."""
+                         out_path: str | Path, summary_path: str | Path | None = None,
+                         only_given_objects: bool = False) -> dict[str, Any]:
+    """Plan a lift trajectory for every grasp of ``seed_path``; write the trajectory table.
+    ``only_given_objects``: ``seed_path`` holds grasps of more objects (a round's proposals); plan
+    those of ``object_dirs``' objects (one shard), with a random stream of the output's own."""
     params = LiftTrajectoryParams.from_config(traj_cfg.get("lift", {}))
     hand = HandGeometry.load(hand_dir, device)
     grasps = read_seed_grasps(seed_path, hand.name).to_pylist()
@@ -81,13 +84,18 @@ def run_trajectory_shard(hand_dir: str | Path, seed_path: str | Path, object_dir
     items = shard_items([Path(d) for d in object_dirs], list(grasp_cfg["scales"]), scene,
                         int(grasp_cfg["poses_per_scale"]))
     index = {(it.object_id, it.scale_m, it.pose_id): k for k, it in enumerate(items)}
+    stream = Path(seed_path).stem
+    if only_given_objects:
+        given = {it.object_id for it in items}
+        grasps = [g for g in grasps if g["object_id"] in given]
+        stream = f"{stream}/{Path(out_path).stem}"
     missing = sorted({(g["object_id"], g["scale_m"], g["pose_id"]) for g in grasps} - set(index))
     if missing:
         raise ValueError(f"{seed_path}: grasps of objects not in this shard's assets: {missing[:5]}")
     t0 = time.perf_counter()
     plan = empty_plan(hand, params)
     if grasps:
-        rng = make_rng(seed, "trajectory", "lift", hand.name, Path(seed_path).stem)
+        rng = make_rng(seed, "trajectory", "lift", hand.name, stream)
         plan = plan_lift(hand, _key_poses(grasps), [it.mesh_world for it in items],
                          np.array([index[(g["object_id"], g["scale_m"], g["pose_id"])] for g in grasps]),
                          table_mesh() if scene == "table" else None, rng, params)
