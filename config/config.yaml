@@ -152,6 +152,8 @@ generate:
   rounds: 2                   # R: rounds 1..R (R = 0: the seed dataset only)
   scaling_ratio: 10           # pi: proposals per demonstration of the previous round
   max_proposals: 256          # cap per hand and round (CPU default; null: no cap)
+  shard_size: null            # objects per planning/simulation job of a round; null: one job per hand and round
+                              # (each job pays ~10 s of start-up: on 2 cores, sharding the default's rounds costs minutes)
   model:                      # DexSimple (the paper's appendix table)
     pointnet_layers: [3, 64, 128, 1024, 256]
     cvae_layers: [256, 512, 256]

@@ -31,6 +31,7 @@ hands:
 generate:
   rounds: 3
   max_proposals: null
+  shard_size: 64              # a round's proposals planned and simulated in shards, like the seed stage
   model: {global_points: 1024}
   train: {steps: 20000, batch_size: 1024, lr: 0.0001, weights: {kl: 0.0001}}
   post_opt: {batch_size: 65536}

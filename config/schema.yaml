@@ -397,6 +397,11 @@ properties:
       rounds: {type: integer, minimum: 0, default: 2}
       scaling_ratio: {$ref: "#/$defs/pos_number", default: 10}
       max_proposals: {type: [integer, "null"], minimum: 1, default: null}
+      shard_size:
+        type: [integer, "null"]
+        minimum: 1
+        default: null
+        description: objects per shard of a round's planning and simulation jobs; null = all objects (one job per hand and round)
       model:
         type: object
         additionalProperties: false

@@ -177,6 +177,19 @@ def shards():
 SHARDS = shards()
 
 
+def round_shards():
+    """Shards of a round's planning and simulation jobs: `generate.shard_size` objects each, or
+    all objects in one (null)."""
+    size = config["generate"].get("shard_size") or max(1, len(OBJECTS))
+    ids = list(OBJECTS)
+    return {
+        paths.shard_name(i // size): ids[i : i + size] for i in range(0, len(ids), size)
+    }
+
+
+ROUND_SHARDS = round_shards()
+
+
 def object_dir(object_id):
     return work(paths.OBJECT_DIR, object_id=object_id)
 
@@ -407,8 +420,11 @@ ROUNDS = int(config.get("generate", {}).get("rounds", 0))
 
 
 def generate_block():
-    """The generate block without `rounds`: raising R must not rerun rounds 1..R-1."""
-    return {k: v for k, v in config["generate"].items() if k != "rounds"}
+    """The generate block without `rounds` (raising R must not rerun rounds 1..R-1) and
+    `shard_size` (regrouping the planning jobs reruns those, not the proposals)."""
+    return {
+        k: v for k, v in config["generate"].items() if k not in ("rounds", "shard_size")
+    }
 
 
 def all_object_dirs():
@@ -496,12 +512,12 @@ def get_propose_args(wildcards):
     )
 
 
-def shard_object_dirs_arg(shard):
-    return job_paths_arg(object_dir(o) for o in SHARDS[shard])
+def round_shard_dirs_arg(shard):
+    return job_paths_arg(object_dir(o) for o in ROUND_SHARDS[shard])
 
 
 def get_plan_generated_input(wildcards):
-    ids = SHARDS[wildcards.shard]
+    ids = ROUND_SHARDS[wildcards.shard]
     return {
         **hand_dirs(wildcards.hand),
         "proposals": work(
@@ -519,7 +535,7 @@ def get_plan_generated_args(wildcards):
     """One shard's objects: the planner takes the proposals of those objects only."""
     return (
         f"--hand-dir {hand_dir_arg(wildcards.hand)}"
-        f" --object-dirs {shard_object_dirs_arg(wildcards.shard)} --only-given-objects"
+        f" --object-dirs {round_shard_dirs_arg(wildcards.shard)} --only-given-objects"
         f" --grasp {as_arg(config['grasp'])}"
         f" --trajectories {as_arg(config['trajectories'])} --seed {config['seed']}"
         f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
@@ -536,7 +552,8 @@ def get_simulate_generated_input(wildcards):
         ),
         "model": work(paths.HAND_MODEL_DIR, hand=wildcards.hand),
         "coacd": [
-            work(paths.OBJECT_COACD_DIR, object_id=o) for o in SHARDS[wildcards.shard]
+            work(paths.OBJECT_COACD_DIR, object_id=o)
+            for o in ROUND_SHARDS[wildcards.shard]
         ],
     }
 
@@ -544,7 +561,7 @@ def get_simulate_generated_input(wildcards):
 def get_simulate_generated_args(wildcards):
     return (
         f"--hand-dir {hand_dir_arg(wildcards.hand)}"
-        f" --object-dirs {shard_object_dirs_arg(wildcards.shard)}"
+        f" --object-dirs {round_shard_dirs_arg(wildcards.shard)}"
         f" --simulate {as_arg(config['simulate'])} --sim {as_arg(config['objects']['sim'])}"
     )
 
@@ -556,9 +573,11 @@ def get_merge_input(wildcards):
         "previous": previous_dataset(wildcards),
         "proposals": work(paths.GEN_PROPOSALS, hand=h, round=r),
         "trajectories": [
-            work(paths.GEN_TRAJ, hand=h, round=r, shard=s) for s in SHARDS
+            work(paths.GEN_TRAJ, hand=h, round=r, shard=s) for s in ROUND_SHARDS
         ],
-        "results": [work(paths.GEN_SIM, hand=h, round=r, shard=s) for s in SHARDS],
+        "results": [
+            work(paths.GEN_SIM, hand=h, round=r, shard=s) for s in ROUND_SHARDS
+        ],
         "points": get_object_step_dirs("points"),
     }
 

@@ -71,7 +71,8 @@ def _overlay(tmp_path: Path, name: str, release: dict | None = None, train: dict
     # enough seed grasps that some lift: the round needs successes to learn from
     cfg["grasp"].update(grasps_per_item=12, steps=150, shard_size=2,
                         annealing={"stepsize_period": 5, "annealing_period": 3})
-    cfg["generate"] = {**cfg["generate"], **generate}
+    # the rounds' planning and simulation in shards of two objects too (shard-0000, shard-0001)
+    cfg["generate"] = {**cfg["generate"], "shard_size": 2, **generate}
     if train:
         cfg["generate"]["train"] = {**cfg["generate"]["train"], **train}
     cfg["release"] = {"root": str(tmp_path / f"releases-{work}"), **(release or {})}

@@ -109,7 +109,9 @@ def _expected_counts(overlay: Path) -> dict[str, int]:
                                   "simulate_articulation", "seed_dataset")}
     counts |= {r: hands * shards for r in ("seed_grasps", "plan_trajectories", "simulate_lift")}
     counts |= {r: hands * rounds for r in ("train_dexsimple", "propose", "merge_round")}
-    counts |= {r: hands * rounds * shards for r in ("plan_generated", "simulate_generated")}
+    round_size = cfg["generate"].get("shard_size") or objects
+    round_shards = math.ceil(objects / round_size)
+    counts |= {r: hands * rounds * round_shards for r in ("plan_generated", "simulate_generated")}
     counts["make_articulated"] = cfg["articulation"]["objects"]["count"]
     counts |= {r: 1 for r in ("index_objects", "index_hands", "seed_summary", "simulate_summary",
                               "generate_summary", "release", "all")}
