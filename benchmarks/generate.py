@@ -187,8 +187,8 @@ def whole_round(args) -> None:
                            sim_cfg=cfg["objects"]["sim"])
             t["simulate"] = time.perf_counter() - t0
             t0 = time.perf_counter()
-            m = stage.merge_round(hand_dir, r0, out / "r1-proposals.parquet", out / "r1-trajectories.parquet",
-                                  out / "r1-sim.parquet", dirs, cfg["generate"], cfg["seed"], 1, out / "r1.parquet")
+            m = stage.merge_round(hand_dir, r0, out / "r1-proposals.parquet", [out / "r1-trajectories.parquet"],
+                                  [out / "r1-sim.parquet"], dirs, cfg["generate"], cfg["seed"], 1, out / "r1.parquet")
             t["merge"] = time.perf_counter() - t0
             total = sum(t.values())
             rows.append((h, p["proposals"], p["kept"], m["successes"], t, total, m["successes"] * 60.0 / total))

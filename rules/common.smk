@@ -165,29 +165,18 @@ def get_hand_description(wildcards):
 
 
 # -- seed grasps --------------------------------------------------------------------------------
-def shards():
-    """Shard name -> object ids (in enumeration order, `grasp.shard_size` objects each)."""
-    ids = list(OBJECTS)
-    size = int(config["grasp"]["shard_size"])
-    return {
-        paths.shard_name(i // size): ids[i : i + size] for i in range(0, len(ids), size)
-    }
-
-
-SHARDS = shards()
-
-
-def round_shards():
-    """Shards of a round's planning and simulation jobs: `generate.shard_size` objects each, or
-    all objects in one (null)."""
-    size = config["generate"].get("shard_size") or max(1, len(OBJECTS))
+def shards(size):
+    """Shard name -> object ids (in enumeration order, `size` objects each)."""
     ids = list(OBJECTS)
     return {
         paths.shard_name(i // size): ids[i : i + size] for i in range(0, len(ids), size)
     }
 
 
-ROUND_SHARDS = round_shards()
+# the seed stage's shards (`grasp.shard_size`), and those of a round's planning and simulation
+# jobs (`generate.shard_size`; null: all objects in one)
+SHARDS = shards(int(config["grasp"]["shard_size"]))
+ROUND_SHARDS = shards(config["generate"].get("shard_size") or max(1, len(OBJECTS)))
 
 
 def object_dir(object_id):

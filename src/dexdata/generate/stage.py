@@ -376,8 +376,6 @@ def merge_round(hand_dir: str | Path, previous_path: str | Path, proposals_path:
     hand = HandJoints.load(hand_dir)
     previous = _read(previous_path, "previous round dataset")
     proposals = _read(proposals_path, "proposal table")
-    if isinstance(trajectories_paths, (str, Path)):
-        trajectories_paths, simulate_paths = [trajectories_paths], [simulate_paths]
     if len(trajectories_paths) != len(simulate_paths):
         raise ValueError(f"{out_path}: {len(trajectories_paths)} trajectory tables but {len(simulate_paths)} label tables")
     trajs = [_read(p, "trajectory table") for p in trajectories_paths]

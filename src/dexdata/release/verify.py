@@ -11,12 +11,9 @@ import pyarrow.parquet as pq
 
 def release_manifest(path: str | Path) -> dict[str, Any]:
     """``meta/manifest.json`` of a release (provenance and every file's sha256)."""
-    return _manifest(Path(path))
-
-
-def _manifest(path: Path) -> dict[str, Any]:
     from dexdata.release.build import ReleaseError
 
+    path = Path(path)
     m = path / "meta" / "manifest.json"
     if not m.is_file():
         raise ReleaseError(f"{path}: not a dexdata release (no meta/manifest.json)")
@@ -34,7 +31,7 @@ def verify_release(path: str | Path) -> list[str]:
     from dexdata.release.schema import BASE_FIELDS
 
     path = Path(path)
-    manifest = _manifest(path)
+    manifest = release_manifest(path)
     problems = []
     files = manifest.get("files_sha256", {})
     for rel, digest in sorted(files.items()):
