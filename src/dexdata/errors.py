@@ -34,8 +34,14 @@ class AssetError(DexdataError):
         super().__init__(f"{where}: {stage}: {reason}")
 
 
-class HandDescriptionError(AssetError):
-    """A hand description file (URDF/MJCF) is malformed or inconsistent."""
+class DescriptionError(AssetError, ValueError):
+    """A robot description file (URDF or MJCF of a hand or of an articulated object) is malformed or
+    inconsistent. The one error type of :mod:`dexdata.urdf` and :mod:`dexdata.hands.mjcf`; also a
+    ValueError, so callers that treat bad input as a value error keep working."""
 
     def __init__(self, path: str | Path | None, reason: str):
-        super().__init__(path, "hand", reason)
+        super().__init__(path, "description", reason)
+
+
+# The hands' name for the same error (hand descriptions are robot descriptions).
+HandDescriptionError = DescriptionError

@@ -39,7 +39,6 @@ import numpy as np
 
 from dexdata.errors import HandDescriptionError
 from dexdata.hands.model import (
-    read_description_root,
     Geom,
     HandModel,
     Joint,
@@ -48,6 +47,7 @@ from dexdata.hands.model import (
     make_transform,
     quat_wxyz_to_matrix,
 )
+from dexdata.urdf import read_xml_root
 
 class _Ctx:
     def __init__(self, path: Path, root):
@@ -374,7 +374,7 @@ def parse_mjcf(path: str | Path, name: str | None = None) -> HandModel:
     HandDescriptionError naming the file and the body/joint/geom at fault.
     """
     path = Path(path)
-    root = read_description_root(path, "MJCF", "mujoco")
+    root = read_xml_root(path, "MJCF", "mujoco")
     if root.find(".//include") is not None:
         raise HandDescriptionError(path, "<include> is not supported: merge the included file first")
     ctx = _Ctx(path, root)

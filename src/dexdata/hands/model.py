@@ -13,6 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dexdata.transforms import (  # noqa: F401 (the model's frame helpers, re-exported)
+    axis_angle_to_matrix, make_transform, matrix_to_rpy, quat_wxyz_to_matrix, rpy_to_matrix,
+)
+
 
 @dataclass(frozen=True)
 class Geom:
@@ -77,63 +81,6 @@ class HandModel:
     joints: list[Joint]  # topological order: a joint's parent link is the root or a child of an earlier joint
     actuated: list[str]
     locked: dict[str, float] = field(default_factory=dict)
-
-
-# ----------------------------------------------------------------------------------------------
-# Transform helpers (numpy, float64). Shared by the parsers and the exporters.
-# ----------------------------------------------------------------------------------------------
-
-
-def make_transform(rot: np.ndarray | None = None, pos: np.ndarray | None = None) -> np.ndarray:
-    """(4, 4) homogeneous transform from a (3, 3) rotation and a (3,) translation."""
-    out = np.eye(4)
-    if rot is not None:
-        out[:3, :3] = np.asarray(rot, dtype=np.float64)
-    if pos is not None:
-        out[:3, 3] = np.asarray(pos, dtype=np.float64)
-    return out
-
-
-def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
-    """URDF roll-pitch-yaw (fixed axes x, y, z) -> (3, 3) rotation ``Rz(y) @ Ry(p) @ Rx(r)``."""
-    r, p, y = (float(v) for v in rpy)
-    return axis_angle_to_matrix([0, 0, 1], y) @ axis_angle_to_matrix([0, 1, 0], p) @ axis_angle_to_matrix([1, 0, 0], r)
-
-
-def matrix_to_rpy(rot: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`rpy_to_matrix`: (3, 3) -> (3,) roll, pitch, yaw in radians."""
-    rot = np.asarray(rot, dtype=np.float64)
-    pitch = np.arctan2(-rot[2, 0], np.hypot(rot[0, 0], rot[1, 0]))
-    if np.hypot(rot[0, 0], rot[1, 0]) < 1e-12:  # gimbal lock: put everything into roll
-        roll = np.arctan2(-rot[1, 2], rot[1, 1])
-        yaw = 0.0
-    else:
-        roll = np.arctan2(rot[2, 1], rot[2, 2])
-        yaw = np.arctan2(rot[1, 0], rot[0, 0])
-    return np.array([roll, pitch, yaw])
-
-
-def axis_angle_to_matrix(axis, angle_rad: float) -> np.ndarray:
-    """Rodrigues: rotation of ``angle_rad`` about ``axis`` (normalised here) -> (3, 3)."""
-    axis = np.asarray(axis, dtype=np.float64)
-    n = np.linalg.norm(axis)
-    if n < 1e-12:
-        return np.eye(3)
-    x, y, z = axis / n
-    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + np.sin(angle_rad) * k + (1.0 - np.cos(angle_rad)) * (k @ k)
-
-
-def quat_wxyz_to_matrix(quat) -> np.ndarray:
-    """(4,) quaternion w, x, y, z (normalised here) -> (3, 3) rotation."""
-    w, x, y, z = np.asarray(quat, dtype=np.float64) / np.linalg.norm(quat)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def joint_motion(joint: Joint, value: float) -> np.ndarray:
@@ -350,27 +297,3 @@ def link_collision_mesh(model: HandModel, link_name: str):
     if len(parts) == 1:
         return parts[0]
     return trimesh.util.concatenate(parts)
-
-
-def read_description_root(path, kind: str, root_tag: str):
-    """The root element of a hand description (``kind`` "URDF"/"MJCF", expected ``root_tag``).
-
-    Raises HandDescriptionError naming the file: missing, not XML, or the wrong root element.
-    """
-    from pathlib import Path
-
-    from lxml import etree
-
-    from dexdata.errors import HandDescriptionError
-
-    path = Path(path)
-    if not path.is_file():
-        raise HandDescriptionError(path, f"{kind} file not found")
-    try:
-        root = etree.parse(str(path), etree.XMLParser(remove_comments=True)).getroot()
-    except etree.XMLSyntaxError as exc:
-        raise HandDescriptionError(path, f"XML syntax error: {exc}") from None
-    if root.tag != root_tag:
-        raise HandDescriptionError(path, f"root element is <{root.tag}>, expected <{root_tag}>")
-    return root
-

@@ -9,6 +9,8 @@ import pytest
 import trimesh
 
 from dexdata.assets import articulated as art
+from dexdata.errors import DescriptionError
+from dexdata.assets.articulated import writer as art_writer
 from dexdata.sim.physx import SimParams, make_scene
 
 # (family, seed) covering every variant: lid tab/edge, knob/bar handles, side doors hinged on
@@ -129,7 +131,7 @@ def test_write_is_atomic_and_replaces_the_folder(tmp_path, monkeypatch):
     def boom(mesh, path):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(art, "_write_obj", boom)
+    monkeypatch.setattr(art_writer, "_write_obj", boom)
     with pytest.raises(RuntimeError):
         art.write_articulated("drawer", 2, folder)
     assert (folder / "stale.txt").exists()  # the old folder is untouched
@@ -276,12 +278,12 @@ def test_ingest_bad_input_names_the_file(tmp_path):
         art.ingest_partnet(tmp_path / "empty", tmp_path / "o")
 
     bad_xml = _partnet_folder(tmp_path / "xml", urdf="<robot><link name='a'></robot")
-    with pytest.raises(ValueError, match=r"xml/mobility\.urdf: malformed XML"):
+    with pytest.raises(DescriptionError, match=r"xml/mobility\.urdf: description: XML syntax error"):
         art.ingest_partnet(bad_xml, tmp_path / "o")
 
     missing = _partnet_folder(tmp_path / "mesh", drawer_mesh="gone.obj")
-    with pytest.raises(FileNotFoundError, match=r"mesh/mobility\.urdf: link 'link_1' references mesh file "
-                                                r"'textured_objs/gone\.obj'"):
+    with pytest.raises(DescriptionError, match=r"mesh/mobility\.urdf: description: link 'link_1': mesh file "
+                                               r"'textured_objs/gone\.obj' not found"):
         art.ingest_partnet(missing, tmp_path / "o", decompose="hull")
 
     fixed_only = _URDF.replace("{drawer_mesh}", "original-4.obj").replace('type="revolute"', 'type="fixed"')
