@@ -20,15 +20,10 @@ from typing import Any
 import yaml
 
 from dexdata.errors import ConfigError
+from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported for the CLIs)
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
-
-
-def from_config(cls, cfg: dict):
-    """An instance of the dataclass ``cls`` from the config keys that name its fields."""
-    return cls(**{k: cfg[k] for k in cls.__dataclass_fields__ if k in cfg})
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
@@ -78,12 +73,6 @@ def _schema_messages(cfg: dict[str, Any], schema: dict[str, Any]) -> list[str]:
 
 def _branch_type(branch: dict[str, Any]) -> str | None:
     return branch.get("properties", {}).get("type", {}).get("const")
-
-
-def resolve_path(path: str | Path, base_dir: Path = REPO_ROOT) -> Path:
-    """An absolute path for a config path: absolute as is, else relative to ``base_dir``."""
-    p = Path(path).expanduser()
-    return p if p.is_absolute() else (base_dir / p)
 
 
 def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:

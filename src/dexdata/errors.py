@@ -17,6 +17,10 @@ class ConfigError(DexdataError):
     """The configuration is invalid; raised before any job runs."""
 
 
+class ReleaseError(DexdataError):
+    """A release cannot be written or read (names the folder or file and the reason)."""
+
+
 class AssetError(DexdataError):
     """An asset (object mesh, hand description) cannot be used.
 

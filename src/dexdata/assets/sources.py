@@ -19,7 +19,7 @@ from typing import Any
 
 import trimesh
 
-from dexdata.config import resolve_path
+from dexdata.params import resolve_path
 from dexdata.errors import AssetError
 from dexdata.seeding import derive_seed
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import pyarrow as pa
 
-from dexdata.assets.schema import QUAT, VEC3, _f, markdown, to_table, validate_table  # noqa: F401 (re-exported)
+from dexdata.tables import QUAT, VEC3, column, markdown, to_table, validate_table  # noqa: F401 (re-exported)
 
 SCHEMA_VERSION = "1.0"
 
@@ -36,57 +36,57 @@ def _schema(name: str, fields: list[pa.Field], extra_meta: dict[str, str] | None
 
 
 KEY_FIELDS = [
-    _f("object_id", pa.string(), "", "object id (assets/objects.parquet)"),
-    _f("scale_m", pa.float64(), "m", "object scale"),
-    _f("pose_id", pa.int32(), "", "stable pose on the table; -1 in free space"),
-    _f("hand", pa.string(), "", "hand name"),
-    _f("grasp_id", pa.int64(), "", "the grasp's grasp_id within its (object, scale, pose, hand) group"),
+    column("object_id", pa.string(), "", "object id (assets/objects.parquet)"),
+    column("scale_m", pa.float64(), "m", "object scale"),
+    column("pose_id", pa.int32(), "", "stable pose on the table; -1 in free space"),
+    column("hand", pa.string(), "", "hand name"),
+    column("grasp_id", pa.int64(), "", "the grasp's grasp_id within its (object, scale, pose, hand) group"),
 ]
 
 ASSOCIATED = _schema("debias_associated", KEY_FIELDS + [
-    _f("point_index", pa.int32(), "", "associated point: row of the object's point cloud closest to the heading ray"),
-    _f("ray_distance_m", pa.float64(), "m", "distance of the associated point to the heading half-line"),
-    _f("along_ray_m", pa.float64(), "m",
+    column("point_index", pa.int32(), "", "associated point: row of the object's point cloud closest to the heading ray"),
+    column("ray_distance_m", pa.float64(), "m", "distance of the associated point to the heading half-line"),
+    column("along_ray_m", pa.float64(), "m",
        "signed distance of the point's projection along the heading from the palm centre (< 0: behind)"),
-    _f("point_obj_m", VEC3, "m", "associated point in the object frame at this scale"),
-    _f("palm_center_world_m", VEC3, "m", "palm centre (ray origin) in the world frame"),
-    _f("heading_world", VEC3, "", "unit heading direction (palm centre -> thumb/middle tip midpoint), world frame"),
+    column("point_obj_m", VEC3, "m", "associated point in the object frame at this scale"),
+    column("palm_center_world_m", VEC3, "m", "palm centre (ray origin) in the world frame"),
+    column("heading_world", VEC3, "", "unit heading direction (palm centre -> thumb/middle tip midpoint), world frame"),
 ])
 
 POINT_COUNTS = _schema("debias_point_counts", [
-    _f("object_id", pa.string(), "", "object id"),
-    _f("num_points", pa.int32(), "", "points in the object's point cloud (N)"),
-    _f("num_successes", pa.int64(), "", "successful grasps of the object counted (over all scales and poses)"),
-    _f("num_points_associated", pa.int32(), "", "points associated with at least one success"),
-    _f("counts", pa.list_(pa.int64()), "", "(N,) how many successes each point is the associated point of"),
+    column("object_id", pa.string(), "", "object id"),
+    column("num_points", pa.int32(), "", "points in the object's point cloud (N)"),
+    column("num_successes", pa.int64(), "", "successful grasps of the object counted (over all scales and poses)"),
+    column("num_points_associated", pa.int32(), "", "points associated with at least one success"),
+    column("counts", pa.list_(pa.int64()), "", "(N,) how many successes each point is the associated point of"),
 ])
 
 SCENES = _schema("debias_scenes", [
-    _f("object_id", pa.string(), "", "object id"),
-    _f("scale_m", pa.float64(), "m", "object scale"),
-    _f("pose_id", pa.int32(), "", "stable pose on the table (assets/.../stable_poses.parquet); -1 in free space"),
-    _f("scene", pa.string(), "", "table | free"),
-    _f("object_pos_world_m", VEC3, "m", "object origin in the world frame"),
-    _f("object_quat_wxyz_world", QUAT, "", "object orientation in the world frame"),
+    column("object_id", pa.string(), "", "object id"),
+    column("scale_m", pa.float64(), "m", "object scale"),
+    column("pose_id", pa.int32(), "", "stable pose on the table (assets/.../stable_poses.parquet); -1 in free space"),
+    column("scene", pa.string(), "", "table | free"),
+    column("object_pos_world_m", VEC3, "m", "object origin in the world frame"),
+    column("object_quat_wxyz_world", QUAT, "", "object orientation in the world frame"),
 ])
 
 CONDITION_FIELDS = [
-    _f("proposal_id", pa.int64(), "", "index of the proposal in this table (0 .. num_proposals - 1)"),
-    _f("object_id", pa.string(), "", "object the proposal is for"),
-    _f("scale_m", pa.float64(), "m", "object scale of the proposal's scene"),
-    _f("pose_id", pa.int32(), "", "stable pose of the proposal's scene; -1 in free space"),
-    _f("scene", pa.string(), "", "table | free"),
-    _f("hand", pa.string(), "", "hand name"),
-    _f("object_pos_world_m", VEC3, "m", "object origin in the world frame"),
-    _f("object_quat_wxyz_world", QUAT, "", "object orientation in the world frame"),
-    _f("point_index", pa.int32(), "", "condition point: row of the object's point cloud (index of its feature f_p)"),
-    _f("point_obj_m", VEC3, "m", "condition point in the object frame at this scale"),
-    _f("point_world_m", VEC3, "m", "condition point in the world frame"),
-    _f("point_count", pa.int64(), "", "successes of this object whose associated point is this point"),
-    _f("point_probability", pa.float64(), "",
+    column("proposal_id", pa.int64(), "", "index of the proposal in this table (0 .. num_proposals - 1)"),
+    column("object_id", pa.string(), "", "object the proposal is for"),
+    column("scale_m", pa.float64(), "m", "object scale of the proposal's scene"),
+    column("pose_id", pa.int32(), "", "stable pose of the proposal's scene; -1 in free space"),
+    column("scene", pa.string(), "", "table | free"),
+    column("hand", pa.string(), "", "hand name"),
+    column("object_pos_world_m", VEC3, "m", "object origin in the world frame"),
+    column("object_quat_wxyz_world", QUAT, "", "object orientation in the world frame"),
+    column("point_index", pa.int32(), "", "condition point: row of the object's point cloud (index of its feature f_p)"),
+    column("point_obj_m", VEC3, "m", "condition point in the object frame at this scale"),
+    column("point_world_m", VEC3, "m", "condition point in the world frame"),
+    column("point_count", pa.int64(), "", "successes of this object whose associated point is this point"),
+    column("point_probability", pa.float64(), "",
        "probability this point had of being drawn for this scene (inverse frequency over its candidates)"),
-    _f("object_successes", pa.int64(), "", "successes of this object counted for the allocation"),
-    _f("object_proposals", pa.int64(), "", "proposals allocated to this object"),
+    column("object_successes", pa.int64(), "", "successes of this object counted for the allocation"),
+    column("object_proposals", pa.int64(), "", "proposals allocated to this object"),
 ]
 
 
@@ -99,24 +99,24 @@ def conditions_schema(params: dict[str, Any] | None = None) -> pa.Schema:
 CONDITIONS = conditions_schema()
 
 COVERAGE = _schema("debias_coverage", [
-    _f("object_id", pa.string(), "", "object id"),
-    _f("num_points", pa.int32(), "", "points in the object's point cloud"),
-    _f("successes_before", pa.int64(), "", "successes of the object in the 'before' dataset"),
-    _f("successes_after", pa.int64(), "", "successes of the object in the 'after' dataset"),
-    _f("points_associated_before", pa.int32(), "", "points ever associated in the 'before' dataset"),
-    _f("points_associated_after", pa.int32(), "", "points ever associated in the 'after' dataset"),
-    _f("coverage_before", pa.float64(), "", "share of the object's points ever associated, before"),
-    _f("coverage_after", pa.float64(), "", "share of the object's points ever associated, after"),
+    column("object_id", pa.string(), "", "object id"),
+    column("num_points", pa.int32(), "", "points in the object's point cloud"),
+    column("successes_before", pa.int64(), "", "successes of the object in the 'before' dataset"),
+    column("successes_after", pa.int64(), "", "successes of the object in the 'after' dataset"),
+    column("points_associated_before", pa.int32(), "", "points ever associated in the 'before' dataset"),
+    column("points_associated_after", pa.int32(), "", "points ever associated in the 'after' dataset"),
+    column("coverage_before", pa.float64(), "", "share of the object's points ever associated, before"),
+    column("coverage_after", pa.float64(), "", "share of the object's points ever associated, after"),
 ])
 
 ENTROPY = _schema("debias_entropy", [
-    _f("round", pa.int32(), "", "data-engine round (0 = the seed dataset)"),
-    _f("hand", pa.string(), "", "hand name"),
-    _f("num_grasps", pa.int64(), "", "grasps of the round's dataset"),
-    _f("h_mean", pa.float64(), "nats", "mean over actuated joints of the joint-value entropy, 10000 bins"),
-    _f("h_std", pa.float64(), "nats", "population std over joints of the entropy, 10000 bins"),
-    _f("h_mean_100", pa.float64(), "nats", "mean joint entropy with 100 bins"),
-    _f("h_std_100", pa.float64(), "nats", "std of the joint entropy with 100 bins"),
+    column("round", pa.int32(), "", "data-engine round (0 = the seed dataset)"),
+    column("hand", pa.string(), "", "hand name"),
+    column("num_grasps", pa.int64(), "", "grasps of the round's dataset"),
+    column("h_mean", pa.float64(), "nats", "mean over actuated joints of the joint-value entropy, 10000 bins"),
+    column("h_std", pa.float64(), "nats", "population std over joints of the entropy, 10000 bins"),
+    column("h_mean_100", pa.float64(), "nats", "mean joint entropy with 100 bins"),
+    column("h_std_100", pa.float64(), "nats", "std of the joint entropy with 100 bins"),
 ])
 
 ALL = {

@@ -10,43 +10,43 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-from dexdata.assets.schema import _f, to_table, validate_table  # noqa: F401 (re-exported)
+from dexdata.tables import column, to_table, validate_table  # noqa: F401 (re-exported)
 
 SCHEMA_VERSION = "1.0"
 
 VARIANTS = ("full", "no_sdf", "no_dis")
 
 RESULT_FIELDS = [
-    _f("hand", pa.string(), "", "hand name"),
-    _f("variant", pa.string(), "", "full | no_sdf (SDF loss weight 0) | no_dis (contact distance loss weight 0)"),
-    _f("post_opt", pa.bool_(), "", "the samples after E_post (generate.post_opt), or as sampled"),
-    _f("w_sdf", pa.float64(), "", "SDF loss weight the variant was trained with"),
-    _f("w_dis", pa.float64(), "", "contact distance loss weight the variant was trained with"),
-    _f("train_objects", pa.int32(), "", "train-split objects with training poses"),
-    _f("train_poses", pa.int32(), "", "training poses (seed grasps of train-split objects)"),
-    _f("train_steps", pa.int32(), "", "Adam steps"),
-    _f("final_loss", pa.float64(), "", "weighted training loss at the last step"),
-    _f("test_objects", pa.int32(), "", "test-split objects with at least one test item"),
-    _f("test_items", pa.int32(), "", "test (object, scale, stable pose) items"),
-    _f("samples", pa.int32(), "", "grasps sampled (test_items x samples_per_item)"),
-    _f("evaluated", pa.int32(), "", "grasps with a finite pose, measured"),
-    _f("sr_all6", pa.float64(), "", "success rate: held in all six directions and penetration < 5 mm (DexGraspNet)"),
-    _f("sr_any", pa.float64(), "", "success rate: held in at least one direction and penetration < 5 mm (Dex1B)"),
-    _f("sim_all6", pa.float64(), "", "held in all six directions (no penetration limit)"),
-    _f("sim_any", pa.float64(), "", "held in at least one direction (no penetration limit)"),
-    _f("q1_mean", pa.float64(), "", "mean Q1"),
-    _f("q1_valid_mean", pa.float64(), "", "mean Q1 with Q1 = 0 where penetration >= 5 mm (UGG's valid Q1)"),
-    _f("pen_mean_mm", pa.float64(), "mm", "mean over grasps of the maximal penetration depth"),
-    _f("pen_max_mm", pa.float64(), "mm", "largest maximal penetration depth of any grasp"),
-    _f("pen_ok_rate", pa.float64(), "", "share of grasps with maximal penetration < 5 mm"),
-    _f("h_mean", pa.float64(), "nat", "joint entropy (10,000 bins), mean over actuated joints"),
-    _f("h_std", pa.float64(), "nat", "joint entropy (10,000 bins), standard deviation over actuated joints"),
-    _f("h_mean_100", pa.float64(), "nat", "joint entropy (100 bins), mean over actuated joints"),
-    _f("h_std_100", pa.float64(), "nat", "joint entropy (100 bins), standard deviation over actuated joints"),
-    _f("seconds_train", pa.float64(), "s", "training wall time of the variant"),
-    _f("seconds_sample", pa.float64(), "s", "sampling wall time"),
-    _f("seconds_post_opt", pa.float64(), "s", "E_post wall time (0 for post_opt false)"),
-    _f("seconds_metrics", pa.float64(), "s", "metric wall time (SAPIEN test, Q1, penetration, entropy)"),
+    column("hand", pa.string(), "", "hand name"),
+    column("variant", pa.string(), "", "full | no_sdf (SDF loss weight 0) | no_dis (contact distance loss weight 0)"),
+    column("post_opt", pa.bool_(), "", "the samples after E_post (generate.post_opt), or as sampled"),
+    column("w_sdf", pa.float64(), "", "SDF loss weight the variant was trained with"),
+    column("w_dis", pa.float64(), "", "contact distance loss weight the variant was trained with"),
+    column("train_objects", pa.int32(), "", "train-split objects with training poses"),
+    column("train_poses", pa.int32(), "", "training poses (seed grasps of train-split objects)"),
+    column("train_steps", pa.int32(), "", "Adam steps"),
+    column("final_loss", pa.float64(), "", "weighted training loss at the last step"),
+    column("test_objects", pa.int32(), "", "test-split objects with at least one test item"),
+    column("test_items", pa.int32(), "", "test (object, scale, stable pose) items"),
+    column("samples", pa.int32(), "", "grasps sampled (test_items x samples_per_item)"),
+    column("evaluated", pa.int32(), "", "grasps with a finite pose, measured"),
+    column("sr_all6", pa.float64(), "", "success rate: held in all six directions and penetration < 5 mm (DexGraspNet)"),
+    column("sr_any", pa.float64(), "", "success rate: held in at least one direction and penetration < 5 mm (Dex1B)"),
+    column("sim_all6", pa.float64(), "", "held in all six directions (no penetration limit)"),
+    column("sim_any", pa.float64(), "", "held in at least one direction (no penetration limit)"),
+    column("q1_mean", pa.float64(), "", "mean Q1"),
+    column("q1_valid_mean", pa.float64(), "", "mean Q1 with Q1 = 0 where penetration >= 5 mm (UGG's valid Q1)"),
+    column("pen_mean_mm", pa.float64(), "mm", "mean over grasps of the maximal penetration depth"),
+    column("pen_max_mm", pa.float64(), "mm", "largest maximal penetration depth of any grasp"),
+    column("pen_ok_rate", pa.float64(), "", "share of grasps with maximal penetration < 5 mm"),
+    column("h_mean", pa.float64(), "nat", "joint entropy (10,000 bins), mean over actuated joints"),
+    column("h_std", pa.float64(), "nat", "joint entropy (10,000 bins), standard deviation over actuated joints"),
+    column("h_mean_100", pa.float64(), "nat", "joint entropy (100 bins), mean over actuated joints"),
+    column("h_std_100", pa.float64(), "nat", "joint entropy (100 bins), standard deviation over actuated joints"),
+    column("seconds_train", pa.float64(), "s", "training wall time of the variant"),
+    column("seconds_sample", pa.float64(), "s", "sampling wall time"),
+    column("seconds_post_opt", pa.float64(), "s", "E_post wall time (0 for post_opt false)"),
+    column("seconds_metrics", pa.float64(), "s", "metric wall time (SAPIEN test, Q1, penetration, entropy)"),
 ]
 
 RESULTS = pa.schema(RESULT_FIELDS, metadata={"dexdata.schema": "synthesis_results",
@@ -54,8 +54,8 @@ RESULTS = pa.schema(RESULT_FIELDS, metadata={"dexdata.schema": "synthesis_result
 
 # extra columns of the per-grasp table (grasp schema + these + the metric columns)
 GRASP_EXTRA_FIELDS = [
-    _f("variant", pa.string(), "", "model variant that sampled the grasp"),
-    _f("post_opt", pa.bool_(), "", "after E_post (true) or as sampled (false)"),
+    column("variant", pa.string(), "", "model variant that sampled the grasp"),
+    column("post_opt", pa.bool_(), "", "after E_post (true) or as sampled (false)"),
 ]
 
 

@@ -32,7 +32,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from dexdata.errors import DexdataError
+from dexdata.errors import DexdataError, ReleaseError
 
 log = logging.getLogger(__name__)
 
@@ -228,7 +228,6 @@ def _release_hands(release: Path, tasks: Sequence[str]) -> dict[str, list[Path]]
 
 
 def _check_release(release: Path, verify: bool) -> tuple[dict[str, Any], dict[str, Any]]:
-    from dexdata.release.build import ReleaseError
     from dexdata.release.verify import release_info, release_manifest, verify_release
 
     if not release.is_dir():
@@ -250,7 +249,6 @@ def _check_release(release: Path, verify: bool) -> tuple[dict[str, Any], dict[st
 def _layout(files: list[Path], hand: str) -> dict[str, Any]:
     """Frame names, frame rate and episode count of one hand's files; checks that every file has
     the columns, the hand's frame names (one width for the hand) and rows sorted by demo_id."""
-    from dexdata.release.build import ReleaseError
 
     names: list[str] | None = None
     names_from: Path | None = None
@@ -396,8 +394,6 @@ def _runs(locs: list[tuple[int, int]]) -> Iterator[tuple[tuple[int, int], int, i
 def _export_hand(hand: str, files: list[Path], layout: dict[str, Any], root: Path, chunks_size: int,
                  data_files_size_in_mb: float) -> dict[str, Any]:
     """Write one hand's LeRobot dataset under ``root`` (data, episodes, info, stats, tasks)."""
-    from dexdata.release.build import ReleaseError
-
     names = layout["frame_names"]
     width = len(names)
     fps = _fps(layout["control_hz"])
@@ -548,7 +544,6 @@ def export_lerobot(release: str | Path, out: str | Path, hand: str | None = None
     """
     from dexdata import __version__
     from dexdata.io import atomic_dir
-    from dexdata.release.build import ReleaseError
 
     release, out = Path(release), Path(out)
     tasks = tuple(sorted(TASKS if tasks is None else set(tasks)))

@@ -13,7 +13,7 @@ import json
 
 import pyarrow as pa
 
-from dexdata.assets.schema import QUAT, _f, validate_table  # noqa: F401 (re-exported)
+from dexdata.tables import QUAT, column, validate_table  # noqa: F401 (re-exported)
 from dexdata.grasp.schema import GRASP_FIELDS
 
 SCHEMA_VERSION = "1.0"
@@ -21,27 +21,27 @@ SCHEMA_VERSION = "1.0"
 GRASP_ID_STRIDE = 1_000_000
 
 SOURCE_FIELDS = [
-    _f("demo_id", pa.string(), "", "unique id: <hand>/<object>/<scale>/<pose>/<grasp_id>"),
-    _f("round", pa.int32(), "", "round that produced the row (0: seed optimisation)"),
-    _f("source", pa.string(), "", "seed | generated"),
-    _f("point_index", pa.int32(), "", "associated point of the key pose (row of the object's point cloud)"),
+    column("demo_id", pa.string(), "", "unique id: <hand>/<object>/<scale>/<pose>/<grasp_id>"),
+    column("round", pa.int32(), "", "round that produced the row (0: seed optimisation)"),
+    column("source", pa.string(), "", "seed | generated"),
+    column("point_index", pa.int32(), "", "associated point of the key pose (row of the object's point cloud)"),
 ]
 
 
 def outcome_fields() -> list[pa.Field]:
     return [
-        _f("key_frame", pa.int32(), "", "index of the frame that reaches the key pose"),
-        _f("base_quat_wxyz_world", QUAT, "", "base frame of the trajectory's root rotation joints"),
-        _f("control_hz", pa.float64(), "Hz", "control frequency of the frames"),
-        _f("lift_height_m", pa.float64(), "m", "object rise at the end of the rollout"),
-        _f("num_contact_fingers", pa.int32(), "", "distinct fingers touching the object in the final frame"),
+        column("key_frame", pa.int32(), "", "index of the frame that reaches the key pose"),
+        column("base_quat_wxyz_world", QUAT, "", "base frame of the trajectory's root rotation joints"),
+        column("control_hz", pa.float64(), "Hz", "control frequency of the frames"),
+        column("lift_height_m", pa.float64(), "m", "object rise at the end of the rollout"),
+        column("num_contact_fingers", pa.int32(), "", "distinct fingers touching the object in the final frame"),
     ]
 
 
 def dataset_schema(hand: str, joint_names: list[str], frame_names: list[str], num_frames: int) -> pa.Schema:
     frame = pa.list_(pa.float32(), len(frame_names))
     fields = GRASP_FIELDS + SOURCE_FIELDS + [
-        _f("frames", pa.list_(frame, num_frames), "m | rad",
+        column("frames", pa.list_(frame, num_frames), "m | rad",
            "joint targets per frame: root x, y, z (m), root a, b, c (rad, base frame), actuated joints"),
     ] + outcome_fields()
     return pa.schema(fields, metadata={

@@ -164,19 +164,19 @@ def articulation_schema(joint_names: dict[str, list[str]]) -> pa.Schema:
     and energy columns are the grasp table's (:mod:`dexdata.grasp.schema`)."""
     import json
 
-    from dexdata.assets.schema import _f
+    from dexdata.tables import column
     from dexdata.grasp.schema import GRASP_FIELDS
 
     shared = {f.name: f for f in GRASP_FIELDS}
     fields = [
-        _f("object_id", pa.string(), "", "articulated object id (assets/articulated/<id>)"),
-        _f("family", pa.string(), "", "generator family or the PartNet source"),
+        column("object_id", pa.string(), "", "articulated object id (assets/articulated/<id>)"),
+        column("family", pa.string(), "", "generator family or the PartNet source"),
         shared["hand"],
-        _f("grasp_id", pa.int64(), "", "index of the key pose among the object's starts"),
-        _f("joint_type", pa.string(), "", "revolute | prismatic: the interactable joint"),
-        _f("joint_value", pa.float64(), "rad | m", "the interactable joint's value in the key pose (closed)"),
+        column("grasp_id", pa.int64(), "", "index of the key pose among the object's starts"),
+        column("joint_type", pa.string(), "", "revolute | prismatic: the interactable joint"),
+        column("joint_value", pa.float64(), "rad | m", "the interactable joint's value in the key pose (closed)"),
         *(shared[n] for n in ("root_pos_world_m", "root_quat_wxyz_world", "joint_pos_rad", "contact_ids")),
-        _f("e_tws", pa.float64(), "", "task wrench space energy (0 best, 2 worst)"),
+        column("e_tws", pa.float64(), "", "task wrench space energy (0 best, 2 worst)"),
         *(shared[n] for n in ("e_dis", "e_sdf", "e_self", "e_joint", "energy")),
     ]
     return pa.schema(fields, metadata={"dexdata.schema": "articulation_grasps", "dexdata.schema_version": "1.0",

@@ -23,6 +23,7 @@ import torch
 import trimesh
 
 from dexdata.grasp.hand import HandGeometry, matrix_to_rot6d
+from dexdata.params import from_config
 
 
 @dataclass(frozen=True)
@@ -40,8 +41,6 @@ class InitParams:
 
     @staticmethod
     def from_config(cfg: dict) -> "InitParams":
-        from dexdata.config import from_config
-
         return from_config(InitParams, cfg)
 
 

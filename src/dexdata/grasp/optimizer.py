@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import torch
 
 from dexdata.grasp.energy import GraspEnergy
+from dexdata.params import from_config
 
 log = logging.getLogger(__name__)
 
@@ -41,8 +42,6 @@ class AnnealingParams:
 
     @staticmethod
     def from_config(cfg: dict) -> "AnnealingParams":
-        from dexdata.config import from_config
-
         return from_config(AnnealingParams, cfg)
 
 

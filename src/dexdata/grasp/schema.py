@@ -13,29 +13,29 @@ import json
 
 import pyarrow as pa
 
-from dexdata.assets.schema import QUAT, VEC3, _f, validate_table  # noqa: F401 (re-exported)
+from dexdata.tables import QUAT, VEC3, column, validate_table  # noqa: F401 (re-exported)
 
 SCHEMA_VERSION = "1.0"
 
 GRASP_FIELDS = [
-    _f("object_id", pa.string(), "", "object id (assets/objects.parquet)"),
-    _f("scale_m", pa.float64(), "m", "object scale"),
-    _f("pose_id", pa.int32(), "", "stable pose on the table (assets/stable_poses.parquet); -1 in free space"),
-    _f("scene", pa.string(), "", "table | free"),
-    _f("hand", pa.string(), "", "hand name"),
-    _f("grasp_id", pa.int64(), "", "index of the grasp within its (object, scale, pose, hand) group"),
-    _f("object_pos_world_m", VEC3, "m", "object origin in the world frame"),
-    _f("object_quat_wxyz_world", QUAT, "", "object orientation in the world frame"),
-    _f("root_pos_world_m", VEC3, "m", "hand root link position in the world frame"),
-    _f("root_quat_wxyz_world", QUAT, "", "hand root link orientation in the world frame (unit, w >= 0)"),
-    _f("joint_pos_rad", pa.list_(pa.float32()), "rad", "actuated joint values, names in the metadata"),
-    _f("contact_ids", pa.list_(pa.int32()), "", "indices of the chosen contact candidates (hand contacts table)"),
-    _f("e_fc", pa.float64(), "", "force-closure energy ||G c||"),
-    _f("e_dis", pa.float64(), "m", "sum of contact-to-surface distances"),
-    _f("e_sdf", pa.float64(), "m", "sphere penetration into object and scene meshes"),
-    _f("e_self", pa.float64(), "m", "self-penetration between spheres of non-adjacent links"),
-    _f("e_joint", pa.float64(), "rad", "joint-limit violation"),
-    _f("energy", pa.float64(), "", "weighted total energy"),
+    column("object_id", pa.string(), "", "object id (assets/objects.parquet)"),
+    column("scale_m", pa.float64(), "m", "object scale"),
+    column("pose_id", pa.int32(), "", "stable pose on the table (assets/stable_poses.parquet); -1 in free space"),
+    column("scene", pa.string(), "", "table | free"),
+    column("hand", pa.string(), "", "hand name"),
+    column("grasp_id", pa.int64(), "", "index of the grasp within its (object, scale, pose, hand) group"),
+    column("object_pos_world_m", VEC3, "m", "object origin in the world frame"),
+    column("object_quat_wxyz_world", QUAT, "", "object orientation in the world frame"),
+    column("root_pos_world_m", VEC3, "m", "hand root link position in the world frame"),
+    column("root_quat_wxyz_world", QUAT, "", "hand root link orientation in the world frame (unit, w >= 0)"),
+    column("joint_pos_rad", pa.list_(pa.float32()), "rad", "actuated joint values, names in the metadata"),
+    column("contact_ids", pa.list_(pa.int32()), "", "indices of the chosen contact candidates (hand contacts table)"),
+    column("e_fc", pa.float64(), "", "force-closure energy ||G c||"),
+    column("e_dis", pa.float64(), "m", "sum of contact-to-surface distances"),
+    column("e_sdf", pa.float64(), "m", "sphere penetration into object and scene meshes"),
+    column("e_self", pa.float64(), "m", "self-penetration between spheres of non-adjacent links"),
+    column("e_joint", pa.float64(), "rad", "joint-limit violation"),
+    column("energy", pa.float64(), "", "weighted total energy"),
 ]
 
 

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from dexdata.assets import schema
+from dexdata.hands import schema
 from dexdata.hands.model import HandModel, joint_by_name, link_collision_mesh, link_names
 from dexdata.hands.registry import HandSpec, load_hand
 from dexdata.io import atomic_dir, read_json, write_json, write_parquet

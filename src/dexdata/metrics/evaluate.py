@@ -33,23 +33,23 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from dexdata.assets.schema import _f
+from dexdata.tables import column as field_
 from dexdata.metrics import entropy, penetration, q1 as q1m
 from dexdata.metrics.sim_test import GraspSimulator, SimTestParams
 
 PENETRATION_LIMIT_M = 0.005
 
 METRIC_FIELDS: list[pa.Field] = [
-    _f("sim_hold_dirs", pa.list_(pa.bool_(), 6), "",
+    field_("sim_hold_dirs", pa.list_(pa.bool_(), 6), "",
        "object held (moved < 2 cm) under 9.8 m/s^2 along +x, -x, +y, -y, +z, -z (world); null if not simulated",
        nullable=True),
-    _f("sim_success_all6", pa.bool_(), "", "held in all six directions (DexGraspNet); null if not simulated",
+    field_("sim_success_all6", pa.bool_(), "", "held in all six directions (DexGraspNet); null if not simulated",
        nullable=True),
-    _f("sim_success_any", pa.bool_(), "", "held in at least one direction (Dex1B appendix); null if not simulated",
+    field_("sim_success_any", pa.bool_(), "", "held in at least one direction (Dex1B appendix); null if not simulated",
        nullable=True),
-    _f("q1", pa.float64(), "", "Q1: smallest wrench-hull facet distance (mu 1, 8 cone edges, torque x 10/m, contacts within 1 cm)"),
-    _f("q1_contacts", pa.int32(), "", "links in contact (within 1 cm) used for Q1"),
-    _f("max_penetration_m", pa.float64(), "m", "deepest object surface point inside the hand's collision geometry"),
+    field_("q1", pa.float64(), "", "Q1: smallest wrench-hull facet distance (mu 1, 8 cone edges, torque x 10/m, contacts within 1 cm)"),
+    field_("q1_contacts", pa.int32(), "", "links in contact (within 1 cm) used for Q1"),
+    field_("max_penetration_m", pa.float64(), "m", "deepest object surface point inside the hand's collision geometry"),
 ]
 
 REQUIRED_COLUMNS = ("object_id", "scale_m", "hand", "object_pos_world_m", "object_quat_wxyz_world",

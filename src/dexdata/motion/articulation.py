@@ -31,6 +31,7 @@ from dexdata.motion.lift import (
     post_frames,
     smoothstep,
 )
+from dexdata.params import from_config
 
 
 @dataclass(frozen=True)
@@ -42,8 +43,6 @@ class OpeningParams:
 
     @classmethod
     def from_config(cls, cfg: dict) -> "OpeningParams":
-        from dexdata.config import from_config
-
         return from_config(cls, cfg)
 
 

@@ -42,6 +42,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz, matrix_to_rot6d, rot6d_to_matrix
 from dexdata.motion.euler import continuous_euler_xyz
+from dexdata.params import from_config
 
 ROOT_NAMES = ("root_x_m", "root_y_m", "root_z_m", "root_rx_rad", "root_ry_rad", "root_rz_rad")
 
@@ -74,8 +75,6 @@ class LiftTrajectoryParams:
 
     @classmethod
     def from_config(cls, cfg: dict) -> "LiftTrajectoryParams":
-        from dexdata.config import from_config
-
         p = from_config(cls, cfg)
         lift = p.num_frames - p.reach_frames - p.close_frames - p.squeeze_frames
         if p.reach_frames < 2 or p.close_frames < 1 or p.squeeze_frames < 0 or lift < 1:

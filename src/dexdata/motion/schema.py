@@ -15,33 +15,33 @@ import json
 
 import pyarrow as pa
 
-from dexdata.assets.schema import QUAT, VEC3, _f, validate_table  # noqa: F401 (re-exported)
+from dexdata.tables import QUAT, VEC3, column, validate_table  # noqa: F401 (re-exported)
 
 SCHEMA_VERSION = "1.0"
 
 KEY_FIELDS = [
-    _f("object_id", pa.string(), "", "object id (assets/objects.parquet)"),
-    _f("scale_m", pa.float64(), "m", "object scale"),
-    _f("pose_id", pa.int32(), "", "stable pose on the table; -1 in free space"),
-    _f("hand", pa.string(), "", "hand name"),
-    _f("grasp_id", pa.int64(), "", "the seed grasp's grasp_id within its (object, scale, pose, hand) group"),
-    _f("task", pa.string(), "", "lift | articulation"),
-    _f("object_pos_world_m", VEC3, "m", "object origin at the start, world frame (table top z = 0)"),
-    _f("object_quat_wxyz_world", QUAT, "", "object orientation at the start, world frame"),
+    column("object_id", pa.string(), "", "object id (assets/objects.parquet)"),
+    column("scale_m", pa.float64(), "m", "object scale"),
+    column("pose_id", pa.int32(), "", "stable pose on the table; -1 in free space"),
+    column("hand", pa.string(), "", "hand name"),
+    column("grasp_id", pa.int64(), "", "the seed grasp's grasp_id within its (object, scale, pose, hand) group"),
+    column("task", pa.string(), "", "lift | articulation"),
+    column("object_pos_world_m", VEC3, "m", "object origin at the start, world frame (table top z = 0)"),
+    column("object_quat_wxyz_world", QUAT, "", "object orientation at the start, world frame"),
 ]
 
 
 def trajectory_fields(num_frames: int, width: int) -> list[pa.Field]:
     frame = pa.list_(pa.float32(), width)
     return KEY_FIELDS + [
-        _f("frames", pa.list_(frame, num_frames), "m | rad",
+        column("frames", pa.list_(frame, num_frames), "m | rad",
            "drive targets per control frame: root x, y, z, rx, ry, rz, then actuated joints"),
-        _f("key_frame", pa.int32(), "", "index of the frame that reaches the key pose (grasp)"),
-        _f("base_quat_wxyz_world", QUAT, "",
+        column("key_frame", pa.int32(), "", "index of the frame that reaches the key pose (grasp)"),
+        column("base_quat_wxyz_world", QUAT, "",
            "orientation of the floating hand's base frame (at the world origin) the root targets are in"),
-        _f("control_hz", pa.float64(), "Hz", "control frequency of the frames"),
-        _f("pregrasp_clear", pa.bool_(), "", "the pre-grasp (opened, backed-off) pose touches neither object nor table"),
-        _f("max_reach_penetration_m", pa.float64(), "m",
+        column("control_hz", pa.float64(), "Hz", "control frequency of the frames"),
+        column("pregrasp_clear", pa.bool_(), "", "the pre-grasp (opened, backed-off) pose touches neither object nor table"),
+        column("max_reach_penetration_m", pa.float64(), "m",
            "worst summed sphere penetration (E_sdf) of a reach frame into object and table"),
     ]
 

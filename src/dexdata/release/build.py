@@ -25,7 +25,7 @@ from typing import Any, Sequence
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from dexdata.errors import DexdataError
+from dexdata.errors import ReleaseError  # noqa: F401 (re-exported: the release API raises it)
 from dexdata.io import write_json
 from dexdata.release import schema as rel_schema
 from dexdata.release.croissant import croissant_metadata
@@ -39,10 +39,6 @@ DERIVED = ("README.md", "croissant.json", "report.html")
 PACKAGES = ("numpy", "scipy", "torch", "warp-lang", "sapien", "mani-skill", "trimesh", "coacd", "pyarrow",
             "pandas", "snakemake", "rtree", "dexdata")
 STAGE_PACKAGES = ("assets", "hands", "kernels", "grasp", "motion", "sim", "model", "debias", "generate", "release")
-
-
-class ReleaseError(DexdataError):
-    """A release cannot be written or read (names the folder or file and the reason)."""
 
 
 def sha256_file(path: str | Path) -> str:

@@ -28,6 +28,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from dexdata.errors import ReleaseError
 from dexdata.metrics.entropy import COARSE_BINS, joint_entropy
 
 READ_COLUMNS = ("demo_id", "object_id", "split", "round", "key_joint_pos_rad")
@@ -65,7 +66,6 @@ code{background:#f4f4f4;padding:0 .2em}
 @dataclass(frozen=True)
 class KeyPoses:
     """The rows of one task/hand of a release that the report reads."""
-
     task: str
     hand: str
     joint_names: tuple[str, ...]
@@ -80,12 +80,6 @@ class KeyPoses:
         return len(self.demo_id)
 
 
-def _release_error(msg: str) -> Exception:
-    from dexdata.release.build import ReleaseError  # lazy: build.py imports this module
-
-    return ReleaseError(msg)
-
-
 def _version_key(version: str, pattern: re.Pattern) -> tuple[int, int, int] | None:
     m = pattern.match(version)
     return (int(m.group(1)), int(m.group(2)), int(m.group(3))) if m else None
@@ -98,7 +92,7 @@ def previous_release(root: Path, name: str, version: str) -> Path | None:
     MAJOR.MINOR.PATCH (``0.2.0-rc1`` finds ``0.1.x``). None when there is none."""
     key = _version_key(version, _VERSION_ARG)
     if key is None:
-        raise _release_error(f"release version {version!r} is not MAJOR.MINOR.PATCH")
+        raise ReleaseError(f"release version {version!r} is not MAJOR.MINOR.PATCH")
     base = Path(root) / name
     if not base.is_dir():
         return None
@@ -134,18 +128,18 @@ def read_key_poses(release_dir: Path) -> dict[tuple[str, str], KeyPoses]:
         for f in files:
             n = _joint_names(pq.read_schema(f), hand)
             if names is not None and n is not None and n != names:
-                raise _release_error(f"{f}: joint names differ from {files[0].name}'s")
+                raise ReleaseError(f"{f}: joint names differ from {files[0].name}'s")
             names = names if names is not None else n
             tables.append(pq.read_table(f, columns=list(READ_COLUMNS)))
         t = pa.concat_tables(tables)
         col = t.column("key_joint_pos_rad").combine_chunks()
         if col.null_count:
-            raise _release_error(f"{folder}: key_joint_pos_rad has null rows")
+            raise ReleaseError(f"{folder}: key_joint_pos_rad has null rows")
         lengths = pc.list_value_length(col).to_numpy(zero_copy_only=False)
         if names is None:
             names = tuple(f"joint_{j}" for j in range(int(lengths[0]) if len(lengths) else 0))
         if (lengths != len(names)).any():
-            raise _release_error(f"{folder}: a key_joint_pos_rad is not {len(names)} values long")
+            raise ReleaseError(f"{folder}: a key_joint_pos_rad is not {len(names)} values long")
         q = col.flatten().to_numpy(zero_copy_only=False).astype(np.float64).reshape(t.num_rows, len(names))
         out[(task, hand)] = KeyPoses(task, hand, names, tuple(t.column("demo_id").to_pylist()),
                                      tuple(t.column("object_id").to_pylist()), tuple(t.column("split").to_pylist()),

@@ -12,44 +12,44 @@ import json
 
 import pyarrow as pa
 
-from dexdata.assets.schema import QUAT, VEC3, _f
+from dexdata.tables import QUAT, VEC3, column
 
 FORMAT_VERSION = "1.0"
 
 BASE_FIELDS = [
-    _f("demo_id", pa.string(), "", "unique id: <task>/<hand>/<object>/<scale>/<pose>/<grasp_id>"),
-    _f("task", pa.string(), "", "lift | articulation"),
-    _f("hand", pa.string(), "", "hand name"),
-    _f("object_id", pa.string(), "", "object id (rigid: assets/objects.parquet; articulated: assets/articulated/<id>)"),
-    _f("object_scale_m", pa.float64(), "m", "object scale (1.0 for articulated objects, modelled in metres)"),
-    _f("pose_id", pa.int32(), "", "stable pose on the table (lift); -1 for articulated objects"),
-    _f("articulation_joint", pa.string(), "", "the interactable joint (articulation); empty for lift"),
-    _f("split", pa.string(), "", "train | test, decided from the object id alone"),
-    _f("round", pa.int32(), "", "engine round that produced the row (0: seed optimisation)"),
-    _f("source", pa.string(), "", "seed | generated"),
-    _f("key_frame", pa.int32(), "", "frame index of the key pose (the grasp)"),
-    _f("control_hz", pa.float64(), "Hz", "frame rate of the trajectory"),
-    _f("base_quat_wxyz_world", QUAT, "", "base frame of the root rotation joints"),
-    _f("object_pos_world_m", VEC3, "m", "object origin at the start"),
-    _f("object_quat_wxyz_world", QUAT, "", "object orientation at the start"),
-    _f("key_root_pos_world_m", VEC3, "m", "key pose: hand root position"),
-    _f("key_root_quat_wxyz_world", QUAT, "", "key pose: hand root orientation"),
-    _f("key_joint_pos_rad", pa.list_(pa.float32()), "rad", "key pose: actuated joints (names: dexdata.joint_names)"),
-    _f("e_task", pa.float64(), "", "task energy of the key pose: E_fc (lift) or E_tws (articulation)"),
-    _f("e_dis", pa.float64(), "m", "contact distance energy"),
-    _f("e_sdf", pa.float64(), "m", "sphere penetration energy"),
-    _f("e_self", pa.float64(), "m", "self-penetration energy"),
-    _f("e_joint", pa.float64(), "rad", "joint-limit energy"),
-    _f("lift_height_m", pa.float64(), "m", "object rise at the end (lift; NaN for articulation)"),
-    _f("opening", pa.float64(), "rad | m", "joint opening at the end (articulation; NaN for lift)"),
-    _f("num_contact_fingers", pa.int32(), "", "fingers touching the object in the final frame"),
+    column("demo_id", pa.string(), "", "unique id: <task>/<hand>/<object>/<scale>/<pose>/<grasp_id>"),
+    column("task", pa.string(), "", "lift | articulation"),
+    column("hand", pa.string(), "", "hand name"),
+    column("object_id", pa.string(), "", "object id (rigid: assets/objects.parquet; articulated: assets/articulated/<id>)"),
+    column("object_scale_m", pa.float64(), "m", "object scale (1.0 for articulated objects, modelled in metres)"),
+    column("pose_id", pa.int32(), "", "stable pose on the table (lift); -1 for articulated objects"),
+    column("articulation_joint", pa.string(), "", "the interactable joint (articulation); empty for lift"),
+    column("split", pa.string(), "", "train | test, decided from the object id alone"),
+    column("round", pa.int32(), "", "engine round that produced the row (0: seed optimisation)"),
+    column("source", pa.string(), "", "seed | generated"),
+    column("key_frame", pa.int32(), "", "frame index of the key pose (the grasp)"),
+    column("control_hz", pa.float64(), "Hz", "frame rate of the trajectory"),
+    column("base_quat_wxyz_world", QUAT, "", "base frame of the root rotation joints"),
+    column("object_pos_world_m", VEC3, "m", "object origin at the start"),
+    column("object_quat_wxyz_world", QUAT, "", "object orientation at the start"),
+    column("key_root_pos_world_m", VEC3, "m", "key pose: hand root position"),
+    column("key_root_quat_wxyz_world", QUAT, "", "key pose: hand root orientation"),
+    column("key_joint_pos_rad", pa.list_(pa.float32()), "rad", "key pose: actuated joints (names: dexdata.joint_names)"),
+    column("e_task", pa.float64(), "", "task energy of the key pose: E_fc (lift) or E_tws (articulation)"),
+    column("e_dis", pa.float64(), "m", "contact distance energy"),
+    column("e_sdf", pa.float64(), "m", "sphere penetration energy"),
+    column("e_self", pa.float64(), "m", "self-penetration energy"),
+    column("e_joint", pa.float64(), "rad", "joint-limit energy"),
+    column("lift_height_m", pa.float64(), "m", "object rise at the end (lift; NaN for articulation)"),
+    column("opening", pa.float64(), "rad | m", "joint opening at the end (articulation; NaN for lift)"),
+    column("num_contact_fingers", pa.int32(), "", "fingers touching the object in the final frame"),
 ]
 
 
 def release_schema(hand: str, joint_names: list[str], frame_names: list[str], num_frames: int) -> pa.Schema:
     frame = pa.list_(pa.float32(), len(frame_names))
     fields = BASE_FIELDS[:11] + [
-        _f("trajectory", pa.list_(frame, num_frames), "m | rad",
+        column("trajectory", pa.list_(frame, num_frames), "m | rad",
            "N_frames x N_DOF joint targets: root x, y, z, a, b, c, then the actuated joints"),
     ] + BASE_FIELDS[11:]
     return pa.schema(fields, metadata={

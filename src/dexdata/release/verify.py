@@ -8,11 +8,11 @@ from typing import Any
 
 import pyarrow.parquet as pq
 
+from dexdata.errors import ReleaseError
+
 
 def release_manifest(path: str | Path) -> dict[str, Any]:
     """``meta/manifest.json`` of a release (provenance and every file's sha256)."""
-    from dexdata.release.build import ReleaseError
-
     path = Path(path)
     m = path / "meta" / "manifest.json"
     if not m.is_file():
@@ -75,8 +75,6 @@ def verify_release(path: str | Path) -> list[str]:
 
 def release_info(path: str | Path) -> dict[str, Any]:
     """``meta/info.json`` of a release (counts per task/hand, split and round; features; fps)."""
-    from dexdata.release.build import ReleaseError
-
     path = Path(path)
     info = path / "meta" / "info.json"
     if not info.is_file():
@@ -97,7 +95,6 @@ def load_release(path: str | Path, task: str | None = None, hand: str | None = N
     release_info(path)
     files = sorted((path / "data").glob(f"{task or '*'}/{hand or '*'}/part-*.parquet"))
     if not files:
-        from dexdata.release.build import ReleaseError
 
         raise ReleaseError(f"{path}: no data files for task {task or 'any'}, hand {hand or 'any'}")
     if hand is None and len({f.parent.name for f in files}) > 1:

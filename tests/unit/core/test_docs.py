@@ -1,12 +1,13 @@
 """The documentation names every output column and every config key."""
 
 from dexdata.assets import schema
+from dexdata.hands import schema as hand_schema
 from dexdata.config import REPO_ROOT, load_schema
 
 
 def test_every_table_column_is_documented():
     text = (REPO_ROOT / "docs" / "assets.md").read_text()
-    for name, s in schema.ALL.items():
+    for name, s in {**schema.ALL, **hand_schema.ALL}.items():
         assert f"### `{name}`" in text, name
         for field in s:
             assert f"`{field.name}`" in text, (name, field.name)

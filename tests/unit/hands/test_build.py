@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from dexdata.assets import schema
+from dexdata.hands import schema
 from dexdata.config import REPO_ROOT, load_config
 from dexdata.errors import HandDescriptionError
 from dexdata.hands import build

@@ -14,7 +14,7 @@ import trimesh
 from dexdata.assets.articulated.model import ArticulatedObject, convex_hull_mesh, plain_mesh
 from dexdata.assets.articulated.reader import read_object
 from dexdata.assets.articulated.writer import write_object
-from dexdata.config import from_config
+from dexdata.params import from_config
 from dexdata.seeding import derive_seed
 
 
