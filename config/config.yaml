@@ -137,7 +137,8 @@ articulation:
     open_margin_m: 0.02
 
 simulate:
-  # The simulate stage: every trajectory replayed in SAPIEN physics and labelled (docs/simulate.md).
+  # The simulate stage: every trajectory replayed in physics and labelled (docs/simulate.md).
+  backend: sapien             # physics backend (dexdata.physics): sapien = SAPIEN 3 PhysX CPU
   preview_count: 3            # trajectories per hand in simulate/preview/<hand>.png
   lift:
     hold_time_s: 0.5          # the last frame is held this long before the verdict

@@ -210,7 +210,7 @@ properties:
             type: object
             additionalProperties: false
             default: {}
-            description: the SAPIEN grasp test (dexdata.metrics.sim_test.SimTestParams)
+            description: the grasp test (dexdata.physics.SimTestParams; the physics backend's six-direction test)
             properties:
               friction: {$ref: "#/$defs/nonneg_number", default: 1.0}
               object_mass_kg: {$ref: "#/$defs/pos_number", default: 0.1}
@@ -262,14 +262,18 @@ properties:
     type: object
     additionalProperties: false
     default: {}
-    description: the simulate stage (dexdata.sim.filter)
+    description: the simulate stage (dexdata.sim.stage, dexdata.physics)
     properties:
+      backend:
+        enum: [sapien]
+        default: sapien
+        description: the physics backend of every simulation (dexdata.physics.available_backends())
       preview_count: {type: integer, minimum: 1, default: 3}
       rollout:
         type: object
         additionalProperties: false
         default: {}
-        description: the rollout core (dexdata.sim.filter.RolloutParams); control_hz comes from the trajectories
+        description: the rollout core (dexdata.physics.RolloutParams); control_hz comes from the trajectories
         properties:
           friction: {$ref: "#/$defs/nonneg_number", default: 1.0}
           stop_when_decided: {type: boolean, default: true}
@@ -291,7 +295,7 @@ properties:
         type: object
         additionalProperties: false
         default: {}
-        description: the lift verdict (dexdata.sim.filter.LiftParams)
+        description: the lift verdict (dexdata.physics.LiftParams)
         properties:
           hold_time_s: {$ref: "#/$defs/nonneg_number", default: 0.5}
           lift_height_m: {$ref: "#/$defs/pos_number", default: 0.4}

@@ -11,7 +11,7 @@ Both write the same folder layout (see ``docs/articulated.md``)::
 Frames: ``_obj`` is the object frame, which is the root link's frame: z up, z = 0 is the bottom of
 the object at the closed configuration, the bounding box is centred on x = y = 0, and the
 procedural families open towards +x (their front). ``_link`` is a link's URDF frame. The root link
-is static: load it with ``fix_root_link=True`` (:func:`load_articulated` does).
+is static: load it with ``fix_root_link=True`` (:func:`dexdata.physics.sapien.articulated.load_articulated` does).
 
 Procedural families (each randomised from one seed: sizes, hinge side / variant, handle style):
 ``laptop``, ``lid_box``, ``drawer``, ``door_cabinet`` (side door or oven door), ``faucet`` (lift or
@@ -31,8 +31,8 @@ Public API:
     decompose_links(folder, params, seed) -> dict
     read_articulation(folder) -> dict
     validate_articulation(meta) -> list[str]
-    load_articulated(scene, folder, pose, *, material, damping, friction_coef)
-        -> (PhysxArticulation, PhysxArticulationJoint)
+
+A SAPIEN scene loads a folder with :func:`dexdata.physics.sapien.articulated.load_articulated`.
 """
 
 from __future__ import annotations
@@ -70,7 +70,6 @@ __all__ = [
     "decompose_links",
     "read_articulation",
     "validate_articulation",
-    "load_articulated",
 ]
 
 URDF_FILE = "mobility.urdf"
@@ -1526,58 +1525,3 @@ def decompose_links(folder: str | Path, params: CoacdParams = CoacdParams(), see
     obj, meta = _read_object(folder)
     record = _decompose_all(obj, "coacd", params, seed)
     return _write_object(obj, folder, float(meta["density_kg_m3"]), record)
-
-
-# --------------------------------------------------------------------------------------------
-# SAPIEN
-# --------------------------------------------------------------------------------------------
-
-
-def load_articulated(scene, folder: str | Path, pose=None, *, material=None, damping: float | None = None,
-                     friction_coef: float | None = None):
-    """Load an articulated-object folder into a physics-only SAPIEN scene, root fixed.
-
-    The URDF is collision-only (convex parts per link), so nothing needs a renderer. Every movable
-    joint gets its passive damping (a zero-stiffness drive) and friction from articulation.json
-    (``damping`` / ``friction_coef`` override them for all joints) and its initial value (the
-    interactable joint closed).
-
-    Args:
-        scene: a ``sapien.Scene`` (e.g. from :func:`dexdata.sim.physx.make_scene`).
-        folder: the object folder.
-        pose: the object frame in the world (``sapien.Pose``); default identity (resting on a table
-            top at z = 0).
-        material: a ``sapien.physx.PhysxMaterial`` for every collision shape (default SAPIEN's).
-
-    Returns:
-        (articulation, interactable joint): ``PhysxArticulation``, ``PhysxArticulationJoint``.
-    """
-    import sapien
-
-    folder = Path(folder)
-    meta = read_articulation(folder)
-    loader = scene.create_urdf_loader()
-    loader.fix_root_link = True
-    if material is not None:
-        loader.set_material(material.static_friction, material.dynamic_friction, material.restitution)
-    try:
-        art = loader.load(str(folder / meta["urdf"]))
-    except Exception as e:  # noqa: BLE001 - the SAPIEN loader raises plain exceptions
-        raise ValueError(f"{folder / meta['urdf']}: SAPIEN could not load it: {e}") from e
-    if art is None:
-        raise ValueError(f"{folder / meta['urdf']}: SAPIEN loaded no articulation")
-    art.set_root_pose(pose if pose is not None else sapien.Pose())
-    by_name = {j["name"]: j for j in meta["joints"]}
-    q = []
-    for joint in art.get_active_joints():
-        entry = by_name[joint.name]
-        c = float(entry["damping"] if damping is None else damping)
-        joint.set_drive_properties(0.0, c)
-        joint.set_friction(float(entry["friction_coef"] if friction_coef is None else friction_coef))
-        q.append(float(entry["initial"]))
-    art.set_qpos(np.asarray(q, np.float32))
-    art.set_qvel(np.zeros(len(q), np.float32))
-    target = art.find_joint_by_name(meta["interactable"]["joint"])
-    if target is None:
-        raise ValueError(f"{folder}: joint {meta['interactable']['joint']!r} not found in the loaded articulation")
-    return art, target

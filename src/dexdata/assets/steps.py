@@ -205,10 +205,11 @@ def sample_object_points(prepared_dir: str | Path, points_cfg: dict[str, Any], s
 # -- stable poses --------------------------------------------------------------------------------
 def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m: list[float],
                        stable_cfg: dict[str, Any], sim_cfg: dict[str, Any],
-                       out_dir: str | Path) -> dict[str, Any]:
-    """Resting poses for every scale, each checked in SAPIEN (``stable_poses.parquet``)."""
-    from dexdata.assets.stable import StableParams, candidate_poses, check_stable_poses, scale_candidates
-    from dexdata.sim.physx import SimParams
+                       out_dir: str | Path, backend: str = "sapien") -> dict[str, Any]:
+    """Resting poses for every scale, each checked in physics (``stable_poses.parquet``; ``backend``:
+    the physics backend's name, :func:`dexdata.physics.available_backends`)."""
+    from dexdata.assets.stable import candidate_poses, check_stable_poses, scale_candidates
+    from dexdata.physics import SimParams, StableParams  # dexdata.physics reads convex parts with this module
 
     def body(tmp: Path, upstream: dict[str, Any]) -> dict[str, Any]:
         object_id = upstream["object_id"]
@@ -219,7 +220,7 @@ def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m
         unit_candidates = candidate_poses(mesh, params)
         for scale in scales_m:
             checks = check_stable_poses(mesh, [p * scale for p in parts], params, sim,
-                                        candidates=scale_candidates(unit_candidates, scale))
+                                        candidates=scale_candidates(unit_candidates, scale), backend=backend)
             per_scale[f"{scale:g}"] = {"candidates": len(checks), "stable": sum(c.stable for c in checks)}
             for c in checks:
                 rows.append({

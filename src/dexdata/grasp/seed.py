@@ -206,8 +206,10 @@ def grasp_table(hand_name: str, joint_names: list[str], items: list[Item], res: 
 
 def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dict[str, Any], seed: int,
                    device: str, out_path: str | Path, workdir: str | Path, summary_path: str | Path | None = None,
-                   evaluate: bool = True, sim_cfg: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Seed grasps of one hand for one shard of objects, written to ``out_path`` (Parquet)."""
+                   evaluate: bool = True, sim_cfg: dict[str, Any] | None = None,
+                   backend: str = "sapien") -> dict[str, Any]:
+    """Seed grasps of one hand for one shard of objects, written to ``out_path`` (Parquet);
+    ``backend``: the physics backend of the grasp test (:func:`dexdata.physics.available_backends`)."""
     scene = cfg["scene"]
     hand = HandGeometry.load(hand_dir, device)
     items = shard_items([Path(d) for d in object_dirs], list(cfg["scales"]), scene, int(cfg["poses_per_scale"]))
@@ -232,7 +234,8 @@ def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dic
         mcfg = cfg.get("metrics", {})
         per_grasp, metric_summary = evaluate_grasps(
             table, Path(workdir), {"metrics": mcfg, "objects": {"sim": sim_cfg or {}}},
-            simulate=bool(mcfg.get("simulate", True)), object_rows=object_rows(object_dirs, workdir, cfg["scales"]))
+            simulate=bool(mcfg.get("simulate", True)), object_rows=object_rows(object_dirs, workdir, cfg["scales"]),
+            backend=backend)
         table = with_metrics(table, per_grasp)
     errors = grasp_schema.validate_table(table, table.schema)
     if errors:

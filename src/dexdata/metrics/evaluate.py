@@ -20,7 +20,9 @@ Summary per hand (the DexGraspNet benchmark's table, Dex1B appendix):
 * ``sim_ms_per_grasp``: wall time of the six-direction test per grasp.
 
 Configuration (all optional, defaults in the modules): ``cfg["metrics"]["sim_test"]``
-(:class:`SimTestParams` fields), ``cfg["objects"]["sim"]`` (:class:`SimParams`).
+(:class:`SimTestParams` fields), ``cfg["objects"]["sim"]`` (:class:`SimParams`). The six-direction
+test runs on a :mod:`dexdata.physics` backend (``backend``, default ``"sapien"``), one batch per
+hand with its grasps sorted by object (the SAPIEN test reuses one scene across a batch).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ import pyarrow as pa
 
 from dexdata.assets.schema import _f
 from dexdata.metrics import entropy, penetration, q1 as q1m
-from dexdata.metrics.sim_test import GraspSimulator, SimTestParams
+from dexdata.physics import DEFAULT_BACKEND, GraspTestItem, SimParams, SimTestParams, get_backend
 
 PENETRATION_LIMIT_M = 0.005
 
@@ -148,7 +150,7 @@ class _Objects:
 
 def evaluate_grasps(grasps: pa.Table | pd.DataFrame, workdir: str | Path, cfg: dict, simulate: bool = True,
                     limit: int | None = None, object_rows: list[dict[str, Any]] | None = None,
-                    ) -> tuple[pd.DataFrame, dict[str, Any]]:
+                    backend: str = DEFAULT_BACKEND) -> tuple[pd.DataFrame, dict[str, Any]]:
     """All metrics for every grasp (or the first ``limit``).
 
     Objects are looked up in the work folder's objects index, or in ``object_rows`` (dicts with
@@ -161,7 +163,6 @@ def evaluate_grasps(grasps: pa.Table | pd.DataFrame, workdir: str | Path, cfg: d
     """
     from dexdata import paths
     from dexdata.hands.build import load_model_dir
-    from dexdata.sim.physx import SimParams
 
     workdir = Path(workdir)
     df, joint_names = _as_frame(grasps)
@@ -192,7 +193,7 @@ def evaluate_grasps(grasps: pa.Table | pd.DataFrame, workdir: str | Path, cfg: d
         geometry = penetration.HandGeometry(model)
         kin = geometry.kin
         order = _joint_order(hand, kin.actuated_names, joint_names, df.loc[hand_rows.index, "joint_pos_rad"])
-        simulator = GraspSimulator(model_dir, test_params, sim_params) if simulate else None
+        tests: list[tuple[int, GraspTestItem]] = []  # (row, grasp test), tested per hand in one batch
         lo, hi = kin.joint_limits()
         limits[hand] = (lo.numpy(), hi.numpy())
         qs = []
@@ -211,9 +212,12 @@ def evaluate_grasps(grasps: pa.Table | pd.DataFrame, workdir: str | Path, cfg: d
             poses = geometry.link_poses(q, root_world)
             pens[i] = penetration.max_penetration_m(geometry, poses, pts_w)
             q1s[i], ncontacts[i] = q1m.grasp_q1(geometry, poses, pts_w, nrm_w, com_w)
-            if simulator is not None:
-                simulator.set_object(obj["parts_obj_m"], key=(r["object_id"], round(float(r["scale_m"]), 9)))
-                res = simulator.test(root_world, q, obj_world)
+            if simulate:
+                tests.append((i, GraspTestItem(root_world, q, obj_world, obj["parts_obj_m"],
+                                               (r["object_id"], round(float(r["scale_m"]), 9)))))
+        if simulate:
+            results = get_backend(backend).grasp_tests(model_dir, [t for _, t in tests], test_params, sim_params)
+            for (i, _), res in zip(tests, results):
                 hold_dirs[i] = [bool(h) for h in res.holds]
                 all6[i], any_[i] = res.success_all6, res.success_any
                 sim_seconds.setdefault(hand, []).append(res.seconds)

@@ -1,9 +1,10 @@
-"""The simulate stage: label every trajectory of one hand and shard in SAPIEN (lift task).
+"""The simulate stage: label every trajectory of one hand and shard in physics (lift task).
 
 Reads ``trajectories/<hand>/<shard>.parquet`` (:mod:`dexdata.motion.schema`), builds each row's
 object from its asset folder's CoACD parts at the row's scale and start pose, replays the frames
-with :func:`dexdata.sim.filter.simulate_lift` and writes ``simulate/<hand>/<shard>.parquet``: the
-trajectory's key columns followed by the filter's result columns (``docs/simulate.md``).
+with :func:`dexdata.physics.simulate_lift` on the named physics backend (``simulate.backend``,
+default ``"sapien"``) and writes ``simulate/<hand>/<shard>.parquet``: the trajectory's key columns
+followed by the filter's result columns (:mod:`dexdata.sim.schema`, ``docs/simulate.md``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,23 @@ import pyarrow.parquet as pq
 
 from dexdata.io import write_json, write_parquet
 from dexdata.motion import schema as traj_schema
+from dexdata.physics import (
+    DEFAULT_BACKEND,
+    ArticulatedSimObject,
+    ArticulationParams,
+    LiftParams,
+    RolloutParams,
+    SimObject,
+    SimParams,
+    simulate_articulation,
+    simulate_lift,
+)
+from dexdata.sim.schema import (
+    articulation_results_schema,
+    articulation_results_table,
+    lift_results_schema,
+    results_table,
+)
 
 log = logging.getLogger(__name__)
 
@@ -45,8 +63,6 @@ def _task_rows(trajectories_path: str | Path, hand: str, object_dirs: list[str |
                cfg: dict[str, Any]):
     """The trajectory table of one hand, its rows (all of ``task``), object folders by id, and the
     rollout parameters (control rate from the table)."""
-    from dexdata.sim.filter import RolloutParams
-
     table = read_trajectories(trajectories_path, hand)
     rows = table.to_pylist()
     other = sorted({r["task"] for r in rows} - {task})
@@ -79,10 +95,9 @@ def _with_keys(table: pa.Table, results: pa.Table, metadata: dict[bytes, bytes])
 
 def simulate_shard(hand_dir: str | Path, trajectories_path: str | Path, object_dirs: list[str | Path],
                    cfg: dict[str, Any], out_path: str | Path, summary_path: str | Path | None = None,
-                   sim_cfg: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Label the lift trajectories of one shard; write the result table (and a summary JSON)."""
-    from dexdata.sim.filter import LiftParams, SimObject, lift_results_schema, results_table, simulate_lift
-    from dexdata.sim.physx import SimParams
+                   sim_cfg: dict[str, Any] | None = None, backend: str = DEFAULT_BACKEND) -> dict[str, Any]:
+    """Label the lift trajectories of one shard; write the result table (and a summary JSON).
+    ``backend``: the physics backend's name (:func:`dexdata.physics.available_backends`)."""
 
     hand_dir = Path(hand_dir)
     hand = hand_dir.name
@@ -94,7 +109,7 @@ def simulate_shard(hand_dir: str | Path, trajectories_path: str | Path, object_d
         objects = [SimObject.from_coacd_dir(dirs[r["object_id"]] / "coacd", r["scale_m"], r["object_pos_world_m"],
                                             r["object_quat_wxyz_world"]) for r in rows]
         results = simulate_lift(hand_dir / "model", _trajectories(rows), objects, lift, rollout,
-                                SimParams.from_config(sim_cfg or {}))
+                                SimParams.from_config(sim_cfg or {}), backend=backend)
     seconds = time.perf_counter() - t0
     res = results_table(results) if results else lift_results_schema().empty_table()
     write_parquet(out_path, _with_keys(table, res, {
@@ -119,16 +134,10 @@ def _summarise(hand: str, task: str, results, seconds: float, summary_path) -> d
 def simulate_articulation_trajectories(hand_dir: str | Path, trajectories_path: str | Path,
                                        object_dirs: list[str | Path], cfg: dict[str, Any], out_path: str | Path,
                                        summary_path: str | Path | None = None,
-                                       sim_cfg: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Label one hand's articulation trajectories (objects at the world origin, closed)."""
-    from dexdata.sim.filter import (
-        ArticulatedSimObject,
-        ArticulationParams,
-        articulation_results_schema,
-        articulation_results_table,
-        simulate_articulation,
-    )
-    from dexdata.sim.physx import SimParams
+                                       sim_cfg: dict[str, Any] | None = None,
+                                       backend: str = DEFAULT_BACKEND) -> dict[str, Any]:
+    """Label one hand's articulation trajectories (objects at the world origin, closed) on the
+    physics backend ``backend``."""
 
     hand_dir = Path(hand_dir)
     hand = hand_dir.name
@@ -140,7 +149,7 @@ def simulate_articulation_trajectories(hand_dir: str | Path, trajectories_path: 
         objects = [ArticulatedSimObject(dirs[r["object_id"]], _pose(r["object_pos_world_m"], r["object_quat_wxyz_world"]))
                    for r in rows]
         results = simulate_articulation(hand_dir / "model", _trajectories(rows), objects, params, rollout,
-                                        SimParams.from_config(sim_cfg or {}))
+                                        SimParams.from_config(sim_cfg or {}), backend=backend)
     seconds = time.perf_counter() - t0
     res = articulation_results_table(results) if results else articulation_results_schema().empty_table()
     write_parquet(out_path, _with_keys(table, res, {

@@ -9,7 +9,9 @@ import pytest
 import trimesh
 
 from dexdata.assets import articulated as art
-from dexdata.sim.physx import SimParams, make_scene
+from dexdata.physics import SimParams
+from dexdata.physics.sapien.articulated import load_articulated
+from dexdata.physics.sapien.scene import make_scene
 
 # (family, seed) covering every variant: lid tab/edge, knob/bar handles, side doors hinged on
 # either edge (opening sign -1 and +1), the oven door, lift and swing faucet levers
@@ -35,7 +37,7 @@ def _drive_open(folder: Path):
     meta = art.read_articulation(folder)
     inter = meta["interactable"]
     scene = make_scene(SimParams())
-    arti, joint = art.load_articulated(scene, folder)
+    arti, joint = load_articulated(scene, folder)
     index = [j.name for j in arti.get_active_joints()].index(inter["joint"])
     root_p0 = np.array(arti.links[0].entity_pose.p)
     _step(scene, 1.0)  # passive: the joint must stay closed
@@ -305,7 +307,7 @@ def test_cli_ingests_a_partnet_folder(tmp_path):
     assert main(["articulated", "--partnet", str(src), "--seed", "0", "--out", str(out)]) == 0
     meta = art.read_articulation(out)
     assert meta["interactable"]["type"] in ("revolute", "prismatic")
-    _, joint = art.load_articulated(make_scene(SimParams()), out)
+    _, joint = load_articulated(make_scene(SimParams()), out)
     assert joint.name == meta["interactable"]["joint"]
     with pytest.raises(ValueError, match="exactly one"):
         main(["articulated", "--seed", "0", "--out", str(tmp_path / "x")])

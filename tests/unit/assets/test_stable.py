@@ -4,8 +4,9 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from dexdata.assets.stable import StableParams, candidate_poses, check_stable_poses, scale_candidates, settle
-from dexdata.sim.physx import SimParams
+from dexdata.assets.stable import StableParams, candidate_poses, check_stable_poses, scale_candidates
+from dexdata.physics import SimParams
+from dexdata.physics.sapien.stable import settle
 
 PARAMS, SIM = StableParams(), SimParams()
 

@@ -7,12 +7,14 @@ import pytest
 import sapien
 import torch
 
-from dexdata.assets.articulated import load_articulated, write_articulated
+from dexdata.assets.articulated import write_articulated
 from dexdata.grasp.articulation import handle_starts, keep_mask, load_articulated_scene, optimise_articulated
 from dexdata.grasp.hand import HandGeometry
 from dexdata.grasp.seed import table_mesh
 from dexdata.kernels_setup import init_warp
-from dexdata.sim.physx import SimParams, make_scene
+from dexdata.physics import SimParams
+from dexdata.physics.sapien.articulated import load_articulated
+from dexdata.physics.sapien.scene import make_scene
 
 
 @pytest.fixture(scope="module")

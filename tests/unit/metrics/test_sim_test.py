@@ -13,7 +13,9 @@ import trimesh
 from dexdata.config import REPO_ROOT, load_config
 from dexdata.hands.build import build_hand_model, load_model_dir
 from dexdata.hands.kinematics import HandKinematics
-from dexdata.metrics.sim_test import GraspSimulator, SimTestParams, squeeze_targets
+from dexdata.physics import SimTestParams
+from dexdata.physics.sapien import GraspSimulator
+from dexdata.physics.tasks import squeeze_targets
 
 HAND = "allegro"
 TIPS = ("link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip")

@@ -1,4 +1,4 @@
-"""Simulation success test of grasps (the DexGraspNet benchmark's SR, in SAPIEN instead of Isaac Gym).
+"""The SAPIEN grasp test: simulation success of grasps (the DexGraspNet benchmark's SR, in SAPIEN instead of Isaac Gym).
 
 Each grasp is tested in SAPIEN 3 PhysX (CPU, no renderer):
 
@@ -42,77 +42,26 @@ iterations, contact offset 1 mm: the Dex1B table), so a grasp costs
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import sapien
 import torch
 
-from dexdata.config import from_config
-from dexdata.sim.physx import SimParams, add_convex_object, make_scene, pose_from_matrix
-
-GRAVITY_DIRECTIONS = np.array(
-    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float64
-)
-DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
-
-
-@dataclass(frozen=True)
-class SimTestParams:
-    """Constants of the simulation test (see the module docstring for why each value)."""
-
-    friction: float = 1.0  # static = dynamic, hand and object
-    object_mass_kg: float = 0.1
-    stiffness: float = 5.0  # N m / rad (N / m for prismatic joints)
-    damping: float = 0.1  # N m s / rad
-    force_limit: float = 50.0  # N m per joint drive
-    squeeze_rad: float = 0.1  # revolute joints, along the closing direction
-    squeeze_m: float = 0.005  # prismatic joints
-    settle_time_s: float = 0.3
-    test_time_s: float = 1.0
-    acceleration_m_s2: float = 9.8
-    max_translation_m: float = 0.02
-
-    @classmethod
-    def from_config(cls, cfg: dict) -> "SimTestParams":
-        return from_config(cls, cfg)
-
-
-@dataclass
-class SimTestResult:
-    """One grasp: per direction (order of :data:`DIRECTION_NAMES`) whether it held, and travel."""
-
-    holds: np.ndarray  # (6,) bool
-    translation_m: np.ndarray  # (6,) centre-of-mass distance from the grasp pose at the end [m]
-    settle_translation_m: float  # how far the squeeze alone moved the object [m]
-    seconds: float = 0.0
-    extra: dict = field(default_factory=dict)
-
-    @property
-    def success_all6(self) -> bool:
-        return bool(np.all(self.holds))
-
-    @property
-    def success_any(self) -> bool:
-        return bool(np.any(self.holds))
-
-
-def squeeze_targets(kin, q_actuated: np.ndarray, params: SimTestParams) -> np.ndarray:
-    """(A,) actuated drive targets: ``q`` moved along the closing direction, clipped to the limits."""
-    from dexdata.hands.build import closing_direction
-
-    q = torch.as_tensor(np.asarray(q_actuated, np.float64), dtype=kin.dtype)
-    lo, hi = kin.joint_limits()
-    by_name = {j.name: j for j in kin.model.joints}
-    amount = torch.tensor([params.squeeze_m if by_name[n].kind == "prismatic" else params.squeeze_rad
-                           for n in kin.actuated_names], dtype=kin.dtype)
-    target = q + amount * closing_direction(kin).to(kin.dtype)
-    return torch.minimum(torch.maximum(target, lo), hi).numpy().astype(np.float64)
+from dexdata.hands.build import SIM_URDF, load_model_dir
+from dexdata.hands.kinematics import HandKinematics
+from dexdata.physics.params import SimParams, SimTestParams
+from dexdata.physics.sapien.scene import add_convex_object, make_scene, pose_from_matrix
+from dexdata.physics.tasks import squeeze_targets
+from dexdata.physics.types import GRAVITY_DIRECTIONS, SimTestResult
 
 
 class GraspSimulator:
     """One SAPIEN scene holding one hand, reused for every grasp of that hand.
+
+    Grasps run one after another in that scene (teleporting the hand and object), so a label can
+    depend on the grasps before it (PhysX keeps contact state a teleport does not clear; to be
+    fixed by issue #13). Kept as it is so that outputs do not change.
 
     Args:
         model_dir: the hand's ``hand_model`` step folder (``sim.urdf``, ``model.json``).
@@ -120,9 +69,6 @@ class GraspSimulator:
     """
 
     def __init__(self, model_dir: str | Path, params: SimTestParams | None = None, sim: SimParams | None = None):
-        from dexdata.hands.build import SIM_URDF, load_model_dir
-        from dexdata.hands.kinematics import HandKinematics
-
         self.params = params or SimTestParams()
         self.sim = sim or SimParams()
         self.spec, self.model, _ = load_model_dir(model_dir)

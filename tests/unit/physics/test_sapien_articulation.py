@@ -1,4 +1,4 @@
-"""The articulation task of the simulator filter (:mod:`dexdata.sim.filter`): real SAPIEN physics,
+"""The articulation task on the SAPIEN backend (:mod:`dexdata.physics.sapien.rollout`): real SAPIEN physics,
 the Inspire hand, procedural articulated objects (:mod:`dexdata.assets.articulated`).
 
 Scripted openings (how they were found). Every object stands on the table at the world origin,
@@ -49,11 +49,13 @@ from scipy.spatial.transform import Rotation
 from dexdata.assets.articulated import ARTICULATED_FAMILIES, read_articulation, write_articulated
 from dexdata.hands.kinematics import floating_root_values
 from dexdata.motion.euler import continuous_euler_xyz, euler_xyz_matrix
-from dexdata.sim.filter import (
+from dexdata.physics import (
     ARTICULATION_FAILURE_REASONS, ArticulatedSimObject, ArticulationObservation, ArticulationParams,
-    RolloutParams, SimObject, Trajectory, TrajectorySimulator, articulation_results_table, articulation_targets,
-    articulation_verdict, hold_frames, opening_of, required_opening, rollout_articulation, simulate_articulation,
+    RolloutParams, SimObject, Trajectory, simulate_articulation,
 )
+from dexdata.physics.sapien import TrajectorySimulator, rollout_articulation
+from dexdata.physics.tasks import articulation_targets, articulation_verdict, hold_frames, opening_of, required_opening
+from dexdata.sim.schema import articulation_results_table
 
 HAND = "inspire"
 HOOK_RAD = -0.8  # index, middle, ring and pinky MCP targets of a hook (their closed limit is -1.34 rad)
@@ -341,7 +343,8 @@ def test_rollouts_are_deterministic_and_independent_of_history(simulator, hand, 
 def test_object_urdf_parsed_once_rolls_out_as_a_fresh_parse(simulator, hand, folders, tmp_path):
     """An articulated object's URDF is parsed once per file version (its articulation builder is
     reused for every rollout's scene): a copy of the folder, parsed anew, gives the same rollout."""
-    from dexdata.sim import filter as sim_filter
+    from dexdata.physics.cache import file_key
+    from dexdata.physics.sapien import scene
 
     drawer = placed(folders, DRAWER)
     pull = scripted_opening(hand, drawer, DRAWER)
@@ -350,8 +353,8 @@ def test_object_urdf_parsed_once_rolls_out_as_a_fresh_parse(simulator, hand, fol
     shutil.copytree(folders["drawer"], copy)
     moved = ArticulatedSimObject(copy, drawer.pose_world, name=drawer.label)
     parsed = rollout_articulation(simulator, pull, moved)
-    key = sim_filter._file_key(copy / "mobility.urdf")
-    assert sum(k[0] == key for k in sim_filter._builders) == 1  # parsed on first use, then cached
+    key = file_key(copy / "mobility.urdf")
+    assert sum(k[0] == key for k in scene._builders) == 1  # parsed on first use, then cached
     assert _fields(parsed) == _fields(cached) == _fields(rollout_articulation(simulator, pull, moved))
 
 

@@ -1,4 +1,5 @@
-"""The lift simulator filter (:mod:`dexdata.sim.filter`): real SAPIEN physics, the Inspire hand.
+"""The lift task on the SAPIEN backend (:mod:`dexdata.physics.sapien.rollout`): real SAPIEN physics,
+the Inspire hand.
 
 Scripted lift (how it was found): a standing cylinder (radius 22 mm, height 10 cm, 0.1 kg) on the
 table; the Inspire hand with its palm vertical, facing the cylinder along world +y, fingers
@@ -26,10 +27,12 @@ import trimesh
 
 from dexdata.hands.build import closing_direction
 from dexdata.hands.kinematics import floating_root_values
-from dexdata.sim.filter import (
-    FAILURE_REASONS, LiftParams, RolloutObservation, RolloutParams, SimObject, Trajectory, TrajectorySimulator,
-    count_fingers, hold_frames, lift_targets, lift_verdict, results_table, rollout_lift, simulate_lift,
+from dexdata.physics import (
+    FAILURE_REASONS, LiftParams, RolloutObservation, RolloutParams, SimObject, Trajectory, simulate_lift,
 )
+from dexdata.physics.sapien import TrajectorySimulator, rollout_lift
+from dexdata.physics.tasks import count_fingers, hold_frames, lift_targets, lift_verdict
+from dexdata.sim.schema import results_table
 
 HAND = "inspire"
 # hand root frame -> world: root x (thumb side) up, root y (fingers) along +x, root z (palm normal) along +y
@@ -264,11 +267,12 @@ def test_parsed_hand_is_reused_and_reread_when_its_files_change(hand, tmp_path):
     import os
     import shutil
 
-    from dexdata.sim import filter as sim_filter
+    from dexdata.physics.cache import file_key
+    from dexdata.physics.sapien import scene
 
     def builders_of(urdf):
-        key = sim_filter._file_key(urdf)
-        return [b for k, b in sim_filter._builders.items() if k[0] == key]
+        key = file_key(urdf)
+        return [b for k, b in scene._builders.items() if k[0] == key]
 
     obj = cylinder()
     lift = scripted_lift(hand, obj)
@@ -301,7 +305,8 @@ def test_rollout_is_reproducible_in_a_new_process(simulator, hand, tmp_path):
     np.save(tmp_path / "pose.npy", obj.pose_world)
     script = (
         "import json, sys, numpy as np\n"
-        "from dexdata.sim.filter import SimObject, Trajectory, TrajectorySimulator, rollout_lift\n"
+        "from dexdata.physics import SimObject, Trajectory\n"
+        "from dexdata.physics.sapien import TrajectorySimulator, rollout_lift\n"
         "d = sys.argv[1]\n"
         "obj = SimObject((np.load(d + '/part.npy'),), np.load(d + '/pose.npy'), 'cylinder')\n"
         "r = rollout_lift(TrajectorySimulator(sys.argv[2]), Trajectory(np.load(d + '/frames.npy'), 31), obj)\n"

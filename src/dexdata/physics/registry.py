@@ -1,0 +1,60 @@
+"""The physics backend registry: names -> backend classes, engines imported on first use.
+
+``get_backend("sapien")`` imports :mod:`dexdata.physics.sapien` (which registers its class with
+:func:`register_backend`) only when it is first asked for, so importing :mod:`dexdata.physics`
+imports no engine. A backend shipped elsewhere registers itself with the decorator, or is listed
+in :data:`ENGINE_MODULES` (name -> the module whose import registers it).
+"""
+
+from __future__ import annotations
+
+import importlib
+import warnings
+from typing import Callable, TypeVar
+
+DEFAULT_BACKEND = "sapien"
+ENGINE_MODULES: dict[str, str] = {  # backends of this package, imported lazily by get_backend
+    "sapien": "dexdata.physics.sapien",
+}
+_registry: dict[str, type] = {}
+
+T = TypeVar("T", bound=type)
+
+
+def register_backend(name: str) -> Callable[[T], T]:
+    """Class decorator: register a :class:`dexdata.physics.backend.PhysicsBackend` under ``name``
+    (sets its ``name`` attribute). A name that is already taken by another class keeps its entry
+    and warns (as ManiSkill's agent registry does)."""
+
+    def decorate(cls: T) -> T:
+        old = _registry.get(name)
+        if old is not None and old is not cls:
+            warnings.warn(f"physics backend {name!r} is already registered ({old.__module__}.{old.__qualname__}); "
+                          f"{cls.__module__}.{cls.__qualname__} is not registered", stacklevel=2)
+            return cls
+        cls.name = name
+        _registry[name] = cls
+        return cls
+
+    return decorate
+
+
+def available_backends() -> tuple[str, ...]:
+    """Every backend name :func:`get_backend` accepts (sorted), registered or importable."""
+    return tuple(sorted(set(ENGINE_MODULES) | set(_registry)))
+
+
+def get_backend(name: str = DEFAULT_BACKEND):
+    """A new instance of the backend registered as ``name`` (its engine imported on first use).
+
+    Raises:
+        ValueError: ``name`` is not a known backend (the message lists the known ones).
+    """
+    if name not in _registry:
+        module = ENGINE_MODULES.get(name)
+        if module is None:
+            raise ValueError(f"unknown physics backend {name!r}; known backends: {', '.join(available_backends())}")
+        importlib.import_module(module)
+        if name not in _registry:
+            raise ValueError(f"physics backend {name!r}: importing {module} registered no backend of that name")
+    return _registry[name]()

@@ -1,0 +1,214 @@
+"""The physics tasks' pure logic (numpy / torch, no engine import).
+
+What turns a trajectory into a backend's drive targets, and a backend's observation into a label:
+
+* lift: :func:`lift_targets` (the frames, then the last one held for ``hold_time_s``),
+  :func:`lift_verdict` (observation -> success and failure reason), :func:`lift_result`;
+* articulation: :func:`articulation_targets`, :func:`required_opening`, :func:`opening_of`,
+  :func:`articulation_verdict`, :func:`articulation_result`;
+* both: :func:`hold_frames`, :func:`count_fingers` and :func:`finger_chains` (finger link -> the
+  fingertip ending its chain);
+* the grasp test: :func:`squeeze_targets` (joint targets moved along the closing direction);
+* stable poses: :func:`rotation_angle_deg`, :func:`pose_is_stable`.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable, Mapping
+
+import numpy as np
+import torch
+
+from dexdata.hands.build import closing_direction
+from dexdata.physics.params import ArticulationParams, LiftParams, SimTestParams, StableParams
+from dexdata.physics.types import (
+    ArticulationObservation,
+    ArticulationResult,
+    LiftResult,
+    RolloutObservation,
+    SettleObservation,
+    Trajectory,
+)
+
+
+# -- lift ---------------------------------------------------------------------------------------
+def hold_frames(params: "LiftParams | ArticulationParams", control_hz: float) -> int:
+    """Control frames the last frame is repeated for (``hold_time_s``, rounded up)."""
+    return int(np.ceil(params.hold_time_s * control_hz - 1e-9))
+
+
+def lift_targets(frames: np.ndarray, params: LiftParams, control_hz: float) -> np.ndarray:
+    """(T + H, 6 + A): the trajectory's frames, then the last one held for ``hold_time_s``."""
+    frames = np.asarray(frames, np.float64)
+    hold = np.repeat(frames[-1:], hold_frames(params, control_hz), axis=0)
+    return np.concatenate([frames, hold], axis=0)
+
+
+def count_fingers(links: Iterable[str], finger_of: Mapping[str, str], by: str) -> list[str]:
+    """Distinct fingers among hand links (sorted): finger links (``by="link"``) or the fingertips
+    ending their chains (``by="chain"``); palm and other non-finger links are left out."""
+    fingers = [n for n in links if n in finger_of]
+    return sorted(set(fingers) if by == "link" else {finger_of[n] for n in fingers})
+
+
+def lift_verdict(obs: RolloutObservation, params: LiftParams, finger_of: Mapping[str, str]) -> tuple[bool, str]:
+    """(success, failure reason) of a lift rollout; reasons in :data:`FAILURE_REASONS`, checked in
+    this order: penetration_at_start, unstable, never_touched (no finger link ever touched the
+    object), dropped (the centre of mass ended less than ``lift_height_m - lift_tolerance_m`` above
+    its start), few_fingers (lifted, but fewer than ``min_contact_fingers`` fingers touch it at the
+    end), else ok."""
+    if obs.start_penetrating_links:
+        return False, "penetration_at_start"
+    if obs.unstable is not None:
+        return False, "unstable"
+    if not count_fingers(obs.touched_links, finger_of, "link"):
+        return False, "never_touched"
+    lift = float(obs.final_com_world_m[2] - obs.start_com_world_m[2])
+    if lift < params.lift_height_m - params.lift_tolerance_m:
+        return False, "dropped"
+    if len(count_fingers(obs.final_contact_links, finger_of, params.count_fingers_by)) < params.min_contact_fingers:
+        return False, "few_fingers"
+    return True, "ok"
+
+
+def lift_result(obs: RolloutObservation, traj: Trajectory, params: LiftParams,
+                finger_of: Mapping[str, str]) -> LiftResult:
+    """Combine an observation and the lift verdict into a :class:`LiftResult`."""
+    success, reason = lift_verdict(obs, params, finger_of)
+    fingers = count_fingers(obs.final_contact_links, finger_of, params.count_fingers_by)
+    shift = (float(np.linalg.norm(obs.key_frame_com_world_m - obs.start_com_world_m))
+             if obs.key_frame_com_world_m is not None else float("nan"))
+    if reason == "penetration_at_start":
+        detail = f"{obs.start_penetration_m * 1e3:.1f} mm, links {obs.start_penetrating_links}"
+    else:
+        detail = obs.unstable or obs.stopped_early or ""
+    return LiftResult(
+        success=success, failure_reason=reason,
+        lift_height_m=float(obs.final_com_world_m[2] - obs.start_com_world_m[2]),
+        final_object_pos_world_m=obs.final_object_pos_world_m, final_object_quat_wxyz=obs.final_object_quat_wxyz,
+        contact_fingers=fingers, num_contact_fingers=len(fingers), contact_links=list(obs.final_contact_links),
+        touched_fingers=count_fingers(obs.touched_links, finger_of, "link"),
+        start_penetration_m=obs.start_penetration_m, key_frame_object_shift_m=shift,
+        max_object_speed_m_s=obs.max_object_speed_m_s, num_frames=int(len(traj.frames)),
+        key_frame=int(traj.key_frame), sim_seconds=obs.sim_seconds, wall_seconds=obs.wall_seconds, detail=detail,
+    )
+
+
+
+# -- articulation -------------------------------------------------------------------------------
+def articulation_targets(frames: np.ndarray, params: ArticulationParams, control_hz: float) -> np.ndarray:
+    """(T + H, 6 + A): the trajectory's frames, then the last one held for ``hold_time_s``."""
+    frames = np.asarray(frames, np.float64)
+    hold = np.repeat(frames[-1:], hold_frames(params, control_hz), axis=0)
+    return np.concatenate([frames, hold], axis=0)
+
+
+def required_opening(joint_type: str, closed: float, open_target: float, lower: float, upper: float,
+                     opening_sign: int, params: ArticulationParams) -> float:
+    """The opening [rad or m] the verdict asks for (see :class:`ArticulationParams`): revolute
+    ``min(open_rad, room)`` with ``room`` the range from ``closed`` to the limit on the opening
+    side; prismatic ``min(open_m, |open_target - closed|)``."""
+    if joint_type == "revolute":
+        room = (upper - closed) if opening_sign > 0 else (closed - lower)
+        return float(min(params.open_rad, room))
+    if joint_type == "prismatic":
+        return float(min(params.open_m, abs(open_target - closed)))
+    raise ValueError(f"interactable joint type {joint_type!r} is not 'revolute' or 'prismatic'")
+
+
+def _required(obs: ArticulationObservation, params: ArticulationParams) -> float:
+    return required_opening(obs.joint_type, obs.closed, obs.open_target, obs.lower, obs.upper, obs.opening_sign,
+                            params)
+
+
+def opening_of(obs: ArticulationObservation) -> tuple[float, float]:
+    """(opening at the end, largest opening seen) [rad or m]: the joint value minus its start
+    value, times the opening sign (positive: more open)."""
+    signed = obs.opening_sign * (np.asarray(obs.joint_values, np.float64) - obs.joint_values[0])
+    return float(signed[-1]), float(np.max(signed))
+
+
+def articulation_verdict(obs: ArticulationObservation, params: ArticulationParams,
+                         finger_of: Mapping[str, str]) -> tuple[bool, str]:
+    """(success, failure reason) of an articulation rollout; reasons in
+    :data:`ARTICULATION_FAILURE_REASONS`, checked in this order: penetration_at_start, unstable,
+    never_touched (no finger link ever touched the moving link), not_opened (the opening at the
+    end of the hold is less than :func:`required_opening`), few_fingers (opened, but fewer than
+    ``min_contact_fingers`` fingers touch the moving link in the final step), else ok."""
+    if obs.start_penetrating_links:
+        return False, "penetration_at_start"
+    if obs.unstable is not None:
+        return False, "unstable"
+    if not count_fingers(obs.touched_links, finger_of, "link"):
+        return False, "never_touched"
+    opening, _ = opening_of(obs)
+    if not opening >= _required(obs, params):
+        return False, "not_opened"
+    if len(count_fingers(obs.final_contact_links, finger_of, params.count_fingers_by)) < params.min_contact_fingers:
+        return False, "few_fingers"
+    return True, "ok"
+
+
+def articulation_result(obs: ArticulationObservation, traj: Trajectory, params: ArticulationParams,
+                        finger_of: Mapping[str, str]) -> ArticulationResult:
+    """Combine an observation and the articulation verdict into an :class:`ArticulationResult`."""
+    success, reason = articulation_verdict(obs, params, finger_of)
+    fingers = count_fingers(obs.final_contact_links, finger_of, params.count_fingers_by)
+    opening, opening_max = opening_of(obs)
+    key_opening = (float(obs.opening_sign * (obs.key_frame_joint_value - obs.start_joint_value))
+                   if obs.key_frame_joint_value is not None else float("nan"))
+    if reason == "penetration_at_start":
+        detail = f"{obs.start_penetration_m * 1e3:.1f} mm, links {obs.start_penetrating_links}"
+    else:
+        detail = obs.unstable or ""
+    return ArticulationResult(
+        success=success, failure_reason=reason, object_name=obs.object_name, moving_link=obs.moving_link,
+        joint_name=obs.joint_name, joint_type=obs.joint_type,
+        joint_unit="rad" if obs.joint_type == "revolute" else "m", opening=opening, opening_max=opening_max,
+        required_opening=_required(obs, params), start_joint_value=obs.start_joint_value,
+        final_joint_value=obs.final_joint_value, key_frame_opening=key_opening,
+        joint_values=np.asarray(obs.joint_values, np.float64), contact_fingers=fingers,
+        num_contact_fingers=len(fingers), contact_links=list(obs.final_contact_links),
+        touched_fingers=count_fingers(obs.touched_links, finger_of, "link"),
+        touched_other_links=list(obs.touched_other_links), start_penetration_m=obs.start_penetration_m,
+        max_link_speed_m_s=obs.max_link_speed_m_s, num_frames=int(len(traj.frames)), key_frame=int(traj.key_frame),
+        sim_seconds=obs.sim_seconds, wall_seconds=obs.wall_seconds, detail=detail,
+    )
+
+
+
+# -- grasp test and stable poses -----------------------------------------------------------------
+def squeeze_targets(kin, q_actuated: np.ndarray, params: SimTestParams) -> np.ndarray:
+    """(A,) actuated drive targets: ``q`` moved along the closing direction, clipped to the limits."""
+    q = torch.as_tensor(np.asarray(q_actuated, np.float64), dtype=kin.dtype)
+    lo, hi = kin.joint_limits()
+    by_name = {j.name: j for j in kin.model.joints}
+    amount = torch.tensor([params.squeeze_m if by_name[n].kind == "prismatic" else params.squeeze_rad
+                           for n in kin.actuated_names], dtype=kin.dtype)
+    target = q + amount * closing_direction(kin).to(kin.dtype)
+    return torch.minimum(torch.maximum(target, lo), hi).numpy().astype(np.float64)
+
+
+def finger_chains(spec, model) -> dict[str, str]:
+    """Finger link -> the fingertip that ends its chain (the finger's name): every link on a
+    chain from the palm to a fingertip, the palm left out (``dexdata.hands.build.finger_links``)."""
+    parent = {j.child: j.parent for j in model.joints}
+    out: dict[str, str] = {}
+    for tip in spec.fingertips:
+        link = tip
+        while link != spec.palm_link and link in parent:
+            out.setdefault(link, tip)
+            link = parent[link]
+    return out
+
+
+def rotation_angle_deg(q1_wxyz: np.ndarray, q2_wxyz: np.ndarray) -> float:
+    """Angle (degrees) of the relative rotation between two unit quaternions."""
+    d = abs(float(np.dot(np.asarray(q1_wxyz, np.float64), np.asarray(q2_wxyz, np.float64))))
+    return float(np.degrees(2.0 * np.arccos(min(1.0, d))))
+
+
+def pose_is_stable(obs: SettleObservation, params: StableParams) -> bool:
+    """A settled candidate is stable when it moved less than ``max_translation_m`` and turned less
+    than ``max_rotation_deg``."""
+    return bool(obs.translation_m < params.max_translation_m and obs.rotation_deg < params.max_rotation_deg)
