@@ -7,7 +7,7 @@
 
 Keeps the grasps by the run's `keep` thresholds, plans one lift trajectory per kept grasp
 (`dexdata.motion.lift`, default trajectory parameters) and labels it with the simulator filter
-(`dexdata.sim.filter`, default lift rule: the object rises >= 0.35 m with >= 2 fingers on it).
+(`dexdata.physics.simulate_lift`, default lift rule: the object rises >= 0.35 m with >= 2 fingers on it).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def main() -> None:
     from dexdata.kernels_setup import init_warp
     from dexdata.machine import describe
     from dexdata.motion.lift import KeyPoses, LiftTrajectoryParams, plan_lift
-    from dexdata.sim.filter import SimObject, simulate_lift
+    from dexdata.physics import SimObject, simulate_lift
 
     init_warp(args.kernel_cache)
     sys_path = Path(__file__).resolve().parent

@@ -3,9 +3,11 @@
     # after `snakemake --cores 2 simulate` (uses the work folder's trajectories and assets)
     python benchmarks/sim_filter.py --workdir data/work --hands shadow inspire ability
 
-    # A/B against another version of the filter (e.g. `git show HEAD~1:src/dexdata/sim/filter.py`),
-    # run back to back in this process, 3 rounds (the order alternates), labels compared row by row
-    python benchmarks/sim_filter.py --baseline /tmp/filter_old.py --repeat 3
+    # A/B of physics backends (dexdata.physics registry names), run back to back in this process,
+    # 3 rounds (the order alternates), labels compared row by row against the first backend.
+    # --load runs Python files first, e.g. an older copy of the SAPIEN backend that registers
+    # itself with @dexdata.physics.register_backend("sapien-old")
+    python benchmarks/sim_filter.py --backends sapien sapien-old --load /tmp/old_backend.py --repeat 3
 
 One process runs one SAPIEN CPU scene at a time (PhysX CPU steps on one thread), so rollouts/s
 here are per CPU core; N cores run N shards in parallel (Snakemake jobs). A rate is the stage's
@@ -20,9 +22,8 @@ stops early, see docs/simulate.md), articulation 64 frames + 0.3 s (284 steps).
 from __future__ import annotations
 
 import argparse
-import contextlib
-import importlib.util
 import os
+import runpy
 import sys
 import tempfile
 from pathlib import Path
@@ -30,38 +31,11 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 from dexdata.machine import describe as machine
-
-FILTER = "dexdata.sim.filter"
-
-
-def load_filter(path: Path):
-    """A copy of ``filter.py`` as a module (registered under another name while it loads)."""
-    name = "dexdata_sim_filter_baseline"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-@contextlib.contextmanager
-def filter_module(module):
-    """The stage's ``from dexdata.sim.filter import ...`` picks ``module`` (None: the installed one)."""
-    if module is None:
-        yield
-        return
-    import dexdata.sim as package
-
-    saved = importlib.import_module(FILTER)  # the installed one, restored after
-    sys.modules[FILTER], package.filter = module, module
-    try:
-        yield
-    finally:
-        sys.modules[FILTER], package.filter = saved, saved
+from dexdata.physics import available_backends
 
 
 def jobs(work: Path, hands: list[str]):
-    """(hand, task, shard name, rollouts, run(out_path, cfg) -> summary) for every non-empty input."""
+    """(hand, task, shard name, rollouts, run(out_path, cfg, backend) -> summary) for every non-empty input."""
     from dexdata.sim import stage
 
     out = []
@@ -71,14 +45,15 @@ def jobs(work: Path, hands: list[str]):
         for shard in sorted((work / "trajectories" / hand).glob("*.parquet")):
             n = pq.read_metadata(shard).num_rows
             if n:
-                out.append((hand, "lift", shard.stem, n, lambda o, cfg, hd=hand_dir, sh=shard, ob=objects:
-                            stage.simulate_shard(hd, sh, ob, cfg["simulate"], o, sim_cfg=cfg["objects"]["sim"])))
+                out.append((hand, "lift", shard.stem, n, lambda o, cfg, b, hd=hand_dir, sh=shard, ob=objects:
+                            stage.simulate_shard(hd, sh, ob, cfg["simulate"], o, sim_cfg=cfg["objects"]["sim"],
+                                                 backend=b)))
         arti = work / "articulation" / "trajectories" / f"{hand}.parquet"
         if arti.is_file() and pq.read_metadata(arti).num_rows:
             arts = sorted((work / "assets" / "articulated").iterdir())
             out.append((hand, "articulation", "all", pq.read_metadata(arti).num_rows,
-                        lambda o, cfg, hd=hand_dir, a=arti, ob=arts: stage.simulate_articulation_trajectories(
-                            hd, a, ob, cfg["simulate"], o, sim_cfg=cfg["objects"]["sim"])))
+                        lambda o, cfg, b, hd=hand_dir, a=arti, ob=arts: stage.simulate_articulation_trajectories(
+                            hd, a, ob, cfg["simulate"], o, sim_cfg=cfg["objects"]["sim"], backend=b)))
     return out
 
 
@@ -87,7 +62,10 @@ def main() -> None:
     p.add_argument("--workdir", default="data/work")
     p.add_argument("--hands", nargs="+", default=["shadow", "inspire", "ability"])
     p.add_argument("--config", nargs="*", default=[])
-    p.add_argument("--baseline", type=Path, default=None, help="another filter.py to time and compare against")
+    p.add_argument("--backends", nargs="+", default=["sapien"],
+                   help="physics backends to time (registry names); labels are compared against the first")
+    p.add_argument("--load", type=Path, nargs="*", default=[],
+                   help="Python files to run first (each may register a backend with register_backend)")
     p.add_argument("--repeat", type=int, default=1, help="timed rounds (the median round is reported)")
     args = p.parse_args()
     from dexdata.config import load_config
@@ -97,21 +75,23 @@ def main() -> None:
     todo = jobs(work, args.hands)
     if not todo:
         sys.exit(f"no trajectories under {work}: run `snakemake --cores 2 simulate` first")
-    versions = {"new": None}
-    if args.baseline is not None:
-        versions["baseline"] = load_filter(args.baseline)
+    for path in args.load:
+        runpy.run_path(str(path), run_name=f"dexdata_benchmark_{path.stem}")
+    unknown = [b for b in args.backends if b not in available_backends()]
+    if unknown:
+        sys.exit(f"unknown physics backends {unknown}; known: {', '.join(available_backends())}")
+    versions = list(dict.fromkeys(args.backends))  # the first is the reference
     print(f"machine: {machine('cpu')}")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     rates: dict[tuple, list[float]] = {}  # (version, hand, task) -> rollouts/s of each round
     labels: dict[tuple, list] = {}  # (version, hand, task, shard) -> [(success, failure_reason)]
     with tempfile.TemporaryDirectory() as tmp:
         for round_ in range(args.repeat + 1):  # round 0: warm-up, untimed
-            order = list(versions) if round_ % 2 else list(reversed(versions))
+            order = versions if round_ % 2 else versions[::-1]
             for hand, task, shard, n, run in todo:
                 for version in order:
                     out = Path(tmp) / f"{version}.parquet"
-                    with filter_module(versions[version]):
-                        s = run(out, cfg)
+                    s = run(out, cfg, version)
                     if round_ == 0:
                         labels[(version, hand, task, shard)] = list(zip(
                             *(pq.read_table(out, columns=["success", "failure_reason"]).to_pydict().values())))
@@ -134,26 +114,28 @@ def main() -> None:
     def fmt(r):
         return f"{r[0]:.1f}" if args.repeat == 1 else f"{r[0]:.1f} ({r[1]:.1f}-{r[2]:.1f})"
 
-    def differing(hand, task):
-        keys = [k for k in labels if k[0] == "new" and k[1] in hand and k[2] == task]
-        return sum(a != b for k in keys for a, b in zip(labels[k], labels[("baseline", *k[1:])]))
+    reference = versions[0]
 
-    head = "| hand | task | rollouts | rollouts/s per core |"
+    def differing(version, hand, task):
+        keys = [k for k in labels if k[0] == version and k[1] in hand and k[2] == task]
+        return sum(a != b for k in keys for a, b in zip(labels[k], labels[(reference, *k[1:])]))
+
+    head = f"| hand | task | rollouts | {reference} rollouts/s per core |"
     rule = "|---|---|---:|---:|"
-    if args.baseline is not None:
-        head += " baseline rollouts/s | speed-up | labels differing |"
+    for version in versions[1:]:
+        head += f" {version} rollouts/s | {version} vs {reference} | labels differing |"
         rule += "---:|---:|---:|"
     print(f"\n{head}\n{rule}")
     for task in ("lift", "articulation"):
         for hands in [[h] for h in args.hands] + ([args.hands] if len(args.hands) > 1 else []):
             count = sum(n for h, t, _, n, _ in todo if h in hands and t == task)
-            new = rate("new", hands, task)
-            if new is None:
+            ref = rate(reference, hands, task)
+            if ref is None:
                 continue
-            row = f"| {hands[0] if len(hands) == 1 else 'all'} | {task} | {count} | {fmt(new)} |"
-            if args.baseline is not None:
-                old = rate("baseline", hands, task)
-                row += f" {fmt(old)} | {new[0] / old[0]:.2f} | {differing(hands, task)} of {count} |"
+            row = f"| {hands[0] if len(hands) == 1 else 'all'} | {task} | {count} | {fmt(ref)} |"
+            for version in versions[1:]:
+                other = rate(version, hands, task)
+                row += f" {fmt(other)} | {other[0] / ref[0]:.2f} | {differing(version, hands, task)} of {count} |"
             print(row)
     print(f"\n{args.repeat} timed round(s): rollouts / seconds over all of them (slowest-fastest round); rates "
           f"include reading the objects and building the simulator")

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 import trimesh
 
+from dexdata.physics import available_backends
+
 warnings.filterwarnings("ignore", message="Failed to find system libvulkan")
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -17,6 +19,13 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return REPO_ROOT
+
+
+@pytest.fixture(params=available_backends())
+def backend(request) -> str:
+    """Every registered physics backend's name (dexdata.physics): a task test that takes it runs
+    on each backend, so a new backend reuses the tests."""
+    return request.param
 
 
 @pytest.fixture

@@ -1,6 +1,7 @@
 """Stable resting poses: trimesh candidates, each checked in real SAPIEN physics."""
 
 import numpy as np
+import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
@@ -15,6 +16,7 @@ def _box():
     return trimesh.creation.box((0.08, 0.05, 0.03))
 
 
+@pytest.mark.physics
 def test_box_flat_is_stable_and_balanced_on_an_edge_falls():
     box = _box()
     parts = [box.vertices]
@@ -41,11 +43,12 @@ def test_candidates_rest_on_the_table_most_probable_first():
         assert np.allclose(t[:2, 3], 0.0)
 
 
-def test_cone_checks_and_scaled_candidates_keep_their_poses():
+@pytest.mark.physics
+def test_cone_checks_and_scaled_candidates_keep_their_poses(backend):
     cone = trimesh.creation.cone(radius=1.0, height=1.6, sections=32)
     unit = candidate_poses(cone, PARAMS)
     small = scale_candidates(unit, 0.05)
-    checks = check_stable_poses(cone, [cone.vertices * 0.05], PARAMS, SIM, candidates=small)
+    checks = check_stable_poses(cone, [cone.vertices * 0.05], PARAMS, SIM, candidates=small, backend=backend)
     assert len(checks) == len(unit)
     # the base-down pose is the most probable, and it is stable
     assert checks[0].stable

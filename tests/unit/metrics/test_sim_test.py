@@ -13,10 +13,11 @@ import trimesh
 from dexdata.config import REPO_ROOT, load_config
 from dexdata.hands.build import build_hand_model, load_model_dir
 from dexdata.hands.kinematics import HandKinematics
-from dexdata.physics import SimTestParams
+from dexdata.physics import GraspTestItem, SimParams, SimTestParams, get_backend
 from dexdata.physics.sapien import GraspSimulator
 from dexdata.physics.tasks import squeeze_targets
 
+pytestmark = pytest.mark.physics
 HAND = "allegro"
 TIPS = ("link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip")
 TIP_RADIUS_M = 0.013  # allegro fingertip meshes reach ~12 mm from their link origin; 1 mm clearance
@@ -91,6 +92,24 @@ def test_good_grasp_holds_in_all_six_directions(grasp, simulator):
     assert res.success_all6 and res.success_any
     assert np.all(res.translation_m < 0.02)
     assert res.settle_translation_m < 0.01
+
+
+def test_backend_grasp_tests_keep_the_items_order(grasp, backend):
+    """The protocol's grasp test: one result per item, in order; the first item of a batch is the
+    same grasp alone (the SAPIEN test reuses its scene within a call only, issue #13)."""
+    model_dir, q, center = grasp
+    root = np.eye(4)
+    root[:3, :3] = trimesh.transformations.rotation_matrix(0.7, [1, 2, 3])[:3, :3]
+    root[:3, 3] = [0.1, -0.2, 0.3]
+    key = ("sphere", SPHERE_RADIUS_M)
+    good = GraspTestItem(root, q, root @ translation(center), sphere_parts(), key)
+    far = GraspTestItem(np.eye(4), q, translation(center + np.array([0.3, 0.0, 0.0])), sphere_parts(), key)
+    physics = get_backend(backend)
+    results = physics.grasp_tests(model_dir, [good, far], SimTestParams(), SimParams())
+    assert [r.holds.tolist() for r in results] == [[True] * 6, [False] * 6]
+    alone = physics.grasp_tests(model_dir, [good], SimTestParams(), SimParams())
+    assert np.array_equal(alone[0].translation_m, results[0].translation_m)
+    assert alone[0].settle_translation_m == results[0].settle_translation_m
 
 
 def test_hand_far_from_the_object_fails_every_direction(grasp, simulator):

@@ -57,6 +57,7 @@ from dexdata.physics.sapien import TrajectorySimulator, rollout_articulation
 from dexdata.physics.tasks import articulation_targets, articulation_verdict, hold_frames, opening_of, required_opening
 from dexdata.sim.schema import articulation_results_table
 
+pytestmark = pytest.mark.physics
 HAND = "inspire"
 HOOK_RAD = -0.8  # index, middle, ring and pinky MCP targets of a hook (their closed limit is -1.34 rad)
 YAW_RAD = np.pi / 2  # object +x -> world +y
@@ -358,12 +359,12 @@ def test_object_urdf_parsed_once_rolls_out_as_a_fresh_parse(simulator, hand, fol
     assert _fields(parsed) == _fields(cached) == _fields(rollout_articulation(simulator, pull, moved))
 
 
-def test_simulate_articulation_batch_and_table(hand, folders):
+def test_simulate_articulation_batch_and_table(hand, folders, backend):
     drawer, lid = placed(folders, DRAWER), placed(folders, LID)
     release = scripted_opening(hand, drawer, DRAWER, release=True)
     trajectories = [scripted_opening(hand, drawer, DRAWER), {"frames": release.frames, "key_frame": release.key_frame},
                     scripted_opening(hand, lid, LID)]
-    results = simulate_articulation(hand.model_dir, trajectories, [drawer, drawer, lid])
+    results = simulate_articulation(hand.model_dir, trajectories, [drawer, drawer, lid], backend=backend)
     assert [r.failure_reason for r in results] == ["ok", "not_opened", "ok"]
     table = articulation_results_table(results)
     assert table.num_rows == 3 and table.schema.metadata[b"dexdata.schema"] == b"articulation_results"
@@ -380,7 +381,7 @@ def test_simulate_articulation_batch_and_table(hand, folders):
     assert rows[0]["contact_fingers"] == results[0].contact_fingers
     assert rows[0]["joint_values"] == results[0].joint_values.tolist()
     assert all(r["failure_reason"] in ARTICULATION_FAILURE_REASONS for r in rows)
-    shared = simulate_articulation(hand.model_dir, [trajectories[0]], drawer)  # one object for all
+    shared = simulate_articulation(hand.model_dir, [trajectories[0]], drawer, backend=backend)  # one object for all
     assert _fields(shared[0]) == _fields(results[0])
 
 

@@ -34,6 +34,7 @@ from dexdata.physics.sapien import TrajectorySimulator, rollout_lift
 from dexdata.physics.tasks import count_fingers, hold_frames, lift_targets, lift_verdict
 from dexdata.sim.schema import results_table
 
+pytestmark = pytest.mark.physics
 HAND = "inspire"
 # hand root frame -> world: root x (thumb side) up, root y (fingers) along +x, root z (palm normal) along +y
 ROOT_ROT_WORLD = np.stack([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], axis=1)
@@ -320,11 +321,11 @@ def test_rollout_is_reproducible_in_a_new_process(simulator, hand, tmp_path):
                                                                here.lift_height_m]
 
 
-def test_simulate_lift_batch_and_table(hand):
+def test_simulate_lift_batch_and_table(hand, backend):
     obj = cylinder()
     away = scripted_lift(hand, obj, standoff_m=0.12, close=False)
     trajectories = [scripted_lift(hand, obj), {"frames": away.frames, "key_frame": away.key_frame}]
-    results = simulate_lift(hand.model_dir, trajectories, obj)
+    results = simulate_lift(hand.model_dir, trajectories, obj, backend=backend)
     assert [r.failure_reason for r in results] == ["ok", "never_touched"]
     table = results_table(results)
     assert table.num_rows == 2
