@@ -1,6 +1,7 @@
 """The physics registry and the batched backend protocol (:mod:`dexdata.physics`), over every
 registered backend: results come back in the items' order, and a rollout in a batch of one equals
-the same item inside a larger batch."""
+the same item inside a larger batch (the articulation case is in test_sapien_articulation.py, with
+its scripted hand)."""
 
 from __future__ import annotations
 
@@ -13,12 +14,10 @@ import numpy as np
 import pytest
 import trimesh
 import yaml
-from test_sapien_articulation import DRAWER, LID, folders, placed, scripted_opening  # noqa: F401 (fixture)
 from test_sapien_lift import _fields, cylinder, hand, scripted_lift  # noqa: F401 (fixture)
 
 from dexdata import physics
 from dexdata.physics import (
-    ArticulationParams,
     LiftParams,
     PhysicsBackend,
     RolloutParams,
@@ -31,11 +30,11 @@ from dexdata.physics import (
     get_backend,
     register_backend,
 )
-from dexdata.physics.batch import articulation_item, lift_item
+from dexdata.physics.batch import lift_item
 
 pytestmark = pytest.mark.physics
 
-SRC = Path(physics.__file__).resolve().parents[1]
+SRC = Path(physics.__file__).resolve().parents[2]  # the src folder
 
 
 # -- registry -------------------------------------------------------------------------------------
@@ -110,18 +109,6 @@ def test_lift_rollouts_keep_order_and_a_batch_of_one_is_the_same_rollout(hand, b
     for item, obs in zip(items[::-1], batch[::-1]):  # alone, in another order, in a new backend
         alone = get_backend(backend).lift_rollouts(hand.model_dir, [item], rollout, sim)
         assert _fields(alone[0]) == _fields(obs)
-
-
-def test_articulation_rollouts_keep_order_and_a_batch_of_one_is_the_same_rollout(hand, folders, backend):
-    drawer, lid = placed(folders, DRAWER), placed(folders, LID)
-    trajs = [scripted_opening(hand, lid, LID), scripted_opening(hand, drawer, DRAWER, release=True)]
-    info, params, rollout, sim = floating_hand(hand.model_dir), ArticulationParams(), RolloutParams(), SimParams()
-    items = [articulation_item(Trajectory.coerce(t), o, info.num_actuated, info.name, params, rollout)
-             for t, o in zip(trajs, [lid, drawer])]
-    batch = get_backend(backend).articulation_rollouts(hand.model_dir, items, rollout, sim)
-    assert [o.joint_type for o in batch] == ["revolute", "prismatic"]
-    alone = get_backend(backend).articulation_rollouts(hand.model_dir, [items[1]], rollout, sim)
-    assert _fields(alone[0]) == _fields(batch[1])
 
 
 def test_settle_poses_keep_order_and_a_batch_of_one_is_the_same_settle(backend):

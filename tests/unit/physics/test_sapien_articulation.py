@@ -51,8 +51,9 @@ from dexdata.hands.kinematics import floating_root_values
 from dexdata.motion.euler import continuous_euler_xyz, euler_xyz_matrix
 from dexdata.physics import (
     ARTICULATION_FAILURE_REASONS, ArticulatedSimObject, ArticulationObservation, ArticulationParams,
-    RolloutParams, SimObject, Trajectory, simulate_articulation,
+    RolloutParams, SimObject, SimParams, Trajectory, floating_hand, get_backend, simulate_articulation,
 )
+from dexdata.physics.batch import articulation_item
 from dexdata.physics.sapien import TrajectorySimulator, rollout_articulation
 from dexdata.physics.tasks import articulation_targets, articulation_verdict, hold_frames, opening_of, required_opening
 from dexdata.sim.schema import articulation_results_table
@@ -383,6 +384,18 @@ def test_simulate_articulation_batch_and_table(hand, folders, backend):
     assert all(r["failure_reason"] in ARTICULATION_FAILURE_REASONS for r in rows)
     shared = simulate_articulation(hand.model_dir, [trajectories[0]], drawer, backend=backend)  # one object for all
     assert _fields(shared[0]) == _fields(results[0])
+
+
+def test_articulation_rollouts_keep_order_and_a_batch_of_one_is_the_same_rollout(hand, folders, backend):
+    drawer, lid = placed(folders, DRAWER), placed(folders, LID)
+    trajs = [scripted_opening(hand, lid, LID), scripted_opening(hand, drawer, DRAWER, release=True)]
+    info, params, rollout, sim = floating_hand(hand.model_dir), ArticulationParams(), RolloutParams(), SimParams()
+    items = [articulation_item(Trajectory.coerce(t), o, info.num_actuated, info.name, params, rollout)
+             for t, o in zip(trajs, [lid, drawer])]
+    batch = get_backend(backend).articulation_rollouts(hand.model_dir, items, rollout, sim)
+    assert [o.joint_type for o in batch] == ["revolute", "prismatic"]
+    alone = get_backend(backend).articulation_rollouts(hand.model_dir, [items[1]], rollout, sim)
+    assert _fields(alone[0]) == _fields(batch[1])
 
 
 # -- bad input ----------------------------------------------------------------------------------
