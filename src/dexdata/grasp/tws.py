@@ -100,8 +100,8 @@ from the handle) and the handle point (``handle_pos_obj_m``) for a prismatic joi
 
 Constants and why
 -----------------
-- ``MU`` = 0.5: half the friction 1.0 the simulator checks use (metrics/sim_test.py,
-  sim/filter.py, Q1's mu), so a synthesised pose does not count on all of it; inside TDG's
+- ``MU`` = 0.5: half the friction 1.0 the simulator checks use (physics/sapien/grasp_test.py,
+  physics/sapien/rollout.py, Q1's mu), so a synthesised pose does not count on all of it; inside TDG's
   (0, 1] range.
 - ``TORQUE_SCALE_M`` = 0.1 m: the Q1 metric's 1 / TORQUE_SCALE_PER_M (a typical object radius);
   TDG divides by the object's bounding-box length instead. Pass the moving part's size (e.g. the
