@@ -11,7 +11,8 @@ Both write the same folder layout (see ``docs/articulated.md``)::
 Frames: ``_obj`` is the object frame, which is the root link's frame: z up, z = 0 is the bottom of
 the object at the closed configuration, the bounding box is centred on x = y = 0, and the
 procedural families open towards +x (their front). ``_link`` is a link's URDF frame. The root link
-is static (loaded with its root fixed).
+is static: a physics backend loads it with its root fixed
+(:func:`dexdata.physics.sapien.articulated.load_articulated` for SAPIEN).
 
 Modules, by concern:
     model       the in-memory object (ArticulatedLink / Joint / Object), names of the layout, mesh helpers
@@ -44,7 +45,6 @@ from dexdata.assets.articulated.model import (
 )
 from dexdata.assets.articulated.partnet import ingest_partnet
 from dexdata.assets.articulated.reader import read_articulation, read_object, validate_articulation
-from dexdata.assets.articulated.sapien_loader import load_articulated
 from dexdata.assets.articulated.writer import write_articulated
 
 __all__ = [
@@ -65,5 +65,4 @@ __all__ = [
     "read_articulation",
     "read_object",
     "validate_articulation",
-    "load_articulated",
 ]

@@ -1,11 +1,13 @@
-"""Loading an articulated-object folder into a physics-only SAPIEN scene."""
+"""Articulated objects (``dexdata.assets.articulated`` folders) in a SAPIEN scene."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-from dexdata.assets.articulated.reader import read_articulation
+import sapien
+
+from dexdata.assets.articulated import read_articulation
 
 
 def load_articulated(scene, folder: str | Path, pose=None, *, material=None, damping: float | None = None,
@@ -18,7 +20,7 @@ def load_articulated(scene, folder: str | Path, pose=None, *, material=None, dam
     interactable joint closed).
 
     Args:
-        scene: a ``sapien.Scene`` (e.g. from :func:`dexdata.sim.physx.make_scene`).
+        scene: a ``sapien.Scene`` (e.g. from :func:`dexdata.physics.sapien.scene.make_scene`).
         folder: the object folder.
         pose: the object frame in the world (``sapien.Pose``); default identity (resting on a table
             top at z = 0).
@@ -27,8 +29,6 @@ def load_articulated(scene, folder: str | Path, pose=None, *, material=None, dam
     Returns:
         (articulation, interactable joint): ``PhysxArticulation``, ``PhysxArticulationJoint``.
     """
-    import sapien
-
     folder = Path(folder)
     meta = read_articulation(folder)
     loader = scene.create_urdf_loader()

@@ -1,4 +1,4 @@
-"""The articulation task of the simulator filter (:mod:`dexdata.sim.filter`): real SAPIEN physics,
+"""The articulation task on the SAPIEN backend (:mod:`dexdata.physics.sapien.rollout`): real SAPIEN physics,
 the Inspire hand, procedural articulated objects (:mod:`dexdata.assets.articulated`).
 
 Scripted openings (how they were found). Every object stands on the table at the world origin,
@@ -49,12 +49,16 @@ from scipy.spatial.transform import Rotation
 from dexdata.assets.articulated import ARTICULATED_FAMILIES, read_articulation, write_articulated
 from dexdata.hands.kinematics import floating_root_values
 from dexdata.motion.euler import continuous_euler_xyz, euler_xyz_matrix
-from dexdata.sim.filter import (
+from dexdata.physics import (
     ARTICULATION_FAILURE_REASONS, ArticulatedSimObject, ArticulationObservation, ArticulationParams,
-    RolloutParams, SimObject, Trajectory, TrajectorySimulator, articulation_results_table, articulation_targets,
-    articulation_verdict, hold_frames, opening_of, required_opening, rollout_articulation, simulate_articulation,
+    RolloutParams, SimObject, SimParams, Trajectory, floating_hand, get_backend, simulate_articulation,
 )
+from dexdata.physics.batch import articulation_item
+from dexdata.physics.sapien import TrajectorySimulator, rollout_articulation
+from dexdata.physics.tasks import articulation_targets, articulation_verdict, hold_frames, opening_of, required_opening
+from dexdata.sim.schema import articulation_results_table
 
+pytestmark = pytest.mark.physics
 HAND = "inspire"
 HOOK_RAD = -0.8  # index, middle, ring and pinky MCP targets of a hook (their closed limit is -1.34 rad)
 YAW_RAD = np.pi / 2  # object +x -> world +y
@@ -341,7 +345,8 @@ def test_rollouts_are_deterministic_and_independent_of_history(simulator, hand, 
 def test_object_urdf_parsed_once_rolls_out_as_a_fresh_parse(simulator, hand, folders, tmp_path):
     """An articulated object's URDF is parsed once per file version (its articulation builder is
     reused for every rollout's scene): a copy of the folder, parsed anew, gives the same rollout."""
-    from dexdata.sim import filter as sim_filter
+    from dexdata.physics.cache import file_key
+    from dexdata.physics.sapien import scene
 
     drawer = placed(folders, DRAWER)
     pull = scripted_opening(hand, drawer, DRAWER)
@@ -350,17 +355,17 @@ def test_object_urdf_parsed_once_rolls_out_as_a_fresh_parse(simulator, hand, fol
     shutil.copytree(folders["drawer"], copy)
     moved = ArticulatedSimObject(copy, drawer.pose_world, name=drawer.label)
     parsed = rollout_articulation(simulator, pull, moved)
-    key = sim_filter._file_key(copy / "mobility.urdf")
-    assert sum(k[0] == key for k in sim_filter._builders) == 1  # parsed on first use, then cached
+    key = file_key(copy / "mobility.urdf")
+    assert sum(k[0] == key for k in scene._builders) == 1  # parsed on first use, then cached
     assert _fields(parsed) == _fields(cached) == _fields(rollout_articulation(simulator, pull, moved))
 
 
-def test_simulate_articulation_batch_and_table(hand, folders):
+def test_simulate_articulation_batch_and_table(hand, folders, backend):
     drawer, lid = placed(folders, DRAWER), placed(folders, LID)
     release = scripted_opening(hand, drawer, DRAWER, release=True)
     trajectories = [scripted_opening(hand, drawer, DRAWER), {"frames": release.frames, "key_frame": release.key_frame},
                     scripted_opening(hand, lid, LID)]
-    results = simulate_articulation(hand.model_dir, trajectories, [drawer, drawer, lid])
+    results = simulate_articulation(hand.model_dir, trajectories, [drawer, drawer, lid], backend=backend)
     assert [r.failure_reason for r in results] == ["ok", "not_opened", "ok"]
     table = articulation_results_table(results)
     assert table.num_rows == 3 and table.schema.metadata[b"dexdata.schema"] == b"articulation_results"
@@ -377,8 +382,20 @@ def test_simulate_articulation_batch_and_table(hand, folders):
     assert rows[0]["contact_fingers"] == results[0].contact_fingers
     assert rows[0]["joint_values"] == results[0].joint_values.tolist()
     assert all(r["failure_reason"] in ARTICULATION_FAILURE_REASONS for r in rows)
-    shared = simulate_articulation(hand.model_dir, [trajectories[0]], drawer)  # one object for all
+    shared = simulate_articulation(hand.model_dir, [trajectories[0]], drawer, backend=backend)  # one object for all
     assert _fields(shared[0]) == _fields(results[0])
+
+
+def test_articulation_rollouts_keep_order_and_a_batch_of_one_is_the_same_rollout(hand, folders, backend):
+    drawer, lid = placed(folders, DRAWER), placed(folders, LID)
+    trajs = [scripted_opening(hand, lid, LID), scripted_opening(hand, drawer, DRAWER, release=True)]
+    info, params, rollout, sim = floating_hand(hand.model_dir), ArticulationParams(), RolloutParams(), SimParams()
+    items = [articulation_item(Trajectory.coerce(t), o, info.num_actuated, info.name, params, rollout)
+             for t, o in zip(trajs, [lid, drawer])]
+    batch = get_backend(backend).articulation_rollouts(hand.model_dir, items, rollout, sim)
+    assert [o.joint_type for o in batch] == ["revolute", "prismatic"]
+    alone = get_backend(backend).articulation_rollouts(hand.model_dir, [items[1]], rollout, sim)
+    assert _fields(alone[0]) == _fields(batch[1])
 
 
 # -- bad input ----------------------------------------------------------------------------------
