@@ -22,8 +22,9 @@ import numpy as np
 
 def main() -> None:
     from dexdata.assets import steps
-    from dexdata.assets.procedural import FAMILIES
-    from dexdata.assets.sources import enumerate_objects
+    from dexdata.objects import folders
+    from dexdata.objects.procedural import FAMILIES
+    from dexdata.objects.sources import enumerate_objects
     from dexdata.config import load_config
     from dexdata.hands import build
 
@@ -54,7 +55,7 @@ def main() -> None:
             st = steps.check_object_poses(d / "prepared", d / "coacd", obj["scales"], obj["stable_poses"],
                                           obj["sim"], d / "stable")
             t["stable"] = time.perf_counter() - t0
-            parts = steps.read_status(d / "coacd", "coacd").get("num_parts", 0)
+            parts = folders.read_status(d / "coacd", "coacd").get("num_parts", 0)
             n_stable = sum(v["stable"] for v in st.get("per_scale", {}).values())
             rows.append((spec.family, t, parts, n_stable))
         print(f"machine: {machine()}")

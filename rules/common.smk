@@ -7,7 +7,7 @@ from snakemake.io import get_flag_value
 from snakemake.utils import validate
 
 from dexdata import paths
-from dexdata.assets.sources import enumerate_objects
+from dexdata.objects.sources import enumerate_objects
 from dexdata.config import check_config
 
 # -- validate, then derive ----------------------------------------------------------------------
@@ -296,7 +296,7 @@ def get_previews():
 
 # -- the articulation task ------------------------------------------------------------------------
 def articulated_objects():
-    from dexdata.assets.articulated import articulated_specs
+    from dexdata.objects.articulated import articulated_specs
 
     cfg = config["articulation"]["objects"]
     families = None if cfg["families"] == "all" else list(cfg["families"])

@@ -77,7 +77,7 @@ def object_assets(tmp_path_factory):
     from dexdata import paths
     from dexdata.assets import steps
     from dexdata.assets.index import build_index
-    from dexdata.assets.sources import enumerate_objects
+    from dexdata.objects.sources import enumerate_objects
     from dexdata.config import load_config
 
     cfg = load_config()

@@ -76,7 +76,7 @@ def _branch_type(branch: dict[str, Any]) -> str | None:
 
 
 def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
-    from dexdata.assets.procedural import FAMILIES
+    from dexdata.objects.procedural import FAMILIES
 
     messages: list[str] = []
     names: set[str] = set()

@@ -1,5 +1,5 @@
 """The one URDF reader: hands (``dexdata.hands.urdf``) and articulated objects
-(``dexdata.assets.articulated``) both read their files through :func:`read_urdf`.
+(``dexdata.objects.articulated``) both read their files through :func:`read_urdf`.
 
 It returns the file as written (:class:`UrdfTree`): links with their collision and visual
 geometry and inertial, joints in file order with their type as written, origin, axis, limits and

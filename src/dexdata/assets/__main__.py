@@ -67,7 +67,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from dexdata.assets import steps
-    from dexdata.assets.sources import ObjectSpec
+    from dexdata.objects.sources import ObjectSpec
 
     args = _parser().parse_args(argv)
     log = setup_logging()
@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.step == "points":
         status = steps.sample_object_points(args.prepared, args.points, args.seed, args.out)
     elif args.step == "articulated":
-        from dexdata.assets.articulated import ingest_partnet, write_articulated
+        from dexdata.objects.articulated import ingest_partnet, write_articulated
 
         if (args.family is None) == (args.partnet is None):
             raise ValueError("articulated: give exactly one of --family and --partnet")

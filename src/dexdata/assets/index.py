@@ -10,7 +10,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from dexdata.assets import schema
-from dexdata.assets.steps import MESH_FILE, POINTS_FILE, POSES_FILE, load_unit_mesh, read_status
+from dexdata.objects.folders import MESH_FILE, POINTS_FILE, POSES_FILE, load_unit_mesh, read_status
 from dexdata.io import write_parquet
 
 
@@ -35,7 +35,7 @@ def build_index(
 
     Returns counts: objects, accepted items, rejects.
     """
-    from dexdata.assets.repair import mass_properties
+    from dexdata.objects.repair import mass_properties
 
     workdir = Path(workdir)
     items: list[dict[str, Any]] = []

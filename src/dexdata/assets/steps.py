@@ -24,20 +24,12 @@ import numpy as np
 import trimesh
 
 from dexdata.assets import schema
-from dexdata.assets.sources import ObjectSpec, load_source_mesh
+from dexdata.objects.sources import ObjectSpec, load_source_mesh
 from dexdata.errors import AssetError
-from dexdata.io import atomic_dir, read_json, write_json, write_parquet
+from dexdata.io import atomic_dir, write_json, write_parquet
+from dexdata.objects.folders import MESH_FILE, POINTS_FILE, POSES_FILE, load_convex_parts, load_unit_mesh, read_status  # noqa: F401 (re-exported)
 from dexdata.paths import STATUS_JSON
 from dexdata.seeding import derive_seed, make_rng
-
-MESH_FILE = "mesh.obj"
-POINTS_FILE = "points.npy"
-POSES_FILE = "stable_poses.parquet"
-
-
-def read_status(step_dir: str | Path, step: str) -> dict[str, Any]:
-    return read_json(Path(step_dir) / STATUS_JSON[step])
-
 
 def _upstream_rejected(status: dict[str, Any]) -> dict[str, Any] | None:
     if status["status"] == "ok":
@@ -88,15 +80,10 @@ def _export_obj(mesh: trimesh.Trimesh, path: Path) -> None:
     path.write_text("# dexdata\n" + "\n".join(lines) + "\n")
 
 
-def load_unit_mesh(prepared_dir: str | Path) -> trimesh.Trimesh:
-    """The prepared (watertight, unit-radius) mesh of an object."""
-    return trimesh.load(Path(prepared_dir) / MESH_FILE, force="mesh", process=False)
-
-
 # -- prepare -----------------------------------------------------------------------------------
 def prepare_object(spec: ObjectSpec, repair_cfg: dict[str, Any], out_dir: str | Path) -> dict[str, Any]:
     """Load, repair and normalise one object into ``out_dir`` (``mesh.obj`` + ``prepare.json``)."""
-    from dexdata.assets.repair import decimate_mesh, normalise_mesh, repair_mesh
+    from dexdata.objects.repair import decimate_mesh, normalise_mesh, repair_mesh
 
     t0 = time.perf_counter()
     with atomic_dir(out_dir) as tmp:
@@ -159,12 +146,6 @@ def decompose_object(prepared_dir: str | Path, coacd_cfg: dict[str, Any], seed: 
                 "volume_ratio": float(sum(volumes) / max(mesh.volume, 1e-12))}
 
     return _run_step("coacd", out_dir, [(Path(prepared_dir), "prepared")], body)
-
-
-def load_convex_parts(coacd_dir: str | Path) -> list[np.ndarray]:
-    """Vertices (unit radius, object frame) of each CoACD part, in part order."""
-    files = sorted(Path(coacd_dir).glob("part_*.obj"))
-    return [np.asarray(trimesh.load(f, force="mesh", process=False).vertices) for f in files]
 
 
 # -- point cloud ---------------------------------------------------------------------------------

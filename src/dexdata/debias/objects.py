@@ -15,9 +15,8 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from dexdata.errors import AssetError, ConfigError, DexdataError
+from dexdata.objects.folders import POINTS_FILE, POSES_FILE
 
-POINTS_FILE = "points.npy"  # = dexdata.assets.steps.POINTS_FILE
-POSES_FILE = "stable_poses.parquet"  # = dexdata.assets.steps.POSES_FILE
 SCENE_KINDS = ("table", "free")
 
 

@@ -1,6 +1,6 @@
 """Key poses for the articulation task: grasps of an articulated object's moving part.
 
-An articulated object (``assets/articulated/<id>``, :mod:`dexdata.assets.articulated`) stands on
+An articulated object (``assets/articulated/<id>``, :mod:`dexdata.objects.articulated`) stands on
 the table with its object frame at the world origin (z = 0 its bottom), every joint closed. Its
 link meshes, posed by forward kinematics of its URDF, form the scene: the interactable link is the
 "object" of the energy (contacts, E_dis, the task wrench), every other link and the table are
@@ -64,7 +64,7 @@ class ArticulatedScene:
 
 def load_articulated_scene(folder: str | Path) -> ArticulatedScene:
     """Link meshes of an articulated object folder posed at its initial joint values."""
-    from dexdata.assets.articulated import URDF_FILE, read_articulation
+    from dexdata.objects.articulated import URDF_FILE, read_articulation
     from dexdata.hands.kinematics import HandKinematics
     from dexdata.hands.model import movable_joints
     from dexdata.hands.urdf import parse_urdf

@@ -23,13 +23,13 @@ import pyarrow.parquet as pq
 import torch
 import trimesh
 
-from dexdata.assets import steps as asset_steps
 from dexdata.grasp import schema as grasp_schema
 from dexdata.grasp.energy import TERMS, EnergyWeights, GraspEnergy
 from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz, rot6d_to_matrix
 from dexdata.grasp.init import InitParams, initial_poses
 from dexdata.grasp.optimizer import AnnealingParams, optimise
 from dexdata.io import write_json, write_parquet
+from dexdata.objects import folders
 from dexdata.seeding import derive_seed, make_rng
 
 log = logging.getLogger(__name__)
@@ -60,12 +60,12 @@ def shard_items(object_dirs: list[Path], scales_m: list[float], scene: str, pose
     """The items of a shard: accepted objects, the configured scales, their first stable poses."""
     items = []
     for d in object_dirs:
-        prep = asset_steps.read_status(d / "prepared", "prepared")
-        stable = asset_steps.read_status(d / "stable", "stable")
+        prep = folders.read_status(d / "prepared", "prepared")
+        stable = folders.read_status(d / "stable", "stable")
         if prep["status"] != "ok" or stable["status"] != "ok":
             continue
-        unit = asset_steps.load_unit_mesh(d / "prepared")
-        poses = pq.read_table(d / "stable" / asset_steps.POSES_FILE).to_pylist()
+        unit = folders.load_unit_mesh(d / "prepared")
+        poses = pq.read_table(d / "stable" / folders.POSES_FILE).to_pylist()
         for scale in scales_m:
             if scene == "free":
                 mesh = unit.copy()
@@ -149,20 +149,20 @@ def optimise_items(hand: HandGeometry, items: list[Item], cfg: dict[str, Any], s
 def object_rows(object_dirs: list[str | Path], workdir: str | Path, scales_m: list[float]) -> list[dict[str, Any]]:
     """What the metrics need of each accepted object of a shard, read from its step folders
     (so a shard depends on its own objects only, not on the whole objects index)."""
-    from dexdata.assets.repair import mass_properties
+    from dexdata.objects.repair import mass_properties
 
     rows = []
     for d in map(Path, object_dirs):
-        prep = asset_steps.read_status(d / "prepared", "prepared")
+        prep = folders.read_status(d / "prepared", "prepared")
         if prep["status"] != "ok":
             continue
-        mesh = asset_steps.load_unit_mesh(d / "prepared")
+        mesh = folders.load_unit_mesh(d / "prepared")
         root = Path(workdir).resolve()
         for s in scales_m:
             com = np.asarray(mass_properties(mesh, float(s), 1000.0)["center_of_mass"], dtype=float)
             rows.append({
                 "object_id": prep["object_id"], "scale_m": float(s),
-                "points_path": str((d / "points" / asset_steps.POINTS_FILE).resolve().relative_to(root)),
+                "points_path": str((d / "points" / folders.POINTS_FILE).resolve().relative_to(root)),
                 "coacd_dir": str((d / "coacd").resolve().relative_to(root)),
                 "center_of_mass_obj": com.tolist(),
             })

@@ -131,7 +131,7 @@ class _Objects:
         r = self.row(object_id, scale_m, where)
         key = (object_id, round(float(scale_m), 9))
         if key not in self._cache:
-            from dexdata.assets.steps import load_convex_parts
+            from dexdata.objects.folders import load_convex_parts
 
             s = float(r["scale_m"])
             cloud = np.load(self.workdir / r["points_path"]).astype(np.float64)

@@ -18,8 +18,8 @@ import pyarrow as pa
 import torch
 from scipy.spatial.transform import Rotation
 
-from dexdata.assets import steps as asset_steps
 from dexdata.errors import DexdataError
+from dexdata.objects import folders
 from dexdata.model.pose import PoseCodec
 
 ItemKey = tuple[str, float, int]
@@ -36,7 +36,7 @@ def quat_wxyz_to_matrix(quat_wxyz: np.ndarray) -> np.ndarray:
 
 def load_points_obj(object_dir: str | Path) -> np.ndarray:
     """(N, 3) unit-radius surface points of one object, object frame."""
-    path = Path(object_dir) / "points" / asset_steps.POINTS_FILE
+    path = Path(object_dir) / "points" / folders.POINTS_FILE
     if not path.is_file():
         raise TrainingDataError(f"{path}: object point cloud is missing (run the asset stage)")
     cloud = np.load(path)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dexdata.assets.steps import load_convex_parts
+from dexdata.objects.folders import load_convex_parts
 from dexdata.hands.build import MODEL_JSON, load_model_dir
 from dexdata.hands.kinematics import HandKinematics
 
@@ -37,7 +37,7 @@ def remember(cache: dict, key: tuple, value):
 
 
 def convex_parts(coacd_dir: Path) -> list[np.ndarray]:
-    """``dexdata.assets.steps.load_convex_parts`` of a folder, read once per version of its part files."""
+    """``dexdata.objects.folders.load_convex_parts`` of a folder, read once per version of its part files."""
     files = sorted(coacd_dir.glob("part_*.obj"))
     key = tuple(file_key(f) for f in files)
     parts = _parts.get(key) if files else None

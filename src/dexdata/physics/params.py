@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dexdata.config import from_config
+from dexdata.params import from_config
 
 
 @dataclass(frozen=True)

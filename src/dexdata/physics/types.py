@@ -2,7 +2,7 @@
 
 Inputs: :class:`Trajectory` (per-frame drive targets of the floating hand), a rigid
 :class:`SimObject` (convex parts and a start pose) or an :class:`ArticulatedSimObject` (a
-``dexdata.assets.articulated`` folder and a pose), checked by :func:`check_trajectory`,
+``dexdata.objects.articulated`` folder and a pose), checked by :func:`check_trajectory`,
 :func:`check_object` and :func:`check_articulated_object`. Batch items (what one entry of a
 backend call holds, :mod:`dexdata.physics.backend`): :class:`LiftItem`, :class:`ArticulationItem`,
 :class:`GraspTestItem`, :class:`SettleItem`. Observations (what a rollout measured, no verdict):
@@ -23,7 +23,7 @@ from typing import Any, Hashable, Mapping, Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from dexdata.assets.articulated import read_articulation
+from dexdata.objects.articulated import read_articulation
 from dexdata.physics.cache import convex_parts
 
 ROOT_DOF = 6  # floating root joints: x, y, z [m], rx, ry, rz [rad]
@@ -96,7 +96,7 @@ class SimObject:
 
 @dataclass(frozen=True)
 class ArticulatedSimObject:
-    """An articulated object: a ``dexdata.assets.articulated`` folder (``articulation.json``,
+    """An articulated object: a ``dexdata.objects.articulated`` folder (``articulation.json``,
     ``mobility.urdf``, convex parts), its object frame's pose in the world (4, 4), and the
     interactable joint's start value (rad or m; None: its ``closed`` value).
 
@@ -169,7 +169,7 @@ def check_articulated_object(obj: ArticulatedSimObject) -> dict[str, Any]:
     folder = Path(obj.folder)
     if not folder.is_dir():
         raise FileNotFoundError(f"articulated object {obj.label!r}: folder {folder} does not exist "
-                                f"(write it with dexdata.assets.articulated.write_articulated)")
+                                f"(write it with dexdata.objects.articulated.write_articulated)")
     meta = read_articulation(folder)
     check_pose(f"articulated object {obj.label!r}", obj.pose_world)
     inter = meta["interactable"]

@@ -6,8 +6,9 @@ import pytest
 import trimesh
 
 from dexdata.assets import schema, steps
+from dexdata.objects import folders
 from dexdata.assets.index import build_index, split_of
-from dexdata.assets.sources import ObjectSpec, enumerate_objects
+from dexdata.objects.sources import ObjectSpec, enumerate_objects
 from dexdata.config import load_config
 
 CFG = load_config()
@@ -28,20 +29,20 @@ def _run_object(spec, root, scales=(0.08,)):
 def test_box_goes_through_every_step(tmp_path):
     spec = enumerate_objects({"sources": [{"type": "procedural", "name": "p", "count": 1}]}, 0, tmp_path)[0]
     d = _run_object(spec, tmp_path, scales=(0.06, 0.15))
-    prep = steps.read_status(d / "prepared", "prepared")
+    prep = folders.read_status(d / "prepared", "prepared")
     assert prep["status"] == "ok"
-    mesh = steps.load_unit_mesh(d / "prepared")
+    mesh = folders.load_unit_mesh(d / "prepared")
     assert mesh.is_watertight
     assert np.isclose(np.linalg.norm(mesh.vertices, axis=1).max(), 1.0, atol=1e-6)
-    parts = steps.load_convex_parts(d / "coacd")
+    parts = folders.load_convex_parts(d / "coacd")
     assert len(parts) >= 1
-    cloud = np.load(d / "points" / steps.POINTS_FILE)
+    cloud = np.load(d / "points" / folders.POINTS_FILE)
     assert cloud.shape == (128, 6) and cloud.dtype == np.float32
     assert np.allclose(np.linalg.norm(cloud[:, 3:], axis=1), 1.0, atol=1e-5)
     # points lie on the surface
     _, dist, _ = trimesh.proximity.closest_point(mesh, cloud[:, :3].astype(np.float64))
     assert dist.max() < 1e-4
-    poses = pq.read_table(d / "stable" / steps.POSES_FILE)
+    poses = pq.read_table(d / "stable" / folders.POSES_FILE)
     assert not schema.validate_table(poses, schema.STABLE_POSES)
     rows = poses.to_pylist()
     assert {r["scale_m"] for r in rows} == {0.06, 0.15}
@@ -56,7 +57,7 @@ def test_point_cloud_is_deterministic(tmp_path):
     steps.prepare_object(spec, OBJ["repair"], d / "prepared")
     steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "a")
     steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "b")
-    assert (d / "a" / steps.POINTS_FILE).read_bytes() == (d / "b" / steps.POINTS_FILE).read_bytes()
+    assert (d / "a" / folders.POINTS_FILE).read_bytes() == (d / "b" / folders.POINTS_FILE).read_bytes()
 
 
 def test_farthest_point_sample_spreads():
@@ -131,8 +132,8 @@ def test_bad_geometry_and_extreme_sizes(tmp_path):
         assert r["stage"] == "repair" and r["source"].startswith(str(d)) and r["reason"]
     objects = pq.read_table(tmp_path / "o.parquet").to_pandas()
     assert set(objects["object_id"]) == {"m-huge", "m-tiny"}
-    huge = steps.read_status(root / "m-huge" / "prepared", "prepared")
-    tiny = steps.read_status(root / "m-tiny" / "prepared", "prepared")
+    huge = folders.read_status(root / "m-huge" / "prepared", "prepared")
+    tiny = folders.read_status(root / "m-tiny" / "prepared", "prepared")
     assert huge["original_radius"] > 5 and tiny["original_radius"] < 0.001
     # both are normalised to the same unit radius: same proportions, same bounding box
     assert np.allclose(huge["bbox_extent_unit"], tiny["bbox_extent_unit"], rtol=1e-3)
@@ -143,7 +144,7 @@ def test_rerun_of_a_step_never_corrupts_the_previous_output(tmp_path, monkeypatc
     d = tmp_path / "o"
     steps.prepare_object(spec, OBJ["repair"], d / "prepared")
     steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "points")
-    good = (d / "points" / steps.POINTS_FILE).read_bytes()
+    good = (d / "points" / folders.POINTS_FILE).read_bytes()
 
     def boom(*a, **k):
         raise RuntimeError("killed mid-step")
@@ -151,7 +152,7 @@ def test_rerun_of_a_step_never_corrupts_the_previous_output(tmp_path, monkeypatc
     monkeypatch.setattr(steps, "farthest_point_sample", boom)
     with pytest.raises(RuntimeError):
         steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "points")
-    assert (d / "points" / steps.POINTS_FILE).read_bytes() == good
+    assert (d / "points" / folders.POINTS_FILE).read_bytes() == good
     assert sorted(p.name for p in d.iterdir()) == ["points", "prepared"]
 
 
@@ -164,5 +165,5 @@ def test_non_manifold_mesh_is_remeshed_then_decimated(tmp_path):
     spec = ObjectSpec("m-pair", "mesh_dir", str(path), files=(str(path),))
     status = steps.prepare_object(spec, {**OBJ["repair"], "max_faces": 3000}, tmp_path / "prepared")
     assert status["status"] == "ok" and status["remeshed"] and status["repair"]["decimated"]
-    mesh = steps.load_unit_mesh(tmp_path / "prepared")
+    mesh = folders.load_unit_mesh(tmp_path / "prepared")
     assert mesh.is_watertight and len(mesh.faces) <= 3000

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from dexdata.assets.articulated.reader import read_object_urdf
+from dexdata.objects.articulated.reader import read_object_urdf
 from dexdata.errors import DescriptionError, HandDescriptionError
 from dexdata.hands.urdf import parse_urdf
 from dexdata.urdf import read_urdf, resolve_mesh_path

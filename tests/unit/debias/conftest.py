@@ -20,7 +20,7 @@ def debias_objects(tmp_path_factory) -> dict[str, Path]:
     """object id -> ``assets/objects/<id>`` folder of two procedural objects (box, cylinder)."""
     from dexdata import paths
     from dexdata.assets import steps
-    from dexdata.assets.sources import enumerate_objects
+    from dexdata.objects.sources import enumerate_objects
     from dexdata.config import load_config
 
     obj = load_config()["objects"]

@@ -7,7 +7,7 @@ import pytest
 import sapien
 import torch
 
-from dexdata.assets.articulated import write_articulated
+from dexdata.objects.articulated import write_articulated
 from dexdata.grasp.articulation import handle_starts, keep_mask, load_articulated_scene, optimise_articulated
 from dexdata.grasp.hand import HandGeometry
 from dexdata.grasp.seed import table_mesh

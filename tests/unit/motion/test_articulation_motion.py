@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dexdata.assets.articulated import write_articulated
+from dexdata.objects.articulated import write_articulated
 from dexdata.grasp.articulation import handle_starts, load_articulated_scene
 from dexdata.grasp.hand import HandGeometry, rot6d_to_matrix
 from dexdata.kernels_setup import init_warp

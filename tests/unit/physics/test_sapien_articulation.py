@@ -1,5 +1,5 @@
 """The articulation task on the SAPIEN backend (:mod:`dexdata.physics.sapien.rollout`): real SAPIEN physics,
-the Inspire hand, procedural articulated objects (:mod:`dexdata.assets.articulated`).
+the Inspire hand, procedural articulated objects (:mod:`dexdata.objects.articulated`).
 
 Scripted openings (how they were found). Every object stands on the table at the world origin,
 turned +90 deg about z (its front, object +x, faces world +y), so that no hand orientation below
@@ -46,7 +46,7 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from dexdata.assets.articulated import ARTICULATED_FAMILIES, read_articulation, write_articulated
+from dexdata.objects.articulated import ARTICULATED_FAMILIES, read_articulation, write_articulated
 from dexdata.hands.kinematics import floating_root_values
 from dexdata.motion.euler import continuous_euler_xyz, euler_xyz_matrix
 from dexdata.physics import (

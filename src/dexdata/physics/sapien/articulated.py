@@ -1,4 +1,4 @@
-"""Articulated objects (``dexdata.assets.articulated`` folders) in a SAPIEN scene."""
+"""Articulated objects (``dexdata.objects.articulated`` folders) in a SAPIEN scene."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import sapien
 
-from dexdata.assets.articulated import read_articulation
+from dexdata.objects.articulated import read_articulation
 
 
 def load_articulated(scene, folder: str | Path, pose=None, *, material=None, damping: float | None = None,

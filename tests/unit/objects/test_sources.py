@@ -1,11 +1,11 @@
 import pytest
 
-from dexdata.assets.sources import enumerate_objects, load_source_mesh
+from dexdata.objects.sources import enumerate_objects, load_source_mesh
 from dexdata.errors import AssetError
 
 
 def test_procedural_ids_and_seeds_are_stable(tmp_path):
-    from dexdata.assets.procedural import FAMILIES
+    from dexdata.objects.procedural import FAMILIES
 
     assert len(FAMILIES) >= 12
     cfg = {"sources": [{"type": "procedural", "name": "p", "count": len(FAMILIES) + 1, "families": "all"}]}

@@ -15,15 +15,15 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from dexdata.assets.articulated.decompose import CoacdParams, decompose_all
-from dexdata.assets.articulated.model import (
+from dexdata.objects.articulated.decompose import CoacdParams, decompose_all
+from dexdata.objects.articulated.model import (
     MOVABLE_TYPES, URDF_FILE, ArticulatedJoint, ArticulatedLink, ArticulatedObject, bbox_obj,
     box_mesh, concat_meshes, convex_hull_mesh, link_poses, opening_target, plain_mesh,
     transformed_mesh, translated_mesh, translation_matrix,
 )
-from dexdata.assets.articulated.reader import read_object_urdf
-from dexdata.assets.articulated.writer import write_object
-from dexdata.assets.repair import decimate_mesh, load_mesh, repair_mesh
+from dexdata.objects.articulated.reader import read_object_urdf
+from dexdata.objects.articulated.writer import write_object
+from dexdata.objects.repair import decimate_mesh, load_mesh, repair_mesh
 from dexdata.errors import AssetError, DescriptionError
 from dexdata.urdf import UrdfGeom, UrdfLink, resolve_mesh_path
 
@@ -188,7 +188,7 @@ def ingest_partnet(folder: str | Path, out_dir: str | Path, *, joint_name: str |
         decompose: ``coacd`` or ``hull``.
         coacd_params, seed: CoACD settings and the seed its per-link seeds derive from.
         density_kg_m3: uniform density for link masses and inertias.
-        remesh_pitch, max_faces: repair settings (see :func:`dexdata.assets.repair.repair_mesh`).
+        remesh_pitch, max_faces: repair settings (see :func:`dexdata.objects.repair.repair_mesh`).
 
     Returns:
         The ``articulation.json`` content.

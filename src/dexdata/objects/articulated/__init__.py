@@ -38,14 +38,14 @@ Public API (re-exported here):
 
 from __future__ import annotations
 
-from dexdata.assets.articulated.decompose import CoacdParams, convex_decompose, decompose_links
-from dexdata.assets.articulated.families import ARTICULATED_FAMILIES, articulated_specs, generate_articulated
-from dexdata.assets.articulated.model import (
+from dexdata.objects.articulated.decompose import CoacdParams, convex_decompose, decompose_links
+from dexdata.objects.articulated.families import ARTICULATED_FAMILIES, articulated_specs, generate_articulated
+from dexdata.objects.articulated.model import (
     ARTICULATION_JSON, SCHEMA_VERSION, URDF_FILE, ArticulatedJoint, ArticulatedLink, ArticulatedObject,
 )
-from dexdata.assets.articulated.partnet import ingest_partnet
-from dexdata.assets.articulated.reader import read_articulation, read_object, validate_articulation
-from dexdata.assets.articulated.writer import write_articulated
+from dexdata.objects.articulated.partnet import ingest_partnet
+from dexdata.objects.articulated.reader import read_articulation, read_object, validate_articulation
+from dexdata.objects.articulated.writer import write_articulated
 
 __all__ = [
     "ARTICULATED_FAMILIES",

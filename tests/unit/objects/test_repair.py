@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from dexdata.assets.procedural import generate
-from dexdata.assets.repair import load_mesh, mass_properties, normalise_mesh, repair_mesh
+from dexdata.objects.procedural import generate
+from dexdata.objects.repair import load_mesh, mass_properties, normalise_mesh, repair_mesh
 from dexdata.errors import AssetError
 
 PITCH = 0.05

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from dexdata.assets import articulated as art
-from dexdata.assets.articulated import writer as art_writer
+from dexdata.objects import articulated as art
+from dexdata.objects.articulated import writer as art_writer
 from dexdata.errors import DescriptionError
 from dexdata.physics import SimParams
 from dexdata.physics.sapien.articulated import load_articulated

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from dexdata.assets.articulated.model import (
+from dexdata.objects.articulated.model import (
     ArticulatedJoint, ArticulatedLink, ArticulatedObject, box_mesh, concat_meshes, opening_target,
     plain_mesh, translated_mesh, translation_matrix,
 )

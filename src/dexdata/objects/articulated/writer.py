@@ -15,12 +15,12 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from dexdata.assets.articulated.families import generate_articulated
-from dexdata.assets.articulated.model import (
+from dexdata.objects.articulated.families import generate_articulated
+from dexdata.objects.articulated.model import (
     ARTICULATION_JSON, DAMPING_TIME_S, JOINT_FRICTION_COEF, JOINT_TYPES, MESH_DIR, MOVABLE_TYPES,
     SCHEMA_VERSION, URDF_FILE, ArticulatedJoint, ArticulatedObject, bbox_obj, link_poses,
 )
-from dexdata.assets.repair import mass_properties
+from dexdata.objects.repair import mass_properties
 from dexdata.io import atomic_dir, write_json
 
 

@@ -11,9 +11,9 @@ import coacd
 import numpy as np
 import trimesh
 
-from dexdata.assets.articulated.model import ArticulatedObject, convex_hull_mesh, plain_mesh
-from dexdata.assets.articulated.reader import read_object
-from dexdata.assets.articulated.writer import write_object
+from dexdata.objects.articulated.model import ArticulatedObject, convex_hull_mesh, plain_mesh
+from dexdata.objects.articulated.reader import read_object
+from dexdata.objects.articulated.writer import write_object
 from dexdata.params import from_config
 from dexdata.seeding import derive_seed
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from dexdata.assets.articulated.model import (
+from dexdata.objects.articulated.model import (
     ARTICULATION_JSON, MOVABLE_TYPES, SCHEMA_VERSION, ArticulatedJoint, ArticulatedLink,
     ArticulatedObject, plain_mesh,
 )

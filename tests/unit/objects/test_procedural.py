@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from dexdata.assets.procedural import FAMILIES, generate, make_object, procedural_specs
+from dexdata.objects.procedural import FAMILIES, generate, make_object, procedural_specs
 from dexdata.seeding import derive_seed
 
 REQUIRED = {
