@@ -39,7 +39,7 @@ def prepare(args) -> None:
     import pyarrow.parquet as pq
 
     from dexdata.grasp.hand import HandGeometry
-    from dexdata.grasp.seed import shard_items
+    from dexdata.objects.items import shard_items
     from dexdata.model.data import load_points_obj
 
     work = Path(args.workdir)
@@ -76,7 +76,7 @@ def run(args) -> None:
     from dexdata.generate.postopt import post_optimise
     from dexdata.generate.stage import model_spec
     from dexdata.grasp.hand import HandGeometry
-    from dexdata.grasp.seed import Item
+    from dexdata.objects.items import Item
     from dexdata.kernels_setup import init_warp
     from dexdata.model.cvae import Conditions, DexSimple
     from dexdata.model.data import posed_points, pose_set

@@ -33,7 +33,8 @@ def main() -> None:
     from scipy.spatial.transform import Rotation
 
     from dexdata.grasp.hand import HandGeometry
-    from dexdata.grasp.seed import grasp_table, table_mesh
+    from dexdata.grasp.batch import grasp_table
+    from dexdata.objects.items import table_mesh
     from dexdata.kernels_setup import init_warp
     from dexdata.machine import describe
     from dexdata.motion.lift import KeyPoses, LiftTrajectoryParams, plan_lift

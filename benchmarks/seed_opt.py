@@ -31,7 +31,7 @@ import torch
 
 def prepare(args) -> None:
     from dexdata.grasp.hand import HandGeometry
-    from dexdata.grasp.seed import shard_items
+    from dexdata.objects.items import shard_items
 
     work = Path(args.workdir)
     hands = {h: HandGeometry.read_parts(work / "assets" / "hands" / h) for h in args.hands}
@@ -61,7 +61,7 @@ def run(args) -> None:
     from dexdata.grasp.hand import HandGeometry, rot6d_to_matrix
     from dexdata.grasp.init import InitParams, initial_poses
     from dexdata.grasp.optimizer import AnnealingParams, optimise
-    from dexdata.grasp.seed import table_mesh
+    from dexdata.objects.items import table_mesh
     from dexdata.kernels.meshes import MeshBank
     from dexdata.kernels.penetration import sphere_penetration
     from dexdata.kernels_setup import init_warp
@@ -157,7 +157,7 @@ def run(args) -> None:
 
 
 def _items(data, meshes):
-    from dexdata.grasp.seed import Item
+    from dexdata.objects.items import Item
 
     return [Item(o["object_id"], float(o["scale_m"]), int(o["pose_id"]), m, np.asarray(o["origin"]),
                  np.asarray(o["quat"])) for o, m in zip(data["objects"], meshes)]
@@ -167,7 +167,7 @@ def quality(args, data, meshes) -> None:
     """Full-length optimisation of one hand on every object; the raw result goes to a pickle that
     ``evaluate`` turns into a grasp table with metrics (SAPIEN) on a machine with the assets."""
     from dexdata.grasp.hand import HandGeometry
-    from dexdata.grasp.seed import optimise_items
+    from dexdata.grasp.batch import optimise_items
 
     hand = HandGeometry.from_parts(data["hands"][args.quality_hand], args.device)
     cfg = dict(data["grasp_cfg"])
@@ -191,7 +191,8 @@ def evaluate(args) -> None:
     """Metrics (SR in SAPIEN, Q1, penetration, entropy) of a quality run's kept grasps."""
     import trimesh
 
-    from dexdata.grasp.seed import grasp_table, object_rows
+    from dexdata.grasp.batch import grasp_table
+    from dexdata.seed.stage import object_rows
     from dexdata.metrics.evaluate import evaluate_grasps, format_summary
 
     with open(args.inputs, "rb") as f:

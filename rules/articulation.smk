@@ -37,7 +37,7 @@ rule seed_articulation:
     params:
         args=get_seed_articulation_args,
     shell:
-        "python -m dexdata.grasp articulation {params.args} --out {output.grasps}"
+        "python -m dexdata.seed articulation {params.args} --out {output.grasps}"
         " --summary {output.summary} > {log} 2>&1"
 
 

@@ -20,7 +20,7 @@ rule seed_grasps:
     params:
         args=get_seed_grasps_args,
     shell:
-        "python -m dexdata.grasp seed {params.args} --out {output.grasps}"
+        "python -m dexdata.seed seed {params.args} --out {output.grasps}"
         " --summary {output.summary} > {log} 2>&1"
 
 
@@ -41,7 +41,7 @@ rule seed_summary:
     conda:
         "../environments/conda.yaml"
     shell:
-        "python -m dexdata.grasp summary --summaries {input} --out {output} > {log} 2>&1"
+        "python -m dexdata.seed summary --summaries {input} --out {output} > {log} 2>&1"
 
 
 rule seed:

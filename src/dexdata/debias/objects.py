@@ -120,7 +120,7 @@ def scene_rows(object_dirs: Sequence[str | Path], scales_m: Sequence[float], sce
                poses_per_scale: int) -> list[dict]:
     """The scenes (object, scale, pose) a proposal can be placed in, as rows of :data:`SCENES`.
 
-    The same selection as the seed stage (:func:`dexdata.grasp.seed.shard_items`): objects whose
+    The same selection as the seed stage (:func:`dexdata.objects.items.shard_items`): objects whose
     ``prepared`` and ``stable`` steps are ``ok``; per configured scale, the first
     ``poses_per_scale`` stable poses in file order (most probable first) in table-top scenes, or
     one identity pose (``pose_id`` -1) in free space. Objects without any scene are left out.

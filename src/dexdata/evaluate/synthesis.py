@@ -167,7 +167,7 @@ def read_training_grasps(seed_paths: Sequence[str | Path], hand_name: str, joint
 
 def held_out_items(test_dirs: list[Path], grasp_cfg: dict[str, Any]):
     """The test split's (object, scale, stable pose) items, as the seed stage builds its items."""
-    from dexdata.grasp.seed import shard_items
+    from dexdata.objects.items import shard_items
 
     return shard_items(test_dirs, list(grasp_cfg["scales"]), grasp_cfg["scene"], int(grasp_cfg["poses_per_scale"]))
 
@@ -188,7 +188,7 @@ def _grasp_table(hand, items, item_index: np.ndarray, res: dict[str, np.ndarray]
                  variant: str, post_opt: bool, n_per: int) -> pa.Table:
     """The ``mask`` rows of a post_optimise result as a grasp table (+ variant, post_opt)."""
     from dexdata.grasp.hand import rot6d_to_matrix
-    from dexdata.grasp.seed import append_grasp_row
+    from dexdata.grasp.batch import append_grasp_row
 
     schema = grasp_schema.grasp_schema({hand.name: list(hand.joint_names)}, eval_schema.GRASP_EXTRA_FIELDS)
     cols: dict[str, list] = {f.name: [] for f in schema}
@@ -216,7 +216,7 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
     from dexdata.generate.postopt import post_optimise
     from dexdata.generate.stage import model_spec, sample_poses
     from dexdata.grasp.hand import HandGeometry
-    from dexdata.grasp.seed import object_rows
+    from dexdata.seed.stage import object_rows
     from dexdata.machine import describe
     from dexdata.metrics.evaluate import evaluate_grasps, with_metrics
     from dexdata.model.cvae import DexSimple

@@ -18,7 +18,7 @@ import torch
 from dexdata.grasp.energy import TERMS, EnergyWeights, GraspEnergy
 from dexdata.grasp.hand import HandGeometry
 from dexdata.grasp.optimizer import AnnealingParams, optimise
-from dexdata.grasp.seed import Item, table_mesh
+from dexdata.objects.items import Item, table_mesh
 from dexdata.seeding import derive_seed
 
 

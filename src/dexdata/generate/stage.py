@@ -280,7 +280,8 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, dataset_path: st
     from dexdata.debias.objects import PointClouds, scene_rows
     from dexdata.generate.postopt import post_optimise
     from dexdata.grasp.hand import rot6d_to_matrix
-    from dexdata.grasp.seed import _keep_mask, append_grasp_row, shard_items
+    from dexdata.grasp.batch import within_limits, append_grasp_row
+    from dexdata.objects.items import shard_items
     from dexdata.model.train import load_checkpoint
 
     hand_dir = Path(hand_dir)
@@ -315,7 +316,7 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, dataset_path: st
     keep = np.zeros(0, bool)
     if len(crow):
         terms = {k: torch.as_tensor(res[k]) for k in (*TERMS, "energy")}
-        keep = (_keep_mask(terms, gen_cfg["keep"], "generate.keep") & torch.as_tensor(res["valid"])).numpy()
+        keep = (within_limits(terms, gen_cfg["keep"], "generate.keep") & torch.as_tensor(res["valid"])).numpy()
     rot = rot6d_to_matrix(torch.as_tensor(res["root_rot6d"])).numpy() if len(crow) else np.zeros((0, 3, 3))
     group_count: Counter = Counter()
     extra = [pa.field("point_index", pa.int32()), pa.field("proposal_id", pa.int64())]

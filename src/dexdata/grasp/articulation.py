@@ -26,15 +26,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
 import torch
 import trimesh
 
 from dexdata.grasp.energy import EnergyWeights, GraspEnergy
-from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz, rot6d_to_matrix
+from dexdata.grasp.hand import HandGeometry, rot6d_to_matrix
 from dexdata.grasp.init import palm_facing_starts, tilted_inward
 from dexdata.grasp.optimizer import AnnealingParams, optimise
 from dexdata.seeding import derive_seed, make_rng
+from dexdata.grasp.batch import within_limits
+from dexdata.grasp.tws import target_wrenches
+from dexdata.hands.kinematics import HandKinematics
+from dexdata.hands.model import movable_joints
+from dexdata.hands.urdf import parse_urdf
+from dexdata.kernels.meshes import MeshBank
+from dexdata.objects.articulated import read_articulation, URDF_FILE
 
 log = logging.getLogger(__name__)
 
@@ -44,7 +50,6 @@ ARTI_TERMS = ("e_tws", "e_dis", "e_sdf", "e_self", "e_joint")
 @dataclass
 class ArticulatedScene:
     """One articulated object on the table, closed (world frame = object frame)."""
-
     object_id: str
     folder: Path
     meta: dict
@@ -64,11 +69,6 @@ class ArticulatedScene:
 
 def load_articulated_scene(folder: str | Path) -> ArticulatedScene:
     """Link meshes of an articulated object folder posed at its initial joint values."""
-    from dexdata.objects.articulated import URDF_FILE, read_articulation
-    from dexdata.hands.kinematics import HandKinematics
-    from dexdata.hands.model import movable_joints
-    from dexdata.hands.urdf import parse_urdf
-
     folder = Path(folder)
     meta = read_articulation(folder)
     model = parse_urdf(folder / URDF_FILE, name=folder.name)
@@ -112,9 +112,6 @@ def handle_starts(hand: HandGeometry, handle_world: np.ndarray, pull_dir_world: 
 def optimise_articulated(hand: HandGeometry, scene: ArticulatedScene, cfg: dict[str, Any], seed: int,
                          table: trimesh.Trimesh) -> dict[str, np.ndarray]:
     """Optimise ``cfg["grasps_per_object"]`` key poses on one articulated object."""
-    from dexdata.grasp.tws import target_wrenches
-    from dexdata.kernels.meshes import MeshBank
-
     n = int(cfg["grasps_per_object"])
     inter = scene.interactable
     init = cfg.get("init", {})
@@ -153,72 +150,7 @@ def optimise_articulated(hand: HandGeometry, scene: ArticulatedScene, cfg: dict[
 
 def keep_mask(res: dict[str, np.ndarray], keep: dict[str, float]) -> np.ndarray:
     """Valid key poses whose every listed ``max_<term>`` holds (the seed stage's rule)."""
-    from dexdata.grasp.seed import _keep_mask
-
     terms = {k: torch.as_tensor(res[k]) for k in (*ARTI_TERMS, "energy")}
-    return (_keep_mask(terms, keep, "articulation.keep") & torch.as_tensor(res["valid"]).bool()).numpy()
+    return (within_limits(terms, keep, "articulation.keep") & torch.as_tensor(res["valid"]).bool()).numpy()
 
 
-def articulation_schema(joint_names: dict[str, list[str]]) -> pa.Schema:
-    """Key poses of the articulation task (``articulation/seed/<hand>.parquet``); the pose, contact
-    and energy columns are the grasp table's (:mod:`dexdata.grasp.schema`)."""
-    import json
-
-    from dexdata.tables import column
-    from dexdata.grasp.schema import GRASP_FIELDS
-
-    shared = {f.name: f for f in GRASP_FIELDS}
-    fields = [
-        column("object_id", pa.string(), "", "articulated object id (assets/articulated/<id>)"),
-        column("family", pa.string(), "", "generator family or the PartNet source"),
-        shared["hand"],
-        column("grasp_id", pa.int64(), "", "index of the key pose among the object's starts"),
-        column("joint_type", pa.string(), "", "revolute | prismatic: the interactable joint"),
-        column("joint_value", pa.float64(), "rad | m", "the interactable joint's value in the key pose (closed)"),
-        *(shared[n] for n in ("root_pos_world_m", "root_quat_wxyz_world", "joint_pos_rad", "contact_ids")),
-        column("e_tws", pa.float64(), "", "task wrench space energy (0 best, 2 worst)"),
-        *(shared[n] for n in ("e_dis", "e_sdf", "e_self", "e_joint", "energy")),
-    ]
-    return pa.schema(fields, metadata={"dexdata.schema": "articulation_grasps", "dexdata.schema_version": "1.0",
-                                       "dexdata.joint_names": json.dumps(joint_names, sort_keys=True)})
-
-
-def run_articulation_seed(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dict[str, Any], seed: int,
-                          device: str, out_path: str | Path, summary_path: str | Path | None = None) -> dict:
-    """Key poses of one hand on every articulated object; the kept ones to ``out_path``."""
-    from dexdata.grasp.seed import table_mesh
-    from dexdata.io import write_json, write_parquet
-
-    hand = HandGeometry.load(hand_dir, device)
-    schema = articulation_schema({hand.name: hand.joint_names})
-    rows: dict[str, list] = {f.name: [] for f in schema}
-    summary = {"hand": hand.name, "objects": 0, "started": 0, "kept": 0, "non_finite": 0, "seconds_optimise": 0.0}
-    for d in map(Path, object_dirs):
-        scene = load_articulated_scene(d)
-        res = optimise_articulated(hand, scene, cfg, seed, table_mesh())
-        mask = keep_mask(res, cfg.get("keep", {}))
-        summary["objects"] += 1
-        summary["started"] += len(mask)
-        summary["kept"] += int(mask.sum())
-        summary["non_finite"] += int((~res["valid"]).sum())
-        summary["seconds_optimise"] += res["seconds"]
-        inter = scene.interactable
-        for i in np.flatnonzero(mask):
-            rows["object_id"].append(scene.object_id)
-            rows["family"].append(str(scene.meta.get("family") or scene.meta.get("source", "")))
-            rows["hand"].append(hand.name)
-            rows["grasp_id"].append(int(i))
-            rows["joint_type"].append(inter["type"])
-            rows["joint_value"].append(float(inter["closed"]))
-            rows["root_pos_world_m"].append(res["root_pos"][i].astype(float).tolist())
-            rows["root_quat_wxyz_world"].append(matrix_to_quat_wxyz(res["root_rot"][i][None].astype(float))[0].tolist())
-            rows["joint_pos_rad"].append(res["q"][i].astype(np.float32).tolist())
-            rows["contact_ids"].append(res["contacts"][i].astype(np.int32).tolist())
-            for k in (*ARTI_TERMS, "energy"):
-                rows[k].append(float(res[k][i]))
-        log.info("%s on %s: kept %d of %d", hand.name, scene.object_id, int(mask.sum()), len(mask))
-    table = pa.Table.from_pydict(rows, schema=schema)
-    write_parquet(out_path, table)
-    if summary_path is not None:
-        write_json(summary_path, summary)
-    return summary

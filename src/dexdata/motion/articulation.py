@@ -62,7 +62,7 @@ def plan_articulation(hand: HandGeometry, keys: KeyPoses, scene, rng: np.random.
                       opening: OpeningParams = OpeningParams()) -> dict[str, np.ndarray]:
     """Trajectories of N key poses on one articulated object (``scene``:
     :class:`dexdata.grasp.articulation.ArticulatedScene`). Returns as :func:`plan_lift`."""
-    from dexdata.grasp.seed import table_mesh
+    from dexdata.objects.items import table_mesh
 
     if len(keys.q) == 0:
         return empty_plan(hand, params)

@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 from scipy.spatial.transform import Rotation
 
 from dexdata.grasp.hand import HandGeometry
-from dexdata.grasp.seed import shard_items, table_mesh
+from dexdata.objects.items import shard_items, table_mesh
 from dexdata.io import write_json, write_parquet
 from dexdata.motion import schema as traj_schema
 from dexdata.motion.lift import ROOT_NAMES, KeyPoses, LiftTrajectoryParams, empty_plan, plan_lift

@@ -186,7 +186,7 @@ def preview(hand_dir: str | Path, trajectory_paths: list[str | Path], result_pat
             out_path: str | Path) -> Path:
     """PNG of up to ``count`` trajectories of one hand (successes first), their labels as titles."""
     from dexdata.grasp.hand import HandGeometry
-    from dexdata.grasp.seed import shard_items
+    from dexdata.objects.items import shard_items
     from dexdata.motion.preview import write_preview
 
     hand = HandGeometry.load(hand_dir, "cpu")

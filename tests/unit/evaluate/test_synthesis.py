@@ -43,7 +43,7 @@ def work(tmp_path_factory, object_assets, hand_assets):
     """A work folder: the two objects, the hand, an index with box = train and cylinder = test, and
     a seed shard of both objects from the seed optimiser (energy thresholds relaxed: few steps)."""
     from dexdata.config import load_config
-    from dexdata.grasp.seed import run_seed_shard
+    from dexdata.seed.stage import run_seed_shard
     from dexdata.kernels_setup import init_warp
 
     src = object_assets()

@@ -10,7 +10,7 @@ import torch
 from dexdata.objects.articulated import write_articulated
 from dexdata.grasp.articulation import handle_starts, keep_mask, load_articulated_scene, optimise_articulated
 from dexdata.grasp.hand import HandGeometry
-from dexdata.grasp.seed import table_mesh
+from dexdata.objects.items import table_mesh
 from dexdata.kernels_setup import init_warp
 from dexdata.physics import SimParams
 from dexdata.physics.sapien.articulated import load_articulated

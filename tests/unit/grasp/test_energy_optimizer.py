@@ -12,7 +12,8 @@ from dexdata.grasp.energy import EnergyWeights, GraspEnergy, force_closure
 from dexdata.grasp.hand import HandGeometry, matrix_to_rot6d, rot6d_to_matrix
 from dexdata.grasp.init import InitParams, initial_poses
 from dexdata.grasp.optimizer import AnnealingParams, optimise
-from dexdata.grasp.seed import run_seed_shard, shard_items, table_mesh
+from dexdata.objects.items import shard_items, table_mesh
+from dexdata.seed.stage import run_seed_shard
 from dexdata.kernels.meshes import MeshBank
 
 FAST = AnnealingParams(steps=150, annealing_period=2, stepsize_period=3)

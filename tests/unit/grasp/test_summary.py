@@ -1,6 +1,6 @@
 import json
 
-from dexdata.grasp.summary import combine_summaries
+from dexdata.seed.summary import combine_summaries
 
 
 def test_shard_summaries_combine_into_weighted_means(tmp_path):

@@ -9,7 +9,7 @@ import trimesh
 
 from dexdata.grasp.hand import HandGeometry, rot6d_to_matrix
 from dexdata.grasp.init import InitParams, initial_poses
-from dexdata.grasp.seed import table_mesh
+from dexdata.objects.items import table_mesh
 from dexdata.kernels_setup import init_warp
 from dexdata.motion.lift import (
     KeyPoses,

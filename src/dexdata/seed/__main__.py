@@ -1,4 +1,4 @@
-"""Entry points of the grasp stages: ``python -m dexdata.grasp <step> ...``."""
+"""Entry points of the seed stage: ``python -m dexdata.seed <step> ...`` (lift seed grasps, articulation key poses, the summary)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from dexdata.cli_util import json_arg, run_main, setup_logging
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m dexdata.grasp")
+    p = argparse.ArgumentParser(prog="python -m dexdata.seed")
     sub = p.add_subparsers(dest="step", required=True)
     s = sub.add_parser("seed", help="optimise seed grasps for one hand and one shard of objects")
     s.add_argument("--hand-dir", type=Path, required=True, help="assets/hands/<hand>")
@@ -42,21 +42,21 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     log = setup_logging()
     if args.step == "seed":
-        from dexdata.grasp.seed import run_seed_shard
+        from dexdata.seed.stage import run_seed_shard
         from dexdata.kernels_setup import init_warp
 
         init_warp(args.kernel_cache)
         result = run_seed_shard(args.hand_dir, args.object_dirs, args.grasp, args.seed, args.device, args.out,
                                 args.workdir, args.summary, sim_cfg=args.sim)
     elif args.step == "articulation":
-        from dexdata.grasp.articulation import run_articulation_seed
+        from dexdata.seed.stage import run_articulation_seed
         from dexdata.kernels_setup import init_warp
 
         init_warp(args.kernel_cache)
         result = run_articulation_seed(args.hand_dir, args.object_dirs, args.articulation, args.seed, args.device,
                                        args.out, args.summary)
     else:
-        from dexdata.grasp.summary import combine_summaries
+        from dexdata.seed.summary import combine_summaries
 
         result = combine_summaries(args.summaries, args.out)
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])
