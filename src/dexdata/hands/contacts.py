@@ -17,7 +17,7 @@ link's surface samples) qualify. For a link without a
 flexing joint (the palm) ``palmar_dir_link`` alone decides: ``n . dir >= min_cos``.
 
 Outward normals come from the mesh faces; each is checked against the winding-number solid of
-:class:`dexdata.hands.spheres.MeshQuery` (a point slightly along the normal must be outside) and
+:class:`dexdata.hands.mesh_query.MeshQuery` (a point slightly along the normal must be outside) and
 flipped when it points inwards, so inconsistently wound visual meshes still work.
 
 Among the palmar samples ``n_points`` are taken by farthest-point sampling (first point drawn with
@@ -33,7 +33,8 @@ import numpy as np
 import pandas as pd
 import trimesh
 
-from dexdata.hands.spheres import MeshQuery, sample_surface
+from dexdata.hands.mesh_query import MeshQuery
+from dexdata.hands.spheres import sample_surface
 
 log = logging.getLogger(__name__)
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import trimesh
 
+from dexdata.hands.mesh_query import MeshQuery
 from dexdata.hands.report import plot_hand_spheres, write_fit_report_md
 from dexdata.hands.spheres import (
     REPORT_COLUMNS,
     SPHERE_COLUMNS,
-    MeshQuery,
     fit_hand_spheres,
     fit_link_spheres,
     sphere_fit_metrics,
