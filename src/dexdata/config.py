@@ -21,6 +21,8 @@ import yaml
 
 from dexdata.errors import ConfigError
 from dexdata.params import REPO_ROOT, from_config, resolve_path  # noqa: F401 (re-exported)
+from dexdata.hands.registry import resolve_description
+from dexdata.objects.procedural import FAMILIES
 
 SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
@@ -76,8 +78,6 @@ def _branch_type(branch: dict[str, Any]) -> str | None:
 
 
 def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
-    from dexdata.objects.procedural import FAMILIES
-
     messages: list[str] = []
     names: set[str] = set()
     for i, src in enumerate(cfg.get("objects", {}).get("sources", [])):
@@ -115,7 +115,6 @@ def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
                 f"hands.build: hand {name!r} has no entry in hands.registry "
                 f"(configured: {', '.join(sorted(registry)) or 'none'})"
             )
-    from dexdata.hands.registry import resolve_description
 
     for name, entry in registry.items():
         try:

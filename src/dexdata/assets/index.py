@@ -12,6 +12,7 @@ import pyarrow.parquet as pq
 from dexdata.assets import schema
 from dexdata.objects.folders import MESH_FILE, POINTS_FILE, POSES_FILE, load_unit_mesh, read_status
 from dexdata.io import write_parquet
+from dexdata.objects.repair import mass_properties
 
 
 def split_of(object_id: str, test_fraction: float) -> str:
@@ -35,8 +36,6 @@ def build_index(
 
     Returns counts: objects, accepted items, rejects.
     """
-    from dexdata.objects.repair import mass_properties
-
     workdir = Path(workdir)
     items: list[dict[str, Any]] = []
     rejects: list[dict[str, Any]] = []

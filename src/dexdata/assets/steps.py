@@ -30,6 +30,9 @@ from dexdata.io import atomic_dir, write_json, write_parquet
 from dexdata.objects.folders import MESH_FILE, POINTS_FILE, POSES_FILE, load_convex_parts, load_unit_mesh, read_status  # noqa: F401 (re-exported)
 from dexdata.paths import STATUS_JSON
 from dexdata.seeding import derive_seed, make_rng
+from dexdata.assets.stable import candidate_poses, check_stable_poses, scale_candidates
+from dexdata.objects.repair import decimate_mesh, normalise_mesh, repair_mesh
+from dexdata.physics import SimParams, StableParams # dexdata.physics reads convex parts with this module
 
 def _upstream_rejected(status: dict[str, Any]) -> dict[str, Any] | None:
     if status["status"] == "ok":
@@ -45,7 +48,6 @@ def _finish(tmp: Path, step: str, status: dict[str, Any], t0: float) -> dict[str
 
 class Rejected(Exception):
     """Raised inside a step body: this step rejects the object (stage, reason)."""
-
     def __init__(self, stage: str, reason: str):
         super().__init__(f"{stage}: {reason}")
         self.stage, self.reason = stage, reason
@@ -83,8 +85,6 @@ def _export_obj(mesh: trimesh.Trimesh, path: Path) -> None:
 # -- prepare -----------------------------------------------------------------------------------
 def prepare_object(spec: ObjectSpec, repair_cfg: dict[str, Any], out_dir: str | Path) -> dict[str, Any]:
     """Load, repair and normalise one object into ``out_dir`` (``mesh.obj`` + ``prepare.json``)."""
-    from dexdata.objects.repair import decimate_mesh, normalise_mesh, repair_mesh
-
     t0 = time.perf_counter()
     with atomic_dir(out_dir) as tmp:
         status: dict[str, Any] = {"object_id": spec.object_id, "spec": spec.as_dict()}
@@ -166,7 +166,6 @@ def farthest_point_sample(points: np.ndarray, k: int, rng: np.random.Generator) 
 def sample_object_points(prepared_dir: str | Path, points_cfg: dict[str, Any], seed: int,
                          out_dir: str | Path) -> dict[str, Any]:
     """``points.npy``: (N, 6) float32 surface points and outward unit normals at unit radius."""
-
     def body(tmp: Path, upstream: dict[str, Any]) -> dict[str, Any]:
         mesh = load_unit_mesh(prepared_dir)
         n = int(points_cfg["num_points"])
@@ -189,9 +188,6 @@ def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m
                        out_dir: str | Path, backend: str = "sapien") -> dict[str, Any]:
     """Resting poses for every scale, each checked in physics (``stable_poses.parquet``; ``backend``:
     the physics backend's name, :func:`dexdata.physics.available_backends`)."""
-    from dexdata.assets.stable import candidate_poses, check_stable_poses, scale_candidates
-    from dexdata.physics import SimParams, StableParams  # dexdata.physics reads convex parts with this module
-
     def body(tmp: Path, upstream: dict[str, Any]) -> dict[str, Any]:
         object_id = upstream["object_id"]
         mesh = load_unit_mesh(prepared_dir)

@@ -52,6 +52,10 @@ from dexdata.errors import AssetError, DexdataError, HandDescriptionError
 from dexdata.hands.kinematics import HandKinematics
 from dexdata.hands.model import HandModel
 from dexdata.hands.registry import HandSpec
+from dexdata.grasp.schema import joint_names_of
+from dexdata.hands.build import load_model_dir, MODEL_JSON, reference_configuration
+from dexdata.hands.model import link_collision_mesh
+from dexdata.hands.registry import load_hand
 
 # default band of the near-side rule for bare tensors; grasp tables use the cloud's median point
 # spacing at the row's scale instead (see associate_grasps)
@@ -63,7 +67,6 @@ MIN_HEADING_M = 1e-6
 @dataclass(frozen=True)
 class HeadingPoints:
     """Where the palm centre and the two fingertips are on a hand, each in its own link's frame."""
-
     palm_link: str
     thumb_link: str
     middle_link: str
@@ -106,9 +109,6 @@ def heading_points(spec: HandSpec, model: HandModel) -> HeadingPoints:
 
     Raises HandDescriptionError naming the description file when a named link is missing.
     """
-    from dexdata.hands.build import reference_configuration
-    from dexdata.hands.model import link_collision_mesh
-
     _check_links(spec, model)
     kin = HandKinematics(model, dtype=torch.float64)
     index = {n: i for i, n in enumerate(kin.link_names)}
@@ -153,7 +153,6 @@ class HandHeading:
         model: the configured hand model.
         device: torch device of the FK.
     """
-
     def __init__(self, spec: HandSpec, model: HandModel, device: str | torch.device = "cpu"):
         self.spec = spec
         self.points = heading_points(spec, model)
@@ -178,8 +177,6 @@ class HandHeading:
     @classmethod
     def load(cls, hand_dir: str | Path, device: str | torch.device = "cpu") -> "HandHeading":
         """From a built hand asset folder ``assets/hands/<hand>`` (only its ``model`` step is read)."""
-        from dexdata.hands.build import MODEL_JSON, load_model_dir
-
         model_dir = Path(hand_dir) / "model"
         if not (model_dir / MODEL_JSON).is_file():
             raise AssetError(model_dir / MODEL_JSON, "debias", "hand model not found (build the hand assets first)")
@@ -189,8 +186,6 @@ class HandHeading:
     @classmethod
     def from_spec(cls, spec: HandSpec, device: str | torch.device = "cpu") -> "HandHeading":
         """From a registry entry (parses the description file)."""
-        from dexdata.hands.registry import load_hand
-
         return cls(spec, load_hand(spec), device)
 
     def keypoints_world(self, root_pos_world_m: torch.Tensor, root_rot_world: torch.Tensor,
@@ -298,8 +293,6 @@ def grasp_arrays(grasps: pa.Table, hand: HandHeading, where: str = "grasp table"
     widths agree). Raises DexdataError naming ``where``, the row and the column for a missing
     column, a row of another hand, a non-finite or malformed pose, or a zero quaternion.
     """
-    from dexdata.grasp.schema import joint_names_of
-
     missing = [c for c in POSE_COLUMNS if c not in grasps.schema.names]
     if missing:
         raise DexdataError(f"{where}: missing column(s) {missing} (needed: {list(POSE_COLUMNS)})")

@@ -37,6 +37,8 @@ from dexdata.debias.frequency import (
 )
 from dexdata.debias.objects import PointClouds, scene_rows
 from dexdata.errors import ConfigError, DexdataError
+from dexdata.io import write_json, write_parquet
+from dexdata.seeding import make_rng
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +57,6 @@ class DebiasParams:
         table top (z world) to count as reachable; 0 keeps every point.
     near_side_band_m: the associated-point tie band (None: the cloud's median point spacing).
     """
-
     point_smoothing: float = POINT_SMOOTHING
     object_smoothing: float = OBJECT_SMOOTHING
     min_proposals_per_object: int = MIN_PROPOSALS_PER_OBJECT
@@ -263,9 +264,6 @@ def run_debias(success_paths: Sequence[str | Path], object_dirs: Sequence[str | 
     ``scales``, ``scene``, ``poses_per_scale``). The generator is
     ``make_rng(seed, "debias", hand, round_index)``.
     """
-    from dexdata.io import write_json, write_parquet
-    from dexdata.seeding import make_rng
-
     params = DebiasParams.from_config(debias_cfg)
     hand = HandHeading.load(hand_dir)
     grasps = read_grasp_tables(success_paths)

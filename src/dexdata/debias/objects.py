@@ -16,6 +16,9 @@ import pyarrow.parquet as pq
 
 from dexdata.errors import AssetError, ConfigError, DexdataError
 from dexdata.objects.folders import POINTS_FILE, POSES_FILE
+from dexdata.debias import schema
+from dexdata.io import read_json
+from dexdata.paths import STATUS_JSON
 
 SCENE_KINDS = ("table", "free")
 
@@ -62,7 +65,6 @@ class PointClouds:
     Args:
         object_dirs: the ``assets/objects/<id>`` folders (any order; ids must be unique).
     """
-
     def __init__(self, object_dirs: Iterable[str | Path]):
         self.dirs = object_dirs_by_id(object_dirs)
         self._cache: dict[str, np.ndarray] = {}
@@ -108,8 +110,6 @@ def median_point_spacing(points: np.ndarray) -> float:
 
 
 def _status(step_dir: Path, name: str) -> dict:
-    from dexdata.io import read_json
-
     path = step_dir / name
     if not path.is_file():
         raise AssetError(path, "debias", "asset step status not found (run the asset stage first)")
@@ -125,8 +125,6 @@ def scene_rows(object_dirs: Sequence[str | Path], scales_m: Sequence[float], sce
     ``poses_per_scale`` stable poses in file order (most probable first) in table-top scenes, or
     one identity pose (``pose_id`` -1) in free space. Objects without any scene are left out.
     """
-    from dexdata.paths import STATUS_JSON
-
     if scene not in SCENE_KINDS:
         raise ConfigError(f"scene: expected one of {SCENE_KINDS}, got {scene!r}")
     if int(poses_per_scale) < 1:
@@ -160,6 +158,4 @@ def scene_rows(object_dirs: Sequence[str | Path], scales_m: Sequence[float], sce
 def scenes_table(object_dirs: Sequence[str | Path], scales_m: Sequence[float], scene: str,
                  poses_per_scale: int):
     """:func:`scene_rows` as a validated :data:`dexdata.debias.schema.SCENES` table."""
-    from dexdata.debias import schema
-
     return schema.to_table(scene_rows(object_dirs, scales_m, scene, poses_per_scale), schema.SCENES)

@@ -47,6 +47,19 @@ from dexdata.evaluate import schema as eval_schema
 from dexdata.grasp import schema as grasp_schema
 from dexdata.io import atomic_path, write_json, write_parquet
 from dexdata.seeding import derive_seed
+from dexdata.generate.postopt import post_optimise
+from dexdata.generate.stage import model_spec, sample_poses
+from dexdata.grasp.batch import append_grasp_row
+from dexdata.grasp.hand import HandGeometry, rot6d_to_matrix
+from dexdata.machine import describe
+from dexdata.metrics.evaluate import evaluate_grasps, METRIC_FIELDS, with_metrics
+from dexdata.model.cvae import DexSimple
+from dexdata.model.data import pose_set
+from dexdata.model.losses import LossWeights
+from dexdata.model.pose import PoseCodec
+from dexdata.model.train import Checkpoint, config_hash, save_checkpoint, train_dexsimple, TrainParams, write_curves
+from dexdata.objects.items import shard_items
+from dexdata.seed.stage import object_rows
 
 log = logging.getLogger(__name__)
 
@@ -64,7 +77,6 @@ class EvaluationError(DexdataError):
 @dataclass(frozen=True)
 class EvalParams:
     """The ``evaluate`` config block (without ``hands``, which the rule file reads)."""
-
     train_on: str = "kept"
     steps: int = 300
     samples_per_item: int = 64
@@ -99,7 +111,6 @@ def variant_weights(train_cfg: dict[str, Any], variant: str) -> dict[str, float]
     """The loss weights of a variant: ``generate.train.weights`` with the ablated term at 0."""
     from dataclasses import asdict
 
-    from dexdata.model.losses import LossWeights
 
     weights = {**asdict(LossWeights()), **dict(train_cfg.get("weights", {}))}
     if variant in ABLATIONS:
@@ -167,8 +178,6 @@ def read_training_grasps(seed_paths: Sequence[str | Path], hand_name: str, joint
 
 def held_out_items(test_dirs: list[Path], grasp_cfg: dict[str, Any]):
     """The test split's (object, scale, stable pose) items, as the seed stage builds its items."""
-    from dexdata.objects.items import shard_items
-
     return shard_items(test_dirs, list(grasp_cfg["scales"]), grasp_cfg["scene"], int(grasp_cfg["poses_per_scale"]))
 
 
@@ -187,9 +196,6 @@ def _conditions(items, n_per: int) -> pa.Table:
 def _grasp_table(hand, items, item_index: np.ndarray, res: dict[str, np.ndarray], mask: np.ndarray, scene: str,
                  variant: str, post_opt: bool, n_per: int) -> pa.Table:
     """The ``mask`` rows of a post_optimise result as a grasp table (+ variant, post_opt)."""
-    from dexdata.grasp.hand import rot6d_to_matrix
-    from dexdata.grasp.batch import append_grasp_row
-
     schema = grasp_schema.grasp_schema({hand.name: list(hand.joint_names)}, eval_schema.GRASP_EXTRA_FIELDS)
     cols: dict[str, list] = {f.name: [] for f in schema}
     idx = np.flatnonzero(mask)
@@ -213,18 +219,6 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
     ``workdir`` is the work folder the metrics read the hand model (``assets/hands/<hand>/model``)
     and the objects (relative paths) from. Returns the JSON summary (also written to ``out_summary``).
     """
-    from dexdata.generate.postopt import post_optimise
-    from dexdata.generate.stage import model_spec, sample_poses
-    from dexdata.grasp.hand import HandGeometry
-    from dexdata.seed.stage import object_rows
-    from dexdata.machine import describe
-    from dexdata.metrics.evaluate import evaluate_grasps, with_metrics
-    from dexdata.model.cvae import DexSimple
-    from dexdata.model.data import pose_set
-    from dexdata.model.pose import PoseCodec
-    from dexdata.model.train import (Checkpoint, TrainParams, config_hash, save_checkpoint, train_dexsimple,
-                                     write_curves)
-
     t_start = time.perf_counter()
     params = EvalParams.from_config(cfg.get("evaluate", {}))
     gen_cfg, grasp_cfg = cfg["generate"], cfg["grasp"]
@@ -339,7 +333,6 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
     if grasp_tables:
         write_parquet(out_grasps, pa.concat_tables(grasp_tables))
     else:
-        from dexdata.metrics.evaluate import METRIC_FIELDS
 
         empty = grasp_schema.grasp_schema({hand.name: list(hand.joint_names)},
                                           eval_schema.GRASP_EXTRA_FIELDS + METRIC_FIELDS).empty_table()

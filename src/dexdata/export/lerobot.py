@@ -33,6 +33,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from dexdata.errors import DexdataError, ReleaseError
+from dexdata import __version__
+from dexdata.io import atomic_dir
+from dexdata.release.verify import release_info, release_manifest, verify_release
 
 log = logging.getLogger(__name__)
 
@@ -154,7 +157,6 @@ class _Placer:
     would bring the current one to the size limit (as LeRobot's writers decide), a new chunk after
     ``chunks_size`` files. Sizes are estimates of the uncompressed bytes, so the choice is the same
     on every run."""
-
     def __init__(self, max_bytes: float, chunks_size: int):
         self.max_bytes, self.chunks_size = max_bytes, chunks_size
         self.chunk = self.file = 0
@@ -172,7 +174,6 @@ class _Placer:
 class _Files:
     """Parquet files ``root / template``: one open at a time; each ``write`` is one row group, or
     rows are regrouped into ``rows_per_group`` (snappy compression, like LeRobot's writers)."""
-
     def __init__(self, root: Path, template: str, schema: pa.Schema, dictionary: Sequence[str],
                  rows_per_group: int | None = None):
         self.root, self.template, self.schema, self.rows_per_group = root, template, schema, rows_per_group
@@ -228,8 +229,6 @@ def _release_hands(release: Path, tasks: Sequence[str]) -> dict[str, list[Path]]
 
 
 def _check_release(release: Path, verify: bool) -> tuple[dict[str, Any], dict[str, Any]]:
-    from dexdata.release.verify import release_info, release_manifest, verify_release
-
     if not release.is_dir():
         raise ReleaseError(f"{release}: no such release folder")
     info = release_info(release)
@@ -249,7 +248,6 @@ def _check_release(release: Path, verify: bool) -> tuple[dict[str, Any], dict[st
 def _layout(files: list[Path], hand: str) -> dict[str, Any]:
     """Frame names, frame rate and episode count of one hand's files; checks that every file has
     the columns, the hand's frame names (one width for the hand) and rows sorted by demo_id."""
-
     names: list[str] | None = None
     names_from: Path | None = None
     rates: set[float] = set()
@@ -542,9 +540,6 @@ def export_lerobot(release: str | Path, out: str | Path, hand: str | None = None
     Returns a summary: ``{"release", "out", "codebase_version", "datasets": {hand: {"path",
     "episodes", "frames", "tasks", "fps", ...}}, "skipped": [hands without demonstrations]}``.
     """
-    from dexdata import __version__
-    from dexdata.io import atomic_dir
-
     release, out = Path(release), Path(out)
     tasks = tuple(sorted(TASKS if tasks is None else set(tasks)))
     unknown = sorted(set(tasks) - set(TASKS))

@@ -20,14 +20,14 @@ from dexdata.grasp.hand import HandGeometry
 from dexdata.grasp.optimizer import AnnealingParams, optimise
 from dexdata.objects.items import Item, table_mesh
 from dexdata.seeding import derive_seed
+from dexdata.grasp.hand import rot6d_to_matrix
+from dexdata.kernels.contact import surface_contact
+from dexdata.kernels.meshes import MeshBank
 
 
 def nearest_contacts(hand: HandGeometry, energy: GraspEnergy, root_pos: torch.Tensor, rot6d: torch.Tensor,
                      q: torch.Tensor, num_contacts: int) -> torch.Tensor:
     """(B, n) the n contact candidates with the smallest distance to the object."""
-    from dexdata.grasp.hand import rot6d_to_matrix
-    from dexdata.kernels.contact import surface_contact
-
     with torch.no_grad():
         ids = torch.arange(hand.num_contacts, device=hand.device).expand(len(q), -1)
         link_pos, link_rot = hand.links(root_pos, rot6d_to_matrix(rot6d), q)
@@ -43,8 +43,6 @@ def post_optimise(hand: HandGeometry, items: list[Item], item_index: np.ndarray,
 
     ``cfg``: ``steps``, ``batch_size``, ``weights`` (E_post's; ``fc`` is forced to 0),
     ``annealing`` (AnnealingParams keys), ``num_contacts``, ``max_dist_m``."""
-    from dexdata.kernels.meshes import MeshBank
-
     anneal = AnnealingParams.from_config({**cfg.get("annealing", {}), "steps": int(cfg["steps"])})
     weights = EnergyWeights.from_config({**cfg.get("weights", {}), "fc": 0.0})
     n_contacts = int(cfg.get("num_contacts", 4))

@@ -32,6 +32,22 @@ from dexdata.grasp.energy import TERMS
 from dexdata.grasp.hand import HandGeometry
 from dexdata.io import atomic_path, write_json, write_parquet
 from dexdata.seeding import derive_seed, make_rng
+from dexdata.debias.associate import associate_grasps, HandHeading, point_indices_by_object
+from dexdata.debias.conditions import conditions_from_counts, DebiasParams
+from dexdata.debias.frequency import point_counts_table
+from dexdata.debias.objects import PointClouds, scene_rows
+from dexdata.debias.report import write_debias_report
+from dexdata.generate.postopt import post_optimise
+from dexdata.grasp.batch import append_grasp_row, within_limits
+from dexdata.grasp.hand import rot6d_to_matrix
+from dexdata.hands import build
+from dexdata.hands.kinematics import HandKinematics
+from dexdata.metrics.entropy import entropy_summary
+from dexdata.model.cvae import Conditions, DexSimple, ModelSpec
+from dexdata.model.data import load_points_obj, pose_set, posed_points
+from dexdata.model.pose import PoseCodec
+from dexdata.model.train import config_hash, load_checkpoint, save_checkpoint, save_untrained, train_dexsimple, TrainParams, write_curves
+from dexdata.objects.items import shard_items
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +59,6 @@ GRASP_COLUMNS = [f.name for f in grasp_schema.GRASP_FIELDS]
 class HandJoints:
     """What the table-building steps need of a hand: its name, actuated joints and their limits
     (from the model step alone: no spheres, pair pruning or kernels, unlike HandGeometry)."""
-
     name: str
     joint_names: list[str]
     lower: np.ndarray
@@ -51,9 +66,6 @@ class HandJoints:
 
     @staticmethod
     def load(hand_dir: str | Path) -> "HandJoints":
-        from dexdata.hands import build
-        from dexdata.hands.kinematics import HandKinematics
-
         spec, model, _ = build.load_model_dir(Path(hand_dir) / "model")
         kin = HandKinematics(model, dtype=torch.float64)
         lo, hi = kin.joint_limits()
@@ -116,8 +128,6 @@ def _frame_layout(trajectory_tables: list[pa.Table], hand: str) -> tuple[list[st
 
 
 def _associated(hand_dir: Path, grasps: pa.Table, object_dirs: Sequence[str | Path], where: str) -> list[int]:
-    from dexdata.debias.associate import HandHeading, associate_grasps
-
     if not grasps.num_rows:
         return []
     assoc = associate_grasps(grasps, list(object_dirs), HandHeading.load(hand_dir), where=where)
@@ -164,8 +174,6 @@ def seed_dataset(hand_dir: str | Path, seed_paths: Sequence[str | Path], traj_pa
 # -- training ------------------------------------------------------------------------------------
 def model_spec(hand: HandGeometry, model_cfg: dict[str, Any], num_points: int):
     """The network's shape from the ``generate.model`` block and the clouds' size (objects.point_cloud)."""
-    from dexdata.model.cvae import ModelSpec
-
     cfg = dict(model_cfg)
     return ModelSpec(pose_dim=9 + hand.num_dof, num_frames=1,
                      pointnet_layers=tuple(cfg.get("pointnet_layers", (3, 64, 128, 1024, 256))),
@@ -182,15 +190,9 @@ def train_round(hand_dir: str | Path, dataset_path: str | Path, object_dirs: Seq
     An empty dataset (no success to learn from) writes an *untrained* checkpoint (no weights,
     ``trained: false``) with a warning: the round then proposes nothing for this hand and its
     dataset stays as it was, while the other hands' rounds go on."""
-    from dexdata.model.cvae import DexSimple
-    from dexdata.model.data import pose_set
-    from dexdata.model.pose import PoseCodec
-    from dexdata.model.train import TrainParams, config_hash, save_checkpoint, train_dexsimple, write_curves
-
     hand = HandGeometry.load(hand_dir, device)
     table = _read(dataset_path, "round dataset")
     if not table.num_rows:
-        from dexdata.model.train import save_untrained
 
         log.warning("%s round %d: %s is empty, no success to train DexSimple on: this hand proposes nothing "
                     "this round", hand.name, round_index, dataset_path)
@@ -232,9 +234,6 @@ def sample_poses(ckpt, hand: HandGeometry, conditions: pa.Table, object_dirs: di
                  generator: torch.Generator, batch_size: int = 4096) -> dict[str, np.ndarray]:
     """Decode one pose per condition row; world-frame root pose (position, rot6d), joints clipped
     to the limits."""
-    from dexdata.model.cvae import Conditions
-    from dexdata.model.data import load_points_obj, posed_points
-
     rows = conditions.to_pylist()
     if not rows:
         return {"root_pos": np.zeros((0, 3)), "root_rot6d": np.zeros((0, 6)), "q": np.zeros((0, hand.num_dof))}
@@ -274,16 +273,6 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, dataset_path: st
     """Proposals of round r for one hand: debiased conditions, DexSimple samples, E_post refinement,
     the energy thresholds ``gen_cfg['keep']``; written as a grasp table (+ ``point_index``,
     ``proposal_id``, and the sampled pose's energies before refinement)."""
-    from dexdata.debias.associate import point_indices_by_object
-    from dexdata.debias.conditions import DebiasParams, conditions_from_counts
-    from dexdata.debias.frequency import point_counts_table
-    from dexdata.debias.objects import PointClouds, scene_rows
-    from dexdata.generate.postopt import post_optimise
-    from dexdata.grasp.hand import rot6d_to_matrix
-    from dexdata.grasp.batch import within_limits, append_grasp_row
-    from dexdata.objects.items import shard_items
-    from dexdata.model.train import load_checkpoint
-
     hand_dir = Path(hand_dir)
     hand = HandGeometry.load(hand_dir, device)
     dataset = _read(dataset_path, "round dataset")
@@ -432,9 +421,6 @@ def summarise_rounds(hand_dirs: Sequence[str | Path], dataset_paths: Sequence[st
     the dataset's joint entropy (10,000 bins, which saturates at log(size) on small sets, and 100
     bins); the debias report (joint histograms round 0 vs last, coverage,
     entropy per round) per hand under ``report_dir/<hand>/``."""
-    from dexdata.debias.report import write_debias_report
-    from dexdata.metrics.entropy import entropy_summary
-
     hands = {Path(h).name: Path(h) for h in hand_dirs}
     stats = {}
     for p in round_summaries:

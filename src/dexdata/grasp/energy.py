@@ -21,6 +21,11 @@ from dataclasses import dataclass, fields
 import torch
 
 from dexdata.grasp.hand import HandGeometry, rot6d_to_matrix
+from dexdata.grasp.tws import task_wrench_energy
+from dexdata.kernels.contact import surface_contact
+from dexdata.kernels.joint_limits import joint_limit_violation
+from dexdata.kernels.penetration import sphere_penetration
+from dexdata.kernels.self_penetration import self_penetration
 
 TERMS = ("e_fc", "e_dis", "e_sdf", "e_self", "e_joint")
 
@@ -69,7 +74,6 @@ class GraspEnergy:
             joint axis): the term ``e_tws`` then replaces ``e_fc`` (weighted by ``weights.fc``),
             as in the paper's E_arti.
     """
-
     def __init__(self, hand: HandGeometry, bank, object_index: torch.Tensor, scene_indices: torch.Tensor,
                  object_origin_world: torch.Tensor, weights: EnergyWeights = EnergyWeights(),
                  max_dist_m: float = 1.0, task_wrenches: tuple[torch.Tensor, float] | None = None):
@@ -85,11 +89,6 @@ class GraspEnergy:
     def terms(self, root_pos_world: torch.Tensor, root_rot6d: torch.Tensor, q: torch.Tensor,
               contact_ids: torch.Tensor) -> dict[str, torch.Tensor]:
         """Each term (B,) and the weighted total ``energy`` (B,), differentiable in the pose."""
-        from dexdata.kernels.contact import surface_contact
-        from dexdata.kernels.joint_limits import joint_limit_violation
-        from dexdata.kernels.penetration import sphere_penetration
-        from dexdata.kernels.self_penetration import self_penetration
-
         rot = rot6d_to_matrix(root_rot6d)
         link_pos, link_rot = self.hand.links(root_pos_world, rot, q)
         centers = self.hand.spheres_world(link_pos, link_rot)
@@ -98,7 +97,6 @@ class GraspEnergy:
         if self.task_wrenches is None:
             task = {"e_fc": force_closure(points - self.object_origin_world[:, None], normals.detach())}
         else:
-            from dexdata.grasp.tws import task_wrench_energy
 
             targets, scale = self.task_wrenches
             # the object frame here is the world frame shifted to the reference point (no rotation)

@@ -21,6 +21,8 @@ from dexdata.hands import build
 from dexdata.hands.kinematics import HandKinematics
 from dexdata.hands.registry import HandSpec
 from dexdata.kernels.self_penetration import SpherePairGroups, group_pairs
+from dexdata.kernels.self_penetration import nonadjacent_sphere_pairs
+from dexdata.kernels.transform import sphere_centers, SphereLayout
 
 
 def rot6d_to_matrix(rot6d: torch.Tensor) -> torch.Tensor:
@@ -105,7 +107,6 @@ def _drop_never_close(pairs: np.ndarray, kin: HandKinematics, sphere_link: np.nd
 @dataclass
 class HandGeometry:
     """Tensors of one hand on one device (see the module docstring)."""
-
     name: str
     spec: HandSpec
     kin: HandKinematics
@@ -131,8 +132,6 @@ class HandGeometry:
     sphere_layout: object | None = None
 
     def __post_init__(self):
-        from dexdata.kernels.transform import SphereLayout
-
         link_np = self.sphere_link.cpu().numpy()
         if self.sphere_layout is None and (len(link_np) < 2 or (np.diff(link_np) >= 0).all()):
             self.sphere_layout = SphereLayout(link_np, self.sphere_center_link.cpu().numpy(),
@@ -176,8 +175,6 @@ class HandGeometry:
     @staticmethod
     def from_parts(parts: dict, device: str | torch.device = "cpu") -> "HandGeometry":
         """From :meth:`read_parts`' dictionary, on ``device``."""
-        from dexdata.kernels.self_penetration import nonadjacent_sphere_pairs
-
         spec, model, spheres, contacts = parts["spec"], parts["model"], parts["spheres"], parts["contacts"]
         device = torch.device(device)
         kin = HandKinematics(model, device=device, dtype=torch.float32)
@@ -224,7 +221,6 @@ class HandGeometry:
     def spheres_world(self, link_pos: torch.Tensor, link_rot: torch.Tensor) -> torch.Tensor:
         """(B, S, 3) sphere centres in the world frame."""
         if self.sphere_layout is not None and link_pos.dtype == torch.float32:
-            from dexdata.kernels.transform import sphere_centers
 
             return sphere_centers(link_pos, link_rot, self.sphere_layout)
         r = link_rot[:, self.sphere_link]  # (B, S, 3, 3): spheres not sorted by link, or float64

@@ -28,6 +28,12 @@ from dexdata.hands.model import HandModel, joint_by_name, link_collision_mesh, l
 from dexdata.hands.registry import HandSpec, load_hand
 from dexdata.io import atomic_dir, read_json, write_json, write_parquet
 from dexdata.seeding import make_rng
+from dexdata.hands.contacts import contact_candidates
+from dexdata.hands.kinematics import HandKinematics
+from dexdata.hands.model import movable_joints, resolve_mimic
+from dexdata.hands.report import plot_hand_spheres, write_fit_report_md
+from dexdata.hands.sim_urdf import write_sim_urdf
+from dexdata.hands.spheres import fit_hand_spheres
 
 MODEL_JSON = "model.json"
 SIM_URDF = "sim.urdf"
@@ -68,8 +74,6 @@ def closing_direction(kin) -> torch.Tensor:
 def link_motion_screws(model: HandModel, eps: float = 1e-4) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
     """Per link: (unit rotation axis, point on the axis, angular speed) of the closing motion,
     all in the link's own frame at the reference configuration."""
-    from dexdata.hands.kinematics import HandKinematics
-
     kin = HandKinematics(model, dtype=torch.float64)
     q0 = reference_configuration(kin)
     q1 = q0 + eps * closing_direction(kin)[None]
@@ -94,8 +98,6 @@ def link_motion_screws(model: HandModel, eps: float = 1e-4) -> dict[str, tuple[n
 
 def palm_direction(model: HandModel, spec: HandSpec) -> np.ndarray:
     """Unit palmar direction in the palm frame: mean closing velocity of the non-thumb tips."""
-    from dexdata.hands.kinematics import HandKinematics
-
     kin = HandKinematics(model, dtype=torch.float64)
     q0 = reference_configuration(kin)
     q1 = q0 + 1e-4 * closing_direction(kin)[None]
@@ -126,9 +128,6 @@ def finger_links(model: HandModel, spec: HandSpec) -> list[str]:
 # -- model --------------------------------------------------------------------------------------
 def build_hand_model(name: str, entry: dict[str, Any], base_dir: str | Path, out_dir: str | Path) -> dict[str, Any]:
     """Parse and check the hand; write ``sim.urdf``, ``sim_floating.urdf`` and ``model.json``."""
-    from dexdata.hands.model import movable_joints, resolve_mimic
-    from dexdata.hands.sim_urdf import write_sim_urdf
-
     t0 = time.perf_counter()
     spec = spec_from_entry(name, entry, base_dir)
     model = load_hand(spec)
@@ -160,10 +159,6 @@ def build_hand_model(name: str, entry: dict[str, Any], base_dir: str | Path, out
 def build_hand_spheres(model_dir: str | Path, spheres_cfg: dict[str, Any], seed: int,
                        out_dir: str | Path) -> dict[str, Any]:
     """Fit spheres to every link with geometry; write the tables, a Markdown report and a PNG."""
-    from dexdata.hands.kinematics import HandKinematics
-    from dexdata.hands.report import plot_hand_spheres, write_fit_report_md
-    from dexdata.hands.spheres import fit_hand_spheres
-
     spec, model, info = load_model_dir(model_dir)
     meshes = {n: link_collision_mesh(model, n) for n in link_names(model)}
     meshes = {n: m for n, m in meshes.items() if len(m.faces)}
@@ -215,8 +210,6 @@ def build_hand_spheres(model_dir: str | Path, spheres_cfg: dict[str, Any], seed:
 def build_hand_contacts(model_dir: str | Path, contacts_cfg: dict[str, Any], seed: int,
                         out_dir: str | Path) -> dict[str, Any]:
     """Contact candidates on the palmar surfaces of the finger links and the palm."""
-    from dexdata.hands.contacts import contact_candidates
-
     spec, model, _ = load_model_dir(model_dir)
     screws = link_motion_screws(model)
     rng = make_rng(seed, "contacts", spec.name)

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from dexdata.hands.model import HandModel, link_names, movable_joints, resolve_mimic
+from dexdata.kernels.forward_kinematics import forward_kinematics, TreeConstants
 
 
 def _skew(axis: torch.Tensor) -> torch.Tensor:
@@ -77,7 +78,6 @@ def floating_root_pose(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor
 class _Permute(torch.autograd.Function):
     """``x[:, perm]`` for a permutation, with the inverse permutation as its backward (a plain
     gather instead of the scatter-add that indexing's backward needs)."""
-
     @staticmethod
     def forward(ctx, x, perm, inverse):
         ctx.save_for_backward(inverse)
@@ -97,7 +97,6 @@ class HandKinematics:
         device: torch device for every tensor this object makes.
         dtype: torch.float32 or torch.float64.
     """
-
     # float32 FK runs as one warp kernel per pose (dexdata.kernels.forward_kinematics); False: torch
     use_kernel: bool = True
 
@@ -159,7 +158,6 @@ class HandKinematics:
         # the same constants in description order for the one-kernel path (float32, warp)
         self._tree = None
         if dtype == torch.float32 and len(parent_link):
-            from dexdata.kernels.forward_kinematics import TreeConstants
 
             self._tree = TreeConstants(self._r0, self._k, self._kk, self._p0, self._r0_axis, self._col, self._moving,
                                        parent_link, self.device)
@@ -240,7 +238,6 @@ class HandKinematics:
         if not self._levels:
             return root_pos_world[:, None], root_rot_world[:, None]
         if self.use_kernel and self._tree is not None and q_full.dtype == torch.float32:
-            from dexdata.kernels.forward_kinematics import forward_kinematics
 
             return forward_kinematics(q_full, root_pos_world, root_rot_world, self._tree)
         # every joint's motion at once: R = R0 (I + sin q K + (1 - cos q) K^2), p = p0 + q R0 axis

@@ -29,6 +29,8 @@ from typing import Any, Mapping
 
 from dexdata.errors import ConfigError, HandDescriptionError
 from dexdata.hands.model import HandModel, Mimic, configure, subtree
+from dexdata.hands.mjcf import parse_mjcf
+from dexdata.hands.urdf import parse_urdf
 
 _KEYS_REQUIRED = ("description", "format", "root_link", "actuated", "fingertips", "palm_link", "thumb_tip", "middle_tip")
 _KEYS_OPTIONAL = ("mimic", "locked", "spheres_per_link", "license")
@@ -37,7 +39,6 @@ _KEYS_OPTIONAL = ("mimic", "locked", "spheres_per_link", "license")
 @dataclass(frozen=True)
 class HandSpec:
     """One ``hands.<name>`` config entry, validated for types (not yet against the file)."""
-
     name: str
     description: str
     format: str
@@ -164,9 +165,6 @@ def load_hand(spec: HandSpec) -> HandModel:
     Also checks that every link the spec names (fingertips, palm, thumb, middle) exists. Raises
     HandDescriptionError naming the file and the reason.
     """
-    from dexdata.hands.mjcf import parse_mjcf
-    from dexdata.hands.urdf import parse_urdf
-
     path = resolve_description(spec.description, spec.base_dir)
     if spec.format == "urdf":
         full = parse_urdf(path, name=spec.name)

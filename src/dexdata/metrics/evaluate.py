@@ -38,6 +38,11 @@ import pyarrow as pa
 from dexdata.tables import column as field_
 from dexdata.metrics import entropy, penetration, q1 as q1m
 from dexdata.physics import DEFAULT_BACKEND, GraspTestItem, SimParams, SimTestParams, get_backend
+from dexdata import paths
+from dexdata.grasp.schema import joint_names_of
+from dexdata.hands.build import load_model_dir
+from dexdata.hands.model import quat_wxyz_to_matrix
+from dexdata.objects.folders import load_convex_parts
 
 PENETRATION_LIMIT_M = 0.005
 
@@ -59,8 +64,6 @@ REQUIRED_COLUMNS = ("object_id", "scale_m", "hand", "object_pos_world_m", "objec
 
 
 def _transform(pos, quat_wxyz) -> np.ndarray:
-    from dexdata.hands.model import quat_wxyz_to_matrix
-
     t = np.eye(4)
     t[:3, :3] = quat_wxyz_to_matrix(np.asarray(quat_wxyz, np.float64))
     t[:3, 3] = np.asarray(pos, np.float64)
@@ -69,7 +72,6 @@ def _transform(pos, quat_wxyz) -> np.ndarray:
 
 def _as_frame(grasps) -> tuple[pd.DataFrame, dict[str, list[str]] | None]:
     if isinstance(grasps, pa.Table):
-        from dexdata.grasp.schema import joint_names_of
 
         try:
             names = joint_names_of(grasps.schema)
@@ -98,11 +100,9 @@ def check_grasps(df: pd.DataFrame) -> None:
 
 class _Objects:
     """The objects index, and the per-(object, scale) arrays the metrics need, loaded on demand."""
-
     def __init__(self, workdir: Path, rows: list[dict[str, Any]] | None = None):
         import pyarrow.parquet as pq
 
-        from dexdata import paths
 
         self.workdir = workdir
         self.path = paths.work_path(workdir, paths.OBJECTS_INDEX)
@@ -131,7 +131,6 @@ class _Objects:
         r = self.row(object_id, scale_m, where)
         key = (object_id, round(float(scale_m), 9))
         if key not in self._cache:
-            from dexdata.objects.folders import load_convex_parts
 
             s = float(r["scale_m"])
             cloud = np.load(self.workdir / r["points_path"]).astype(np.float64)
@@ -161,9 +160,6 @@ def evaluate_grasps(grasps: pa.Table | pd.DataFrame, workdir: str | Path, cfg: d
     added, and the summary: ``{"num_grasps", "simulated", "hands": {hand: {...}}}`` (see the
     module docstring for the per-hand keys; SR keys are None when not simulated).
     """
-    from dexdata import paths
-    from dexdata.hands.build import load_model_dir
-
     workdir = Path(workdir)
     df, joint_names = _as_frame(grasps)
     if limit is not None:

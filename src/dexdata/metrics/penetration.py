@@ -27,11 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from dexdata.hands.kinematics import HandKinematics
+from dexdata.hands.model import geom_mesh
+
 
 @dataclass(frozen=True)
 class GeomShape:
     """One collision geom in its link frame."""
-
     link_index: int
     kind: str  # box | sphere | capsule | cylinder | mesh
     origin_link: np.ndarray  # (4, 4) geom frame in the link frame
@@ -49,11 +51,7 @@ class HandGeometry:
     Args:
         model: the hand model; device: torch device for the FK.
     """
-
     def __init__(self, model, device: str | torch.device = "cpu"):
-        from dexdata.hands.kinematics import HandKinematics
-        from dexdata.hands.model import geom_mesh
-
         self.model = model
         self.kin = HandKinematics(model, device=device, dtype=torch.float64)
         self.link_names = self.kin.link_names

@@ -26,6 +26,7 @@ from dexdata.model.cvae import Conditions, DexSimple, ModelSpec
 from dexdata.model.data import PoseSet
 from dexdata.model.losses import TERMS, LossWeights, contact_mask, dexsimple_losses
 from dexdata.model.pose import PoseCodec
+from dexdata import __version__
 
 log = logging.getLogger(__name__)
 
@@ -108,8 +109,6 @@ def train_dexsimple(model: DexSimple, hand: HandGeometry, codec: PoseCodec, data
 def save_checkpoint(path: str | Path, model: DexSimple, hand: HandGeometry, codec: PoseCodec, params: TrainParams,
                     history: list[dict[str, float]], provenance: dict[str, Any]) -> None:
     """Atomically write the checkpoint (see the module docstring)."""
-    from dexdata import __version__
-
     state = {
         "format": CHECKPOINT_FORMAT, "trained": True, "spec": model.spec.to_dict(),
         "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
@@ -123,8 +122,6 @@ def save_checkpoint(path: str | Path, model: DexSimple, hand: HandGeometry, code
 
 def save_untrained(path: str | Path, hand: HandGeometry, provenance: dict[str, Any]) -> None:
     """A checkpoint that says there was nothing to train on (``trained: false``, no weights)."""
-    from dexdata import __version__
-
     state = {"format": CHECKPOINT_FORMAT, "trained": False, "hand": hand.name, "joint_names": list(hand.joint_names),
              "dexdata_version": __version__, "provenance": provenance, "history": []}
     with atomic_path(path) as tmp:

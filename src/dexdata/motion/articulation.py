@@ -32,6 +32,7 @@ from dexdata.motion.lift import (
     smoothstep,
 )
 from dexdata.params import from_config
+from dexdata.objects.items import table_mesh
 
 
 @dataclass(frozen=True)
@@ -62,8 +63,6 @@ def plan_articulation(hand: HandGeometry, keys: KeyPoses, scene, rng: np.random.
                       opening: OpeningParams = OpeningParams()) -> dict[str, np.ndarray]:
     """Trajectories of N key poses on one articulated object (``scene``:
     :class:`dexdata.grasp.articulation.ArticulatedScene`). Returns as :func:`plan_lift`."""
-    from dexdata.objects.items import table_mesh
-
     if len(keys.q) == 0:
         return empty_plan(hand, params)
     inter = scene.interactable

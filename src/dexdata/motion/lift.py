@@ -43,6 +43,9 @@ from scipy.spatial.transform import Rotation, Slerp
 from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz, matrix_to_rot6d, rot6d_to_matrix
 from dexdata.motion.euler import continuous_euler_xyz
 from dexdata.params import from_config
+from dexdata.kernels.meshes import MeshBank
+from dexdata.kernels.penetration import sphere_penetration
+from dexdata.motion.euler import euler_xyz_matrix
 
 ROOT_NAMES = ("root_x_m", "root_y_m", "root_z_m", "root_rx_rad", "root_ry_rad", "root_rz_rad")
 
@@ -91,7 +94,6 @@ class LiftTrajectoryParams:
 @dataclass
 class KeyPoses:
     """N key poses of one hand: root position (N, 3) m, rotation (N, 3, 3), joints (N, A)."""
-
     root_pos_world: np.ndarray
     root_rot_world: np.ndarray
     q: np.ndarray
@@ -111,8 +113,6 @@ def _clip(hand: HandGeometry, q: np.ndarray) -> np.ndarray:
 def _penetration(hand: HandGeometry, bank, object_index: np.ndarray, pos: torch.Tensor, rot: torch.Tensor,
                  q: torch.Tensor, scene: torch.Tensor) -> torch.Tensor:
     """(M,) E_sdf of M hand poses (differentiable in the pose)."""
-    from dexdata.kernels.penetration import sphere_penetration
-
     link_pos, link_rot = hand.links(pos, rot, q)
     centers = hand.spheres_world(link_pos, link_rot)
     obj = torch.as_tensor(object_index, device=hand.device, dtype=torch.int32)
@@ -140,8 +140,6 @@ def plan_approach(hand: HandGeometry, keys: KeyPoses, meshes_world: list[trimesh
     ``pregrasp_clear`` (N,) bool (the pre-grasp touches nothing) and ``max_reach_penetration_m``
     (N,) worst E_sdf over the reach frames after the optimisation.
     """
-    from dexdata.kernels.meshes import MeshBank
-
     p = params
     n = len(keys.q)
     if n == 0:
@@ -261,8 +259,6 @@ def assemble(approach: dict[str, np.ndarray], post_pos: np.ndarray, post_rot: np
 def world_root_poses(frames: np.ndarray, base_quat_wxyz_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Root positions (N, T, 3) and rotations (N, T, 3, 3) in the world frame from ``frames``
     (N, T, 6 + A) expressed in the trajectories' base frames (N, 4)."""
-    from dexdata.motion.euler import euler_xyz_matrix
-
     f = np.asarray(frames, np.float64)
     q = np.asarray(base_quat_wxyz_world, np.float64)
     base = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()

@@ -24,6 +24,7 @@ from scipy.spatial import ConvexHull  # noqa: E402
 
 from dexdata.grasp.hand import HandGeometry  # noqa: E402
 from dexdata.motion.euler import euler_xyz_matrix  # noqa: E402
+from dexdata.io import atomic_path
 
 
 def sphere_centres(hand: HandGeometry, frame: np.ndarray, base_rot_world: np.ndarray | None = None) -> np.ndarray:
@@ -48,8 +49,6 @@ def write_preview(hand: HandGeometry, frames: np.ndarray, key_frame: np.ndarray,
     ``end_motion``: per trajectory a (4, 4) world transform taking the object from its start to
     where the simulation left it; the last column then shows it there.
     """
-    from dexdata.io import atomic_path
-
     n = len(frames)
     if n == 0:  # an empty shard set still gets its (honest) preview file
         fig, ax = plt.subplots(figsize=(4, 1.5))

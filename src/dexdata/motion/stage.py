@@ -18,6 +18,8 @@ from dexdata.io import write_json, write_parquet
 from dexdata.motion import schema as traj_schema
 from dexdata.motion.lift import ROOT_NAMES, KeyPoses, LiftTrajectoryParams, empty_plan, plan_lift
 from dexdata.seeding import make_rng
+from dexdata.grasp.articulation import load_articulated_scene
+from dexdata.motion.articulation import OpeningParams, plan_articulation
 
 log = logging.getLogger(__name__)
 
@@ -107,9 +109,6 @@ def run_articulation_trajectories(hand_dir: str | Path, seed_path: str | Path, o
                                   traj_cfg: dict[str, Any], arti_cfg: dict[str, Any], seed: int, device: str,
                                   out_path: str | Path, summary_path: str | Path | None = None) -> dict[str, Any]:
     """An opening trajectory for every articulation key pose of one hand (one table)."""
-    from dexdata.grasp.articulation import load_articulated_scene
-    from dexdata.motion.articulation import OpeningParams, plan_articulation
-
     params = LiftTrajectoryParams.from_config(traj_cfg.get("lift", {}))
     opening = OpeningParams.from_config(arti_cfg.get("opening", {}))
     hand = HandGeometry.load(hand_dir, device)

@@ -22,6 +22,8 @@ import trimesh
 from dexdata.params import resolve_path
 from dexdata.errors import AssetError
 from dexdata.seeding import derive_seed
+from dexdata.objects.procedural import FAMILIES, make_object
+from dexdata.objects.repair import load_mesh
 
 MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
@@ -30,7 +32,6 @@ _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 @dataclass(frozen=True)
 class ObjectSpec:
     """One object as a config describes it (before anything is loaded)."""
-
     object_id: str
     source_type: str  # procedural | mesh_dir | dexgraspnet
     source: str  # file or folder path, or procedural:<family>:<seed>
@@ -62,8 +63,6 @@ def _mesh_files(folder: Path) -> list[Path]:
 
 
 def _procedural(src: dict[str, Any], seed: int) -> list[ObjectSpec]:
-    from dexdata.objects.procedural import FAMILIES
-
     families = list(FAMILIES) if src.get("families", "all") == "all" else list(src["families"])
     specs = []
     for index in range(int(src["count"])):
@@ -151,10 +150,8 @@ def load_source_mesh(spec: ObjectSpec) -> trimesh.Trimesh:
         AssetError: stage ``load``, naming the file and the reason.
     """
     if spec.source_type == "procedural":
-        from dexdata.objects.procedural import make_object
 
         return make_object({"object_id": spec.object_id, "family": spec.family, "seed": spec.seed})
-    from dexdata.objects.repair import load_mesh
 
     if not spec.files:
         raise AssetError(spec.source, "load", "no mesh files")

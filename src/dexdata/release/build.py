@@ -30,6 +30,10 @@ from dexdata.io import write_json
 from dexdata.release import schema as rel_schema
 from dexdata.release.croissant import croissant_metadata
 from dexdata.release.report import previous_release, write_report
+from dexdata.assets.index import split_of
+from dexdata.config import REPO_ROOT
+from dexdata.io import atomic_path
+from dexdata.motion.schema import frame_names_of
 
 log = logging.getLogger(__name__)
 
@@ -126,9 +130,6 @@ def lift_rows(dataset_path: str | Path, splits: dict[str, str]) -> tuple[pa.Tabl
 def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: str | Path,
                       test_fraction: float) -> tuple[pa.Table, dict]:
     """The successful articulation demonstrations of one hand (key poses, trajectories, labels)."""
-    from dexdata.assets.index import split_of
-    from dexdata.motion.schema import frame_names_of
-
     seed, traj, sim = _read(seed_path, "articulation key poses"), _read(traj_path, "articulation trajectories"), \
         _read(sim_path, "articulation labels")
     keys = {(r["object_id"], r["hand"], r["grasp_id"]): r for r in seed.to_pylist()}
@@ -316,7 +317,6 @@ def dataset_card(name: str, version: str, info: dict[str, Any], licences: dict[s
 def _copy_report(release: Path, out: str | Path | None) -> None:
     if out is None:
         return
-    from dexdata.io import atomic_path
 
     with atomic_path(out) as tmp:
         shutil.copyfile(release / "report.html", tmp)
@@ -357,8 +357,6 @@ def build_release(name: str, version: str, root: str | Path, lift_datasets: Sequ
                   url: str | None = None, out_report: str | Path | None = None) -> dict[str, Any]:
     """Gather every accepted demonstration and publish ``<root>/<name>/<version>/`` (module doc).
     ``out_report``: where to copy the published ``report.html`` (the rule's tagged output)."""
-    from dexdata.config import REPO_ROOT
-
     target = Path(root) / name / version
     splits = _split_map(objects_index)
     tables: dict[tuple[str, str], pa.Table] = {}

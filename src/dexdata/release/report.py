@@ -30,6 +30,7 @@ import pyarrow.parquet as pq
 
 from dexdata.errors import ReleaseError
 from dexdata.metrics.entropy import COARSE_BINS, joint_entropy
+from dexdata.io import atomic_path
 
 READ_COLUMNS = ("demo_id", "object_id", "split", "round", "key_joint_pos_rad")
 ROUND_COLUMNS = ("hand", "round", "size", "new", "proposals", "proposals_kept", "rollouts", "success_rate",
@@ -518,8 +519,6 @@ def write_report(release_dir: Path, out_html: Path, info: dict, rounds: list[dic
     previous published version ``previous_dir`` (or None). Returns a summary for the manifest:
     ``figures``, ``total``, ``by_task_hand``, ``previous_version`` and ``diversity`` (per
     task/hand, :func:`diversity`'s dict; None without a previous release)."""
-    from dexdata.io import atomic_path
-
     groups = read_key_poses(Path(release_dir))
     name, version = str(info.get("name", "")), str(info.get("version", ""))
     previous_version = None

@@ -9,6 +9,8 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from dexdata.errors import ReleaseError
+from dexdata.release.build import content_digest, DERIVED, sha256_file
+from dexdata.release.schema import BASE_FIELDS
 
 
 def release_manifest(path: str | Path) -> dict[str, Any]:
@@ -27,9 +29,6 @@ def verify_release(path: str | Path) -> list[str]:
     """Every problem of a release (empty list: it verifies): a file listed in the manifest that is
     missing or whose sha256 differs, a data file not listed, the content digest, and each data
     file's columns against ``meta/info.json``'s features."""
-    from dexdata.release.build import DERIVED, content_digest, sha256_file
-    from dexdata.release.schema import BASE_FIELDS
-
     path = Path(path)
     manifest = release_manifest(path)
     problems = []

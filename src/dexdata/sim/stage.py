@@ -39,6 +39,9 @@ from dexdata.sim.schema import (
     lift_results_schema,
     results_table,
 )
+from dexdata.grasp.hand import HandGeometry
+from dexdata.motion.preview import write_preview
+from dexdata.objects.items import shard_items
 
 log = logging.getLogger(__name__)
 
@@ -98,7 +101,6 @@ def simulate_shard(hand_dir: str | Path, trajectories_path: str | Path, object_d
                    sim_cfg: dict[str, Any] | None = None, backend: str = DEFAULT_BACKEND) -> dict[str, Any]:
     """Label the lift trajectories of one shard; write the result table (and a summary JSON).
     ``backend``: the physics backend's name (:func:`dexdata.physics.available_backends`)."""
-
     hand_dir = Path(hand_dir)
     hand = hand_dir.name
     table, rows, dirs, rollout = _task_rows(trajectories_path, hand, object_dirs, "lift", cfg)
@@ -138,7 +140,6 @@ def simulate_articulation_trajectories(hand_dir: str | Path, trajectories_path: 
                                        backend: str = DEFAULT_BACKEND) -> dict[str, Any]:
     """Label one hand's articulation trajectories (objects at the world origin, closed) on the
     physics backend ``backend``."""
-
     hand_dir = Path(hand_dir)
     hand = hand_dir.name
     table, rows, dirs, rollout = _task_rows(trajectories_path, hand, object_dirs, "articulation", cfg)
@@ -185,10 +186,6 @@ def preview(hand_dir: str | Path, trajectory_paths: list[str | Path], result_pat
             object_dirs: list[str | Path], grasp_cfg: dict[str, Any], reach_frames: int, count: int,
             out_path: str | Path) -> Path:
     """PNG of up to ``count`` trajectories of one hand (successes first), their labels as titles."""
-    from dexdata.grasp.hand import HandGeometry
-    from dexdata.objects.items import shard_items
-    from dexdata.motion.preview import write_preview
-
     hand = HandGeometry.load(hand_dir, "cpu")
     rows, labels = [], []
     for tp, rp in zip(trajectory_paths, result_paths):
