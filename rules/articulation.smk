@@ -13,9 +13,13 @@ rule make_articulated:
     conda:
         "../environments/conda.yaml"
     params:
-        args=get_make_articulated_args,
+        family=articulated_family,
+        partnet=articulated_partnet,
+        joint=articulated_joint,
+        target_extent_m=articulated_target_extent_m,
+        seed=articulated_seed,
     shell:
-        "python -m dexdata.assets articulated {params.args} --out {output} > {log} 2>&1"
+        cli("assets articulated", out="{output}")
 
 
 rule seed_articulation:
@@ -35,10 +39,14 @@ rule seed_articulation:
         runtime=10,
         gpu=gpus(),
     params:
-        args=get_seed_articulation_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_articulated_dirs,
+        articulation=articulation_seed_block(),
+        seed=config["seed"],
+        device=config["device"],
+        kernel_cache=KERNEL_CACHE,
     shell:
-        "python -m dexdata.grasp articulation {params.args} --out {output.grasps}"
-        " --summary {output.summary} > {log} 2>&1"
+        cli("grasp articulation", out="{output.grasps}", summary="{output.summary}")
 
 
 rule plan_articulation:
@@ -58,10 +66,20 @@ rule plan_articulation:
         runtime=10,
         gpu=gpus(),
     params:
-        args=get_plan_articulation_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_articulated_dirs,
+        lift=config["trajectories"]["lift"],
+        opening=config["articulation"]["opening"],
+        seed=config["seed"],
+        device=config["device"],
+        kernel_cache=KERNEL_CACHE,
     shell:
-        "python -m dexdata.motion articulation {params.args} --seed-grasps {input.seed}"
-        " --out {output.trajectories} --summary {output.summary} > {log} 2>&1"
+        cli(
+            "motion articulation",
+            seed_grasps="{input.seed}",
+            out="{output.trajectories}",
+            summary="{output.summary}",
+        )
 
 
 rule simulate_articulation:
@@ -80,7 +98,14 @@ rule simulate_articulation:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_simulate_articulation_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_articulated_dirs,
+        rollout=config["simulate"]["rollout"],
+        sim=config["objects"]["sim"],
     shell:
-        "python -m dexdata.sim articulation {params.args} --trajectories {input.trajectories}"
-        " --out {output.results} --summary {output.summary} > {log} 2>&1"
+        cli(
+            "sim articulation",
+            trajectories="{input.trajectories}",
+            out="{output.results}",
+            summary="{output.summary}",
+        )

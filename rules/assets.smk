@@ -17,9 +17,10 @@ rule prepare_object:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_prepare_object_args,
+        spec=object_spec,
+        repair=config["objects"]["repair"],
     shell:
-        "python -m dexdata.assets prepare {params.args} --out {output} > {log} 2>&1"
+        cli("assets prepare", out="{output}")
 
 
 rule decompose_object:
@@ -37,11 +38,10 @@ rule decompose_object:
         mem_mb=2000,
         runtime=10,
     params:
-        coacd=as_arg(config["objects"]["coacd"]),
+        coacd=config["objects"]["coacd"],
         seed=config["seed"],
     shell:
-        "python -m dexdata.assets decompose --prepared {input.prepared} --coacd {params.coacd}"
-        " --seed {params.seed} --out {output} > {log} 2>&1"
+        cli("assets decompose", prepared="{input.prepared}", out="{output}")
 
 
 rule sample_object_points:
@@ -59,11 +59,10 @@ rule sample_object_points:
         mem_mb=1000,
         runtime=10,
     params:
-        points=as_arg(config["objects"]["point_cloud"]),
+        points=config["objects"]["point_cloud"],
         seed=config["seed"],
     shell:
-        "python -m dexdata.assets points --prepared {input.prepared} --points {params.points}"
-        " --seed {params.seed} --out {output} > {log} 2>&1"
+        cli("assets points", prepared="{input.prepared}", out="{output}")
 
 
 rule check_object_poses:
@@ -82,13 +81,16 @@ rule check_object_poses:
         mem_mb=1000,
         runtime=10,
     params:
-        scales=as_arg(config["objects"]["scales"]),
-        stable=as_arg(config["objects"]["stable_poses"]),
-        sim=as_arg(config["objects"]["sim"]),
+        scales=config["objects"]["scales"],
+        stable=config["objects"]["stable_poses"],
+        sim=config["objects"]["sim"],
     shell:
-        "python -m dexdata.assets stable --prepared {input.prepared} --coacd-dir {input.coacd}"
-        " --scales {params.scales} --stable {params.stable} --sim {params.sim}"
-        " --out {output} > {log} 2>&1"
+        cli(
+            "assets stable",
+            prepared="{input.prepared}",
+            coacd_dir="{input.coacd}",
+            out="{output}",
+        )
 
 
 rule index_objects:
@@ -105,15 +107,17 @@ rule index_objects:
     conda:
         "../environments/conda.yaml"
     params:
-        stable_dirs=get_index_objects_stable_dirs,
-        scales=as_arg(config["objects"]["scales"]),
+        stable_dirs=job_stable_dirs,
+        scales=config["objects"]["scales"],
         test_fraction=config["objects"]["test_fraction"],
         density=config["objects"]["density_kg_m3"],
     shell:
-        "python -m dexdata.assets index --stable-dirs {params.stable_dirs}"
-        " --scales {params.scales} --test-fraction {params.test_fraction} --density {params.density}"
-        " --objects-out {output.objects} --rejects-out {output.rejects} --poses-out {output.poses}"
-        " > {log} 2>&1"
+        cli(
+            "assets index",
+            objects_out="{output.objects}",
+            rejects_out="{output.rejects}",
+            poses_out="{output.poses}",
+        )
 
 
 rule hand_model:
@@ -132,9 +136,10 @@ rule hand_model:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_hand_model_args,
+        entry=hand_model_entry,
+        base_dir=str(workflow.basedir),
     shell:
-        "python -m dexdata.hands model {params.args} --out {output} > {log} 2>&1"
+        cli("hands model", name="{wildcards.hand}", out="{output}")
 
 
 rule fit_hand_spheres:
@@ -159,9 +164,11 @@ rule fit_hand_spheres:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_hand_spheres_args,
+        spheres=hand_spheres,
+        seed=config["seed"],
+        kernel_cache=KERNEL_CACHE,
     shell:
-        "python -m dexdata.hands spheres --model-dir {input.model} {params.args} --out {output} > {log} 2>&1"
+        cli("hands spheres", model_dir="{input.model}", out="{output}")
 
 
 rule find_hand_contacts:
@@ -179,9 +186,10 @@ rule find_hand_contacts:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_hand_contacts_args,
+        contacts=config["hands"]["contacts"],
+        seed=config["seed"],
     shell:
-        "python -m dexdata.hands contacts --model-dir {input.model} {params.args} --out {output} > {log} 2>&1"
+        cli("hands contacts", model_dir="{input.model}", out="{output}")
 
 
 rule index_hands:
@@ -196,10 +204,16 @@ rule index_hands:
     conda:
         "../environments/conda.yaml"
     params:
-        args=get_index_hands_args,
+        hands=HANDS,
+        licenses=hand_licenses(),
     shell:
-        "python -m dexdata.hands index {params.args} --model-dirs {input.models}"
-        " --spheres-dirs {input.spheres} --contacts-dirs {input.contacts} --out {output} > {log} 2>&1"
+        cli(
+            "hands index",
+            model_dirs="{input.models}",
+            spheres_dirs="{input.spheres}",
+            contacts_dirs="{input.contacts}",
+            out="{output}",
+        )
 
 
 rule assets:

@@ -1,7 +1,6 @@
-# Shared by all stage files: config validation, object enumeration, path and input helpers.
-import json
+# Shared by all stage files: config validation, object enumeration, path, param and input helpers.
+import importlib
 import os
-import shlex
 
 from snakemake.io import get_flag_value
 from snakemake.utils import validate
@@ -41,9 +40,60 @@ def benchmark_path(stage, step, key):
     return work(paths.BENCHMARK, stage=stage, rule=step, key=key)
 
 
-def as_arg(value):
-    """A config value as one shell-quoted JSON argument."""
-    return shlex.quote(json.dumps(value, sort_keys=True))
+# -- how a rule calls a stage --------------------------------------------------------------------
+# A rule's params name the config values its job reads, one param per value (a structured value such
+# as an object spec or a hand entry as one param, with only the keys the job reads); its shell line
+# is cli("<stage> <command>", out="{output}", ...): the command's declaration
+# in dexdata/<stage>/__main__.py (COMMANDS) gives every option, `--name {params.name:q}` for the
+# params, the rule's input, output, wildcards and threads for the others. tests/dag/test_cli.py
+# checks that every rule's params are its command's param options, no more, no fewer.
+def command_declaration(stage, command):
+    """The declared options of `python -m dexdata.<stage> <command>`."""
+    commands = importlib.import_module(f"dexdata.{stage}.__main__").COMMANDS
+    return commands[command]
+
+
+def cli(stage_command, **rule_options):
+    """The shell line of `python -m dexdata.<stage> <command>`: the declared param options from
+    {params}, the others as given (format strings of the rule's input, output, wildcards, threads),
+    the job's output and errors into {log}."""
+    from dexdata.cli_util import flag
+
+    stage, command = stage_command.split()
+    decl = command_declaration(stage, command)
+    unknown = sorted(set(rule_options) - set(decl.rule_options()))
+    missing = [
+        n
+        for n in decl.rule_options()
+        if decl.options[n].required and n not in rule_options
+    ]
+    if unknown or missing:
+        raise ValueError(
+            f"{stage_command}: options {unknown} not declared as rule options, {missing} missing"
+        )
+    words = [f"python -m dexdata.{stage} {command}"]
+    words += [f"{flag(n)} {{params.{n}:q}}" for n in decl.param_options()]
+    words += [f"{flag(n)} {v}" for n, v in rule_options.items()]
+    return " ".join(words) + " > {log} 2>&1"
+
+
+class NotATrigger:
+    """A param value that Snakemake's params rerun trigger does not see (it records builtin values
+    only): for values that change no output, such as the warp kernel cache's location. On the
+    shell line it is the value itself. tests/dag/test_generate.py shows no job reruns on it.
+    """
+
+    def __init__(self, value):
+        self.value = value
+
+    def __str__(self):
+        return str(self.value)
+
+    def __repr__(self):
+        return f"NotATrigger({self.value!r})"
+
+
+KERNEL_CACHE = NotATrigger(config["kernel_cache"])
 
 
 def gpus():
@@ -66,13 +116,37 @@ def job_path(path):
     return str(get_flag_value(stored, "storage_object").local_path())
 
 
-def job_paths_arg(work_paths):
-    """Work-folder paths as shell arguments, as the job sees them."""
-    return " ".join(shlex.quote(job_path(p)) for p in work_paths)
+def job_paths(work_paths):
+    """Work-folder paths as the job sees them."""
+    return [job_path(p) for p in work_paths]
 
 
-def hand_dir_arg(hand):
-    return shlex.quote(job_path(work(paths.HAND_DIR, hand=hand)))
+def job_hand_dir(wildcards):
+    """The job's hand folder (assets/hands/<hand>)."""
+    return job_path(work(paths.HAND_DIR, hand=wildcards.hand))
+
+
+def job_workdir(wildcards):
+    return job_path(WORK)
+
+
+def job_shard_object_dirs(wildcards):
+    """The object folders of the job's seed shard."""
+    return job_paths(object_dir(o) for o in SHARDS[wildcards.shard])
+
+
+def job_round_shard_object_dirs(wildcards):
+    """The object folders of the job's round shard: the planner takes their proposals only."""
+    return job_paths(object_dir(o) for o in ROUND_SHARDS[wildcards.shard])
+
+
+def job_object_dirs(wildcards):
+    """Every object folder."""
+    return job_paths(all_object_dirs())
+
+
+def job_articulated_dirs(wildcards):
+    return job_paths(articulated_dirs())
 
 
 # -- final targets ------------------------------------------------------------------------------
@@ -99,17 +173,17 @@ def get_prepare_object_input(wildcards):
     return [local(f) for f in OBJECTS[wildcards.object_id].files]
 
 
-def get_prepare_object_args(wildcards):
-    spec = OBJECTS[wildcards.object_id].as_dict()
-    return f"--spec {as_arg(spec)} --repair {as_arg(config['objects']['repair'])}"
+def object_spec(wildcards):
+    """The object's source spec (ObjectSpec.as_dict)."""
+    return OBJECTS[wildcards.object_id].as_dict()
 
 
 def get_index_objects_input(wildcards):
     return get_object_step_dirs("stable", "points", "prepared", "coacd")
 
 
-def get_index_objects_stable_dirs(wildcards):
-    return job_paths_arg(get_object_step_dirs("stable"))
+def job_stable_dirs(wildcards):
+    return job_paths(get_object_step_dirs("stable"))
 
 
 # -- hands --------------------------------------------------------------------------------------
@@ -121,24 +195,19 @@ def hand_entry(hand):
     return config["hands"]["registry"][hand]
 
 
-def get_hand_model_args(wildcards):
-    entry = {
-        k: v for k, v in hand_entry(wildcards.hand).items() if k not in NON_MODEL_KEYS
-    }
-    return f"--name {wildcards.hand} --entry {as_arg(entry)} --base-dir {shlex.quote(str(workflow.basedir))}"
+def hand_model_entry(wildcards):
+    """The hand's registry entry, but the keys that do not change its kinematic model."""
+    entry = hand_entry(wildcards.hand)
+    return {k: v for k, v in entry.items() if k not in NON_MODEL_KEYS}
 
 
-def get_hand_spheres_args(wildcards):
+def hand_spheres(wildcards):
+    """hands.spheres, per_link from the hand's entry where it sets spheres_per_link."""
     cfg = dict(config["hands"]["spheres"])
     cfg["per_link"] = hand_entry(wildcards.hand).get(
         "spheres_per_link", cfg["per_link"]
     )
-    cache = shlex.quote(config["kernel_cache"])
-    return f"--spheres {as_arg(cfg)} --seed {config['seed']} --kernel-cache {cache}"
-
-
-def get_hand_contacts_args(wildcards):
-    return f"--contacts {as_arg(config['hands']['contacts'])} --seed {config['seed']}"
+    return cfg
 
 
 def get_index_hands_input(wildcards):
@@ -149,9 +218,8 @@ def get_index_hands_input(wildcards):
     }
 
 
-def get_index_hands_args(wildcards):
-    licenses = {h: hand_entry(h)["license"] for h in HANDS}
-    return f"--hands {' '.join(HANDS)} --licenses {as_arg(licenses)}"
+def hand_licenses():
+    return {h: hand_entry(h)["license"] for h in HANDS}
 
 
 def get_hand_description(wildcards):
@@ -196,14 +264,9 @@ def get_seed_grasps_input(wildcards):
     }
 
 
-def get_seed_grasps_args(wildcards):
-    dirs = job_paths_arg(object_dir(o) for o in SHARDS[wildcards.shard])
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
-        f" --grasp {as_arg(config['grasp'])} --seed {config['seed']} --device {config['device']}"
-        f" --kernel-cache {shlex.quote(config['kernel_cache'])} --workdir {shlex.quote(job_path(WORK))}"
-        f" --sim {as_arg(config['objects']['sim'])}"
-    )
+def seed_grasp_block():
+    """The grasp block as the seed stage reads it: all of it but shard_size (the grouping)."""
+    return {k: v for k, v in config["grasp"].items() if k != "shard_size"}
 
 
 def get_seed_output():
@@ -224,16 +287,6 @@ def get_plan_trajectories_input(wildcards):
     }
 
 
-def get_plan_trajectories_args(wildcards):
-    dirs = job_paths_arg(object_dir(o) for o in SHARDS[wildcards.shard])
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
-        f" --grasp {as_arg(config['grasp'])} --trajectories {as_arg(config['trajectories'])}"
-        f" --seed {config['seed']} --device {config['device']}"
-        f" --kernel-cache {shlex.quote(config['kernel_cache'])}"
-    )
-
-
 def get_trajectories_output():
     return [work(paths.TRAJ_SHARD, hand=h, shard=s) for h in HANDS for s in SHARDS]
 
@@ -247,14 +300,6 @@ def get_simulate_lift_input(wildcards):
         "model": work(paths.HAND_MODEL_DIR, hand=wildcards.hand),
         "coacd": [work(paths.OBJECT_COACD_DIR, object_id=o) for o in ids],
     }
-
-
-def get_simulate_lift_args(wildcards):
-    dirs = job_paths_arg(object_dir(o) for o in SHARDS[wildcards.shard])
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
-        f" --simulate {as_arg(config['simulate'])} --sim {as_arg(config['objects']['sim'])}"
-    )
 
 
 def get_simulate_output():
@@ -280,16 +325,6 @@ def get_preview_input(wildcards):
     }
 
 
-def get_preview_args(wildcards):
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {all_object_dirs_arg()}"
-        f" --grasp {as_arg(config['grasp'])}"
-        f" --reach-frames {config['trajectories']['lift']['reach_frames']}"
-        f" --count {config['simulate']['preview_count']}"
-        f" --kernel-cache {shlex.quote(config['kernel_cache'])}"
-    )
-
-
 def get_previews():
     return [work(paths.SIM_PREVIEW, hand=h) for h in HANDS]
 
@@ -312,17 +347,32 @@ def articulated_objects():
 ARTICULATED = articulated_objects()
 
 
-def get_make_articulated_args(wildcards):
+def articulated_source(wildcards):
+    """A PartNet-Mobility entry of articulation.objects.partnet, or {} (a procedural object)."""
+    return ARTICULATED[wildcards.arti_id].get("partnet", {})
+
+
+def articulated_family(wildcards):
+    return ARTICULATED[wildcards.arti_id].get("family")
+
+
+def articulated_partnet(wildcards):
+    src = articulated_source(wildcards)
+    return partnet_folder(src) if src else None
+
+
+def articulated_joint(wildcards):
+    return articulated_source(wildcards).get("joint") or None
+
+
+def articulated_target_extent_m(wildcards):
+    return articulated_source(wildcards).get("target_extent_m") or None
+
+
+def articulated_seed(wildcards):
+    """A procedural object's own seed; a PartNet folder's: the config's."""
     spec = ARTICULATED[wildcards.arti_id]
-    if "partnet" not in spec:
-        return f"--family {spec['family']} --seed {spec['seed']}"
-    src = spec["partnet"]
-    args = f"--partnet {shlex.quote(partnet_folder(src))} --seed {config['seed']}"
-    if src.get("joint"):
-        args += f" --joint {shlex.quote(src['joint'])}"
-    if src.get("target_extent_m"):
-        args += f" --target-extent-m {src['target_extent_m']}"
-    return args
+    return config["seed"] if "partnet" in spec else spec["seed"]
 
 
 def partnet_folder(src):
@@ -350,13 +400,11 @@ def get_seed_articulation_input(wildcards):
     }
 
 
-def get_seed_articulation_args(wildcards):
-    dirs = job_paths_arg(articulated_dirs())
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
-        f" --articulation {as_arg(config['articulation'])} --seed {config['seed']}"
-        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
-    )
+def articulation_seed_block():
+    """The articulation block as the key-pose search reads it: but objects (the make_articulated
+    jobs) and opening (the trajectories)."""
+    skip = ("objects", "opening")
+    return {k: v for k, v in config["articulation"].items() if k not in skip}
 
 
 def get_plan_articulation_input(wildcards):
@@ -364,16 +412,6 @@ def get_plan_articulation_input(wildcards):
         **get_seed_articulation_input(wildcards),
         "seed": work(paths.ARTI_SEED, hand=wildcards.hand),
     }
-
-
-def get_plan_articulation_args(wildcards):
-    dirs = job_paths_arg(articulated_dirs())
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
-        f" --trajectories {as_arg(config['trajectories'])}"
-        f" --articulation {as_arg(config['articulation'])} --seed {config['seed']}"
-        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
-    )
 
 
 def get_articulation_trajectories():
@@ -388,14 +426,6 @@ def get_simulate_articulation_input(wildcards):
     }
 
 
-def get_simulate_articulation_args(wildcards):
-    dirs = job_paths_arg(articulated_dirs())
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)} --object-dirs {dirs}"
-        f" --simulate {as_arg(config['simulate'])} --sim {as_arg(config['objects']['sim'])}"
-    )
-
-
 def get_articulation_results():
     return [work(paths.ARTI_SIM, hand=h) for h in HANDS]
 
@@ -408,20 +438,8 @@ def get_articulation_summaries():
 ROUNDS = int(config.get("generate", {}).get("rounds", 0))
 
 
-def generate_block():
-    """The generate block without `rounds` (raising R must not rerun rounds 1..R-1) and
-    `shard_size` (regrouping the planning jobs reruns those, not the proposals)."""
-    return {
-        k: v for k, v in config["generate"].items() if k not in ("rounds", "shard_size")
-    }
-
-
 def all_object_dirs():
     return [object_dir(o) for o in OBJECTS]
-
-
-def all_object_dirs_arg():
-    return job_paths_arg(all_object_dirs())
 
 
 def get_object_step_dirs(*steps):
@@ -457,30 +475,12 @@ def get_seed_dataset_input(wildcards):
     }
 
 
-def get_seed_dataset_hand_dir(wildcards):
-    return hand_dir_arg(wildcards.hand)
-
-
-def get_seed_dataset_object_dirs(wildcards):
-    return all_object_dirs_arg()
-
-
 def get_train_input(wildcards):
     return {
         **hand_dirs(wildcards.hand),
         "dataset": previous_dataset(wildcards),
         "points": get_object_step_dirs("points"),
     }
-
-
-def get_train_args(wildcards):
-    g = config["generate"]
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
-        f" --object-dirs {all_object_dirs_arg()} --model {as_arg(g['model'])}"
-        f" --train {as_arg(g['train'])} --seed {config['seed']} --round {wildcards.round}"
-        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
-    )
 
 
 def get_propose_input(wildcards):
@@ -490,19 +490,6 @@ def get_propose_input(wildcards):
         "dataset": previous_dataset(wildcards),
         "objects": get_object_step_dirs("prepared", "points", "stable"),
     }
-
-
-def get_propose_args(wildcards):
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
-        f" --object-dirs {all_object_dirs_arg()} --grasp {as_arg(config['grasp'])}"
-        f" --generate {as_arg(generate_block())} --seed {config['seed']} --round {wildcards.round}"
-        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
-    )
-
-
-def round_shard_dirs_arg(shard):
-    return job_paths_arg(object_dir(o) for o in ROUND_SHARDS[shard])
 
 
 def get_plan_generated_input(wildcards):
@@ -518,17 +505,6 @@ def get_plan_generated_input(wildcards):
             for t in (paths.OBJECT_PREPARED_DIR, paths.OBJECT_STABLE_DIR)
         ],
     }
-
-
-def get_plan_generated_args(wildcards):
-    """One shard's objects: the planner takes the proposals of those objects only."""
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
-        f" --object-dirs {round_shard_dirs_arg(wildcards.shard)} --only-given-objects"
-        f" --grasp {as_arg(config['grasp'])}"
-        f" --trajectories {as_arg(config['trajectories'])} --seed {config['seed']}"
-        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
-    )
 
 
 def get_simulate_generated_input(wildcards):
@@ -547,14 +523,6 @@ def get_simulate_generated_input(wildcards):
     }
 
 
-def get_simulate_generated_args(wildcards):
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
-        f" --object-dirs {round_shard_dirs_arg(wildcards.shard)}"
-        f" --simulate {as_arg(config['simulate'])} --sim {as_arg(config['objects']['sim'])}"
-    )
-
-
 def get_merge_input(wildcards):
     h, r = wildcards.hand, wildcards.round
     return {
@@ -569,14 +537,6 @@ def get_merge_input(wildcards):
         ],
         "points": get_object_step_dirs("points"),
     }
-
-
-def get_merge_args(wildcards):
-    return (
-        f"--hand-dir {hand_dir_arg(wildcards.hand)}"
-        f" --object-dirs {all_object_dirs_arg()} --generate {as_arg(generate_block())}"
-        f" --seed {config['seed']} --round {wildcards.round}"
-    )
 
 
 def get_generate_datasets():
@@ -606,12 +566,8 @@ def get_generate_summary_input(wildcards):
     }
 
 
-def get_generate_summary_args(wildcards):
-    hands = job_paths_arg(work(paths.HAND_DIR, hand=h) for h in HANDS)
-    return (
-        f"--hand-dirs {hands} --object-dirs {all_object_dirs_arg()}"
-        f" --kernel-cache {shlex.quote(config['kernel_cache'])}"
-    )
+def job_hand_dirs(wildcards):
+    return job_paths(work(paths.HAND_DIR, hand=h) for h in HANDS)
 
 
 # -- release -------------------------------------------------------------------------------------
@@ -633,13 +589,18 @@ def get_release_input(wildcards):
     }
 
 
-def get_release_args(wildcards):
+def release_config():
+    """The resolved config the release records, but kernel_cache (a cache location, passed apart
+    as KERNEL_CACHE: moving the cache reruns nothing)."""
+    return {k: v for k, v in config.items() if k != "kernel_cache"}
+
+
+def hand_licences():
+    return {h: config["hands"]["registry"][h].get("license") or "" for h in HANDS}
+
+
+def release_root():
     """The release root relative to the workflow's folder (the repository root, as the docs say),
     which is also the checkout whose git commit the manifest records."""
-    licences = {h: config["hands"]["registry"][h].get("license") or "" for h in HANDS}
     root = config["release"]["root"]
-    root = root if os.path.isabs(root) else os.path.join(workflow.basedir, root)
-    return (
-        f"--workdir {shlex.quote(job_path(WORK))} --config {as_arg(config)} --licences {as_arg(licences)}"
-        f" --root {shlex.quote(root)} --repo {shlex.quote(str(workflow.basedir))}"
-    )
+    return root if os.path.isabs(root) else os.path.join(workflow.basedir, root)

@@ -28,11 +28,23 @@ rule evaluate_synthesis:
         runtime=90,
         gpu=gpus(),
     params:
-        args=get_evaluate_synthesis_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_object_dirs,
+        workdir=job_workdir,
+        config=evaluate_config_slice(),
+        seed=config["seed"],
+        device=config["device"],
+        kernel_cache=KERNEL_CACHE,
+        models_dir=job_eval_models_dir,
     shell:
-        "python -m dexdata.evaluate synthesis {params.args} --seed-grasps {input.seed}"
-        " --objects-index {input.index} --out {output.results}"
-        " --summary {output.summary} --grasps {output.grasps} > {log} 2>&1"
+        cli(
+            "evaluate synthesis",
+            seed_grasps="{input.seed}",
+            objects_index="{input.index}",
+            out="{output.results}",
+            summary="{output.summary}",
+            grasps="{output.grasps}",
+        )
 
 
 rule evaluate_report:
@@ -53,8 +65,12 @@ rule evaluate_report:
     conda:
         "../environments/conda.yaml"
     shell:
-        "python -m dexdata.evaluate report --summaries {input.summaries}"
-        " --csv {output.csv} --md {output.md} > {log} 2>&1"
+        cli(
+            "evaluate report",
+            summaries="{input.summaries}",
+            csv="{output.csv}",
+            md="{output.md}",
+        )
 
 
 rule evaluate:

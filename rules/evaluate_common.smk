@@ -50,17 +50,15 @@ def get_evaluate_synthesis_input(wildcards):
     }
 
 
-def get_evaluate_synthesis_args(wildcards):
+def evaluate_config_slice():
+    """What the evaluation reads of the config (dexdata.evaluate.config_slice)."""
     from dexdata.evaluate import config_slice
 
-    h = wildcards.hand
-    return (
-        f"--hand-dir {hand_dir_arg(h)}"
-        f" --object-dirs {all_object_dirs_arg()} --workdir {shlex.quote(job_path(WORK))}"
-        f" --config {as_arg(config_slice(config))} --seed {config['seed']}"
-        f" --device {config['device']} --kernel-cache {shlex.quote(config['kernel_cache'])}"
-        f" --models-dir {shlex.quote(job_path(work(paths.EVAL_MODELS_DIR, hand=h)))}"
-    )
+    return config_slice(config)
+
+
+def job_eval_models_dir(wildcards):
+    return job_path(work(paths.EVAL_MODELS_DIR, hand=wildcards.hand))
 
 
 def get_evaluate_summaries(wildcards):

@@ -18,13 +18,17 @@ rule seed_dataset:
         mem_mb=2000,
         runtime=10,
     params:
-        hand_dir=get_seed_dataset_hand_dir,
-        objects=get_seed_dataset_object_dirs,
+        hand_dir=job_hand_dir,
+        object_dirs=job_object_dirs,
     shell:
-        "python -m dexdata.generate seed-dataset --hand-dir {params.hand_dir}"
-        " --seed-grasps {input.seed} --trajectories {input.trajectories}"
-        " --results {input.results} --object-dirs {params.objects}"
-        " --out {output.dataset} --summary {output.summary} > {log} 2>&1"
+        cli(
+            "generate seed-dataset",
+            seed_grasps="{input.seed}",
+            trajectories="{input.trajectories}",
+            results="{input.results}",
+            out="{output.dataset}",
+            summary="{output.summary}",
+        )
 
 
 rule train_dexsimple:
@@ -58,11 +62,23 @@ rule train_dexsimple:
         runtime=60,
         gpu=gpus(),
     params:
-        args=get_train_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_object_dirs,
+        model=config["generate"]["model"],
+        train=config["generate"]["train"],
+        seed=config["seed"],
+        device=config["device"],
+        kernel_cache=KERNEL_CACHE,
     shell:
-        "python -m dexdata.generate train {params.args} --threads {threads} --dataset {input.dataset}"
-        " --out {output.checkpoint} --curves-csv {output.curves_csv}"
-        " --curves-png {output.curves_png} > {log} 2>&1"
+        cli(
+            "generate train",
+            round="{wildcards.round}",
+            threads="{threads}",
+            dataset="{input.dataset}",
+            out="{output.checkpoint}",
+            curves_csv="{output.curves_csv}",
+            curves_png="{output.curves_png}",
+        )
 
 
 rule propose:
@@ -83,12 +99,30 @@ rule propose:
         runtime=10,
         gpu=gpus(),
     params:
-        args=get_propose_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_object_dirs,
+        scene=config["grasp"]["scene"],
+        scales=config["grasp"]["scales"],
+        poses_per_scale=config["grasp"]["poses_per_scale"],
+        max_dist_m=config["grasp"].get("max_dist_m", 1.0),
+        scaling_ratio=config["generate"]["scaling_ratio"],
+        max_proposals=config["generate"].get("max_proposals"),
+        debias=config["generate"].get("debias", {}),
+        post_opt=config["generate"]["post_opt"],
+        keep=config["generate"]["keep"],
+        seed=config["seed"],
+        device=config["device"],
+        kernel_cache=KERNEL_CACHE,
     shell:
-        "python -m dexdata.generate propose {params.args} --threads {threads}"
-        " --checkpoint {input.checkpoint}"
-        " --dataset {input.dataset} --out {output.proposals}"
-        " --summary {output.summary} > {log} 2>&1"
+        cli(
+            "generate propose",
+            round="{wildcards.round}",
+            threads="{threads}",
+            checkpoint="{input.checkpoint}",
+            dataset="{input.dataset}",
+            out="{output.proposals}",
+            summary="{output.summary}",
+        )
 
 
 rule plan_generated:
@@ -108,10 +142,23 @@ rule plan_generated:
         runtime=10,
         gpu=gpus(),
     params:
-        args=get_plan_generated_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_round_shard_object_dirs,
+        scene=config["grasp"]["scene"],
+        scales=config["grasp"]["scales"],
+        poses_per_scale=config["grasp"]["poses_per_scale"],
+        lift=config["trajectories"]["lift"],
+        seed=config["seed"],
+        device=config["device"],
+        kernel_cache=KERNEL_CACHE,
+        only_given_objects=True,
     shell:
-        "python -m dexdata.motion plan {params.args} --seed-grasps {input.proposals}"
-        " --out {output.trajectories} --summary {output.summary} > {log} 2>&1"
+        cli(
+            "motion plan",
+            seed_grasps="{input.proposals}",
+            out="{output.trajectories}",
+            summary="{output.summary}",
+        )
 
 
 rule simulate_generated:
@@ -130,10 +177,18 @@ rule simulate_generated:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_simulate_generated_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_round_shard_object_dirs,
+        rollout=config["simulate"]["rollout"],
+        lift=config["simulate"]["lift"],
+        sim=config["objects"]["sim"],
     shell:
-        "python -m dexdata.sim simulate {params.args} --trajectories {input.trajectories}"
-        " --out {output.results} --summary {output.summary} > {log} 2>&1"
+        cli(
+            "sim simulate",
+            trajectories="{input.trajectories}",
+            out="{output.results}",
+            summary="{output.summary}",
+        )
 
 
 rule merge_round:
@@ -152,12 +207,21 @@ rule merge_round:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_merge_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_object_dirs,
+        rebalance=config["generate"].get("rebalance", {}),
+        seed=config["seed"],
     shell:
-        "python -m dexdata.generate merge {params.args} --previous {input.previous}"
-        " --proposals {input.proposals} --trajectories {input.trajectories}"
-        " --results {input.results} --out {output.dataset}"
-        " --summary {output.summary} > {log} 2>&1"
+        cli(
+            "generate merge",
+            round="{wildcards.round}",
+            previous="{input.previous}",
+            proposals="{input.proposals}",
+            trajectories="{input.trajectories}",
+            results="{input.results}",
+            out="{output.dataset}",
+            summary="{output.summary}",
+        )
 
 
 rule generate_summary:
@@ -190,12 +254,19 @@ rule generate_summary:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_generate_summary_args,
+        hand_dirs=job_hand_dirs,
+        object_dirs=job_object_dirs,
+        kernel_cache=KERNEL_CACHE,
     shell:
-        "python -m dexdata.generate summary {params.args} --datasets {input.datasets}"
-        " --round-summaries {input.round_summaries}"
-        " --proposal-summaries {input.proposal_summaries} --out {output.summary}"
-        " --csv {output.csv} --report-dir {output.report} > {log} 2>&1"
+        cli(
+            "generate summary",
+            datasets="{input.datasets}",
+            round_summaries="{input.round_summaries}",
+            proposal_summaries="{input.proposal_summaries}",
+            out="{output.summary}",
+            csv="{output.csv}",
+            report_dir="{output.report}",
+        )
 
 
 rule generate:

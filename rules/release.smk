@@ -25,9 +25,19 @@ rule release:
         mem_mb=4000,
         runtime=30,
     params:
-        args=get_release_args,
+        workdir=job_workdir,
+        config=release_config(),
+        kernel_cache=KERNEL_CACHE,
+        licences=hand_licences(),
+        root=release_root(),
+        repo=str(workflow.basedir),
     shell:
-        "python -m dexdata.release build {params.args} --lift-datasets {input.lift}"
-        " --articulation {input.articulation} --objects-index {input.index}"
-        " --generate-summary {input.summary} --out {output.receipt}"
-        " --out-report {output.report} > {log} 2>&1"
+        cli(
+            "release build",
+            lift_datasets="{input.lift}",
+            articulation="{input.articulation}",
+            objects_index="{input.index}",
+            generate_summary="{input.summary}",
+            out="{output.receipt}",
+            out_report="{output.report}",
+        )

@@ -18,10 +18,16 @@ rule seed_grasps:
         runtime=10,
         gpu=gpus(),
     params:
-        args=get_seed_grasps_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_shard_object_dirs,
+        grasp=seed_grasp_block(),
+        seed=config["seed"],
+        device=config["device"],
+        kernel_cache=KERNEL_CACHE,
+        workdir=job_workdir,
+        sim=config["objects"]["sim"],
     shell:
-        "python -m dexdata.grasp seed {params.args} --out {output.grasps}"
-        " --summary {output.summary} > {log} 2>&1"
+        cli("grasp seed", out="{output.grasps}", summary="{output.summary}")
 
 
 rule seed_summary:
@@ -41,7 +47,7 @@ rule seed_summary:
     conda:
         "../environments/conda.yaml"
     shell:
-        "python -m dexdata.grasp summary --summaries {input} --out {output} > {log} 2>&1"
+        cli("grasp summary", summaries="{input}", out="{output}")
 
 
 rule seed:

@@ -17,10 +17,18 @@ rule simulate_lift:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_simulate_lift_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_shard_object_dirs,
+        rollout=config["simulate"]["rollout"],
+        lift=config["simulate"]["lift"],
+        sim=config["objects"]["sim"],
     shell:
-        "python -m dexdata.sim simulate {params.args} --trajectories {input.trajectories}"
-        " --out {output.results} --summary {output.summary} > {log} 2>&1"
+        cli(
+            "sim simulate",
+            trajectories="{input.trajectories}",
+            out="{output.results}",
+            summary="{output.summary}",
+        )
 
 
 rule simulate_summary:
@@ -42,7 +50,7 @@ rule simulate_summary:
     conda:
         "../environments/conda.yaml"
     shell:
-        "python -m dexdata.sim summary --summaries {input} --out {output} > {log} 2>&1"
+        cli("sim summary", summaries="{input}", out="{output}")
 
 
 rule preview_trajectories:
@@ -66,10 +74,21 @@ rule preview_trajectories:
         mem_mb=2000,
         runtime=10,
     params:
-        args=get_preview_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_object_dirs,
+        scene=config["grasp"]["scene"],
+        scales=config["grasp"]["scales"],
+        poses_per_scale=config["grasp"]["poses_per_scale"],
+        reach_frames=config["trajectories"]["lift"]["reach_frames"],
+        preview_count=config["simulate"]["preview_count"],
+        kernel_cache=KERNEL_CACHE,
     shell:
-        "python -m dexdata.sim preview {params.args} --trajectories {input.trajectories}"
-        " --results {input.results} --out {output} > {log} 2>&1"
+        cli(
+            "sim preview",
+            trajectories="{input.trajectories}",
+            results="{input.results}",
+            out="{output}",
+        )
 
 
 rule simulate:

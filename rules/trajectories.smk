@@ -18,10 +18,23 @@ rule plan_trajectories:
         runtime=10,
         gpu=gpus(),
     params:
-        args=get_plan_trajectories_args,
+        hand_dir=job_hand_dir,
+        object_dirs=job_shard_object_dirs,
+        scene=config["grasp"]["scene"],
+        scales=config["grasp"]["scales"],
+        poses_per_scale=config["grasp"]["poses_per_scale"],
+        lift=config["trajectories"]["lift"],
+        seed=config["seed"],
+        device=config["device"],
+        kernel_cache=KERNEL_CACHE,
+        only_given_objects=False,
     shell:
-        "python -m dexdata.motion plan {params.args} --seed-grasps {input.seed}"
-        " --out {output.trajectories} --summary {output.summary} > {log} 2>&1"
+        cli(
+            "motion plan",
+            seed_grasps="{input.seed}",
+            out="{output.trajectories}",
+            summary="{output.summary}",
+        )
 
 
 rule trajectories:

@@ -1,68 +1,72 @@
 """Entry points of the asset stage's object steps: ``python -m dexdata.assets <step> ...``.
 
-Rules in ``rules/assets.smk`` call these; each step's arguments are paths plus JSON slices of
-the validated config.
+Rules in ``rules/assets.smk`` call these; COMMANDS declares each step's options once (the rules'
+params and shell lines follow it, tests/dag/test_cli.py checks them).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from dexdata.cli_util import json_arg, run_main, setup_logging
+from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+
+
+OUT = Opt("path", "the step's output folder", rule=True)
+PREPARED = Opt("path", "the object's prepared/ folder", rule=True)
+
+COMMANDS = {
+    "prepare": Command("load, repair and normalise one object", {
+        "spec": Opt("value", "the object's spec"),
+        "repair": Opt("value", "objects.repair"),
+        "out": OUT,
+    }),
+    "decompose": Command("CoACD convex decomposition", {
+        "prepared": PREPARED,
+        "coacd": Opt("value", "objects.coacd"),
+        "seed": Opt("int"),
+        "out": OUT,
+    }),
+    "points": Command("surface point cloud with normals", {
+        "prepared": PREPARED,
+        "points": Opt("value", "objects.point_cloud"),
+        "seed": Opt("int"),
+        "out": OUT,
+    }),
+    "stable": Command("resting poses checked in SAPIEN", {
+        "prepared": PREPARED,
+        "coacd_dir": Opt("path", "the object's coacd/ folder", rule=True),
+        "scales": Opt("numbers", "objects.scales"),
+        "stable": Opt("value", "objects.stable_poses"),
+        "sim": Opt("value", "objects.sim"),
+        "out": OUT,
+    }),
+    "articulated": Command("write one articulated object (procedural, or a PartNet-Mobility folder)", {
+        "family": Opt("str", "a procedural family", default=None),
+        "partnet": Opt("path", "a PartNet-Mobility style folder (mobility.urdf)", default=None),
+        "joint": Opt("str", "with --partnet: the interactable joint (default: the first movable)", default=None),
+        "target_extent_m": Opt("float", "with --partnet: rescale to this largest side", default=None),
+        "seed": Opt("int"),
+        "out": OUT,
+    }),
+    "index": Command("the objects, rejects and stable-pose tables", {
+        "stable_dirs": Opt("paths", "every object's stable/ folder (their parents are the object folders)",
+                           default=[]),
+        "workdir": Opt("path", "folder the tables' paths are relative to (default: two levels above"
+                               " --objects-out, i.e. the work folder for the standard layout)", default=None,
+                       rule=True),
+        "scales": Opt("numbers", "objects.scales"),
+        "test_fraction": Opt("float", "objects.test_fraction"),
+        "density": Opt("float", "objects.density_kg_m3"),
+        "objects_out": Opt("path", rule=True),
+        "rejects_out": Opt("path", rule=True),
+        "poses_out": Opt("path", rule=True),
+    }),
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m dexdata.assets")
-    sub = p.add_subparsers(dest="step", required=True)
-
-    s = sub.add_parser("prepare", help="load, repair and normalise one object")
-    s.add_argument("--spec", type=json_arg, required=True, help="the object's spec (JSON)")
-    s.add_argument("--repair", type=json_arg, required=True, help="objects.repair (JSON)")
-    s.add_argument("--out", type=Path, required=True)
-
-    s = sub.add_parser("decompose", help="CoACD convex decomposition")
-    s.add_argument("--prepared", type=Path, required=True)
-    s.add_argument("--coacd", type=json_arg, required=True, help="objects.coacd (JSON)")
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--out", type=Path, required=True)
-
-    s = sub.add_parser("points", help="surface point cloud with normals")
-    s.add_argument("--prepared", type=Path, required=True)
-    s.add_argument("--points", type=json_arg, required=True, help="objects.point_cloud (JSON)")
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--out", type=Path, required=True)
-
-    s = sub.add_parser("stable", help="resting poses checked in SAPIEN")
-    s.add_argument("--prepared", type=Path, required=True)
-    s.add_argument("--coacd-dir", type=Path, required=True)
-    s.add_argument("--scales", type=json_arg, required=True)
-    s.add_argument("--stable", type=json_arg, required=True, help="objects.stable_poses (JSON)")
-    s.add_argument("--sim", type=json_arg, required=True, help="objects.sim (JSON)")
-    s.add_argument("--out", type=Path, required=True)
-
-    s = sub.add_parser("articulated", help="write one articulated object (procedural, or a PartNet-Mobility folder)")
-    s.add_argument("--family", default=None, help="a procedural family")
-    s.add_argument("--partnet", type=Path, default=None, help="a PartNet-Mobility style folder (mobility.urdf)")
-    s.add_argument("--joint", default=None, help="with --partnet: the interactable joint (default: the first movable)")
-    s.add_argument("--target-extent-m", type=float, default=None, help="with --partnet: rescale to this largest side")
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--out", type=Path, required=True)
-
-    s = sub.add_parser("index", help="the objects, rejects and stable-pose tables")
-    s.add_argument("--stable-dirs", type=Path, nargs="*", default=[],
-                   help="every object's stable/ folder (their parents are the object folders)")
-    s.add_argument("--workdir", type=Path, default=None,
-                   help="folder the tables' paths are relative to (default: two levels above --objects-out,"
-                        " i.e. the work folder for the standard layout)")
-    s.add_argument("--scales", type=json_arg, required=True)
-    s.add_argument("--test-fraction", type=float, required=True)
-    s.add_argument("--density", type=float, required=True)
-    s.add_argument("--objects-out", type=Path, required=True)
-    s.add_argument("--rejects-out", type=Path, required=True)
-    s.add_argument("--poses-out", type=Path, required=True)
-    return p
+    return build_parser("python -m dexdata.assets", COMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:

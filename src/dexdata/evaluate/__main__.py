@@ -13,33 +13,36 @@ import json
 import sys
 from pathlib import Path
 
-from dexdata.cli_util import json_arg, run_main, setup_logging
+from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
 from dexdata.evaluate import config_slice
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m dexdata.evaluate")
-    sub = p.add_subparsers(dest="step", required=True)
-    s = sub.add_parser("synthesis", help="train, sample, refine and measure one hand on the test split")
-    s.add_argument("--hand-dir", type=Path, required=True, help="assets/hands/<hand>")
-    s.add_argument("--seed-grasps", type=Path, nargs="*", default=[], help="seed/<hand>/<shard>.parquet")
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--objects-index", type=Path, required=True, help="assets/objects.parquet (the split)")
-    s.add_argument("--workdir", type=Path, required=True, help="work folder (hand model, object paths)")
-    s.add_argument("--config", type=json_arg, required=True, help="the config slice (JSON, see config_slice)")
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--device", default="cpu")
-    s.add_argument("--kernel-cache", type=Path, default=None)
-    s.add_argument("--out", type=Path, required=True, help="results table (Parquet)")
-    s.add_argument("--summary", type=Path, required=True, help="results JSON")
-    s.add_argument("--grasps", type=Path, required=True, help="every measured grasp (Parquet)")
-    s.add_argument("--models-dir", type=Path, required=True, help="<variant>.pt and training curves")
+COMMANDS = {
+    "synthesis": Command("train, sample, refine and measure one hand on the test split", {
+        "hand_dir": Opt("path", "assets/hands/<hand>"),
+        "seed_grasps": Opt("paths", "seed/<hand>/<shard>.parquet", default=[], rule=True),
+        "object_dirs": Opt("paths", default=[]),
+        "objects_index": Opt("path", "assets/objects.parquet (the split)", rule=True),
+        "workdir": Opt("path", "work folder (hand model, object paths)"),
+        "config": Opt("value", "the config slice (see config_slice)"),
+        "seed": Opt("int"),
+        "device": Opt("str", default="cpu"),
+        "kernel_cache": Opt("path", "warp kernel cache folder", default=None),
+        "out": Opt("path", "results table (Parquet)", rule=True),
+        "summary": Opt("path", "results JSON", rule=True),
+        "grasps": Opt("path", "every measured grasp (Parquet)", rule=True),
+        "models_dir": Opt("path", "<variant>.pt and training curves"),
+    }),
+    "report": Command("every hand's results as one CSV and a Markdown table", {
+        "summaries": Opt("paths+", "evaluate/<hand>/results.json", rule=True),
+        "csv": Opt("path", rule=True),
+        "md": Opt("path", rule=True),
+    }),
+}
 
-    s = sub.add_parser("report", help="every hand's results as one CSV and a Markdown table")
-    s.add_argument("--summaries", type=Path, nargs="+", required=True, help="evaluate/<hand>/results.json")
-    s.add_argument("--csv", type=Path, required=True)
-    s.add_argument("--md", type=Path, required=True)
-    return p
+
+def _parser() -> argparse.ArgumentParser:
+    return build_parser("python -m dexdata.evaluate", COMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -4,77 +4,92 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from dexdata.cli_util import json_arg, run_main, setup_logging
+from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+
+
+HAND_DIR = Opt("path", "assets/hands/<hand>")
+OBJECT_DIRS = Opt("paths", "assets/objects/<id>", default=[])
+KERNEL_CACHE = Opt("path", "warp kernel cache folder", default=None)
+THREADS = Opt("int", "torch CPU threads (the rule's threads)", default=1, rule=True)
+ROUND = Opt("int", "the round (the rule's wildcard)", rule=True)
+
+COMMANDS = {
+    "seed-dataset": Command("round 0: the seed grasps whose lift succeeded in the simulator", {
+        "hand_dir": HAND_DIR,
+        "seed_grasps": Opt("paths", "seed/<hand>/<shard>.parquet", default=[], rule=True),
+        "trajectories": Opt("paths", "trajectories/<hand>/<shard>.parquet", default=[], rule=True),
+        "results": Opt("paths", "simulate/<hand>/<shard>.parquet", default=[], rule=True),
+        "object_dirs": OBJECT_DIRS,
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "train": Command("train DexSimple on round r-1's dataset", {
+        "hand_dir": HAND_DIR,
+        "dataset": Opt("path", rule=True),
+        "object_dirs": OBJECT_DIRS,
+        "model": Opt("value", "generate.model"),
+        "train": Opt("value", "generate.train"),
+        "seed": Opt("int"),
+        "round": ROUND,
+        "device": Opt("str", default="cpu"),
+        "kernel_cache": KERNEL_CACHE,
+        "out": Opt("path", "checkpoint", rule=True),
+        "curves_csv": Opt("path", rule=True),
+        "curves_png": Opt("path", rule=True),
+        "threads": THREADS,
+    }),
+    "propose": Command("debiased DexSimple proposals, post-optimised", {
+        "hand_dir": HAND_DIR,
+        "checkpoint": Opt("path", rule=True),
+        "dataset": Opt("path", rule=True),
+        "object_dirs": OBJECT_DIRS,
+        "scene": Opt("str", "grasp.scene"),
+        "scales": Opt("numbers", "grasp.scales"),
+        "poses_per_scale": Opt("int", "grasp.poses_per_scale"),
+        "max_dist_m": Opt("value", "grasp.max_dist_m"),
+        "scaling_ratio": Opt("value", "generate.scaling_ratio"),
+        "max_proposals": Opt("value", "generate.max_proposals (None: no cap)"),
+        "debias": Opt("value", "generate.debias"),
+        "post_opt": Opt("value", "generate.post_opt"),
+        "keep": Opt("value", "generate.keep"),
+        "threads": THREADS,
+        "seed": Opt("int"),
+        "round": ROUND,
+        "device": Opt("str", default="cpu"),
+        "kernel_cache": KERNEL_CACHE,
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "merge": Command("round r = round r-1 + the new successes, rebalanced", {
+        "hand_dir": HAND_DIR,
+        "previous": Opt("path", rule=True),
+        "proposals": Opt("path", rule=True),
+        "trajectories": Opt("paths+", "the round's trajectory shards", rule=True),
+        "results": Opt("paths+", "their simulator labels, same order", rule=True),
+        "object_dirs": OBJECT_DIRS,
+        "rebalance": Opt("value", "generate.rebalance"),
+        "seed": Opt("int"),
+        "round": ROUND,
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "summary": Command("per round and hand counts, success rates, entropy; debias figures", {
+        "hand_dirs": Opt("paths+"),
+        "datasets": Opt("paths+", rule=True),
+        "round_summaries": Opt("paths", default=[], rule=True),
+        "proposal_summaries": Opt("paths", default=[], rule=True),
+        "object_dirs": OBJECT_DIRS,
+        "kernel_cache": KERNEL_CACHE,
+        "out": Opt("path", rule=True),
+        "csv": Opt("path", rule=True),
+        "report_dir": Opt("path", rule=True),
+    }),
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m dexdata.generate")
-    sub = p.add_subparsers(dest="step", required=True)
-    s = sub.add_parser("seed-dataset", help="round 0: the seed grasps whose lift succeeded in the simulator")
-    s.add_argument("--hand-dir", type=Path, required=True, help="assets/hands/<hand>")
-    s.add_argument("--seed-grasps", type=Path, nargs="*", default=[], help="seed/<hand>/<shard>.parquet")
-    s.add_argument("--trajectories", type=Path, nargs="*", default=[], help="trajectories/<hand>/<shard>.parquet")
-    s.add_argument("--results", type=Path, nargs="*", default=[], help="simulate/<hand>/<shard>.parquet")
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--summary", type=Path, default=None)
-
-    s = sub.add_parser("train", help="train DexSimple on round r-1's dataset")
-    s.add_argument("--hand-dir", type=Path, required=True)
-    s.add_argument("--dataset", type=Path, required=True)
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--model", type=json_arg, required=True, help="generate.model (JSON)")
-    s.add_argument("--train", type=json_arg, required=True, help="generate.train (JSON)")
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--round", type=int, required=True)
-    s.add_argument("--device", default="cpu")
-    s.add_argument("--kernel-cache", type=Path, default=None)
-    s.add_argument("--out", type=Path, required=True, help="checkpoint")
-    s.add_argument("--curves-csv", type=Path, required=True)
-    s.add_argument("--curves-png", type=Path, required=True)
-    s.add_argument("--threads", type=int, default=1, help="torch CPU threads (the rule's threads)")
-
-    s = sub.add_parser("propose", help="debiased DexSimple proposals, post-optimised")
-    s.add_argument("--hand-dir", type=Path, required=True)
-    s.add_argument("--checkpoint", type=Path, required=True)
-    s.add_argument("--dataset", type=Path, required=True)
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--grasp", type=json_arg, required=True, help="the grasp block (JSON): scenes, max_dist_m")
-    s.add_argument("--generate", type=json_arg, required=True, help="generate block without rounds (JSON)")
-    s.add_argument("--threads", type=int, default=1, help="torch CPU threads (the rule's threads)")
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--round", type=int, required=True)
-    s.add_argument("--device", default="cpu")
-    s.add_argument("--kernel-cache", type=Path, default=None)
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--summary", type=Path, default=None)
-
-    s = sub.add_parser("merge", help="round r = round r-1 + the new successes, rebalanced")
-    s.add_argument("--hand-dir", type=Path, required=True)
-    s.add_argument("--previous", type=Path, required=True)
-    s.add_argument("--proposals", type=Path, required=True)
-    s.add_argument("--trajectories", type=Path, nargs="+", required=True, help="the round's trajectory shards")
-    s.add_argument("--results", type=Path, nargs="+", required=True, help="their simulator labels, same order")
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--generate", type=json_arg, required=True)
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--round", type=int, required=True)
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--summary", type=Path, default=None)
-
-    s = sub.add_parser("summary", help="per round and hand counts, success rates, entropy; debias figures")
-    s.add_argument("--hand-dirs", type=Path, nargs="+", required=True)
-    s.add_argument("--datasets", type=Path, nargs="+", required=True)
-    s.add_argument("--round-summaries", type=Path, nargs="*", default=[])
-    s.add_argument("--proposal-summaries", type=Path, nargs="*", default=[])
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--kernel-cache", type=Path, default=None)
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--csv", type=Path, required=True)
-    s.add_argument("--report-dir", type=Path, required=True)
-    return p
+    return build_parser("python -m dexdata.generate", COMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -95,11 +110,16 @@ def main(argv: list[str] | None = None) -> int:
         result = stage.train_round(args.hand_dir, args.dataset, args.object_dirs, args.model, args.train, args.seed,
                                    args.round, args.device, args.out, args.curves_csv, args.curves_png)
     elif args.step == "propose":
-        result = stage.propose_round(args.hand_dir, args.checkpoint, args.dataset, args.object_dirs, args.grasp,
-                                     args.generate, args.seed, args.round, args.device, args.out, args.summary)
+        grasp_cfg = {"max_dist_m": args.max_dist_m, "poses_per_scale": args.poses_per_scale, "scales": args.scales,
+                     "scene": args.scene}
+        gen_cfg = {"debias": args.debias, "keep": args.keep, "max_proposals": args.max_proposals,
+                   "post_opt": args.post_opt, "scaling_ratio": args.scaling_ratio}
+        result = stage.propose_round(args.hand_dir, args.checkpoint, args.dataset, args.object_dirs, grasp_cfg,
+                                     gen_cfg, args.seed, args.round, args.device, args.out, args.summary)
     elif args.step == "merge":
         result = stage.merge_round(args.hand_dir, args.previous, args.proposals, args.trajectories, args.results,
-                                   args.object_dirs, args.generate, args.seed, args.round, args.out, args.summary)
+                                   args.object_dirs, {"rebalance": args.rebalance}, args.seed, args.round, args.out,
+                                   args.summary)
     else:
         result = stage.summarise_rounds(args.hand_dirs, args.datasets, args.round_summaries,
                                         args.proposal_summaries, args.object_dirs, args.out, args.csv,

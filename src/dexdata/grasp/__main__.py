@@ -4,38 +4,42 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from dexdata.cli_util import json_arg, run_main, setup_logging
+from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+
+
+COMMANDS = {
+    "seed": Command("optimise seed grasps for one hand and one shard of objects", {
+        "hand_dir": Opt("path", "assets/hands/<hand>"),
+        "object_dirs": Opt("paths", "assets/objects/<id> of the shard", default=[]),
+        "grasp": Opt("value", "the grasp block but shard_size"),
+        "seed": Opt("int"),
+        "device": Opt("str", default="cpu"),
+        "kernel_cache": Opt("path", "warp kernel cache folder", default=None),
+        "workdir": Opt("path", "the work folder as the job sees it"),
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+        "sim": Opt("value", "objects.sim: simulator parameters", default={}),
+    }),
+    "articulation": Command("key poses of one hand on every articulated object", {
+        "hand_dir": Opt("path", "assets/hands/<hand>"),
+        "object_dirs": Opt("paths", "assets/articulated/<id>", default=[]),
+        "articulation": Opt("value", "the articulation block but objects and opening"),
+        "seed": Opt("int"),
+        "device": Opt("str", default="cpu"),
+        "kernel_cache": Opt("path", "warp kernel cache folder", default=None),
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "summary": Command("combine the shard summaries", {
+        "summaries": Opt("paths", default=[], rule=True),
+        "out": Opt("path", rule=True),
+    }),
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m dexdata.grasp")
-    sub = p.add_subparsers(dest="step", required=True)
-    s = sub.add_parser("seed", help="optimise seed grasps for one hand and one shard of objects")
-    s.add_argument("--hand-dir", type=Path, required=True, help="assets/hands/<hand>")
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[], help="assets/objects/<id> of the shard")
-    s.add_argument("--grasp", type=json_arg, required=True, help="the grasp config block (JSON)")
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--device", default="cpu")
-    s.add_argument("--kernel-cache", type=Path, default=None)
-    s.add_argument("--workdir", type=Path, required=True)
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--summary", type=Path, default=None)
-    s.add_argument("--sim", type=json_arg, default={}, help="objects.sim (JSON): simulator parameters")
-    s = sub.add_parser("articulation", help="key poses of one hand on every articulated object")
-    s.add_argument("--hand-dir", type=Path, required=True, help="assets/hands/<hand>")
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[], help="assets/articulated/<id>")
-    s.add_argument("--articulation", type=json_arg, required=True, help="the articulation config block (JSON)")
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--device", default="cpu")
-    s.add_argument("--kernel-cache", type=Path, default=None)
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--summary", type=Path, default=None)
-    s = sub.add_parser("summary", help="combine the shard summaries")
-    s.add_argument("--summaries", type=Path, nargs="*", default=[])
-    s.add_argument("--out", type=Path, required=True)
-    return p
+    return build_parser("python -m dexdata.grasp", COMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -4,34 +4,46 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from dexdata.cli_util import json_arg, run_main, setup_logging
+from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+
+
+OUT = Opt("path", "the step's output folder", rule=True)
+MODEL_DIR = Opt("path", "the hand's model/ folder", rule=True)
+
+COMMANDS = {
+    "model": Command("parse a hand and write its simulation URDFs", {
+        "name": Opt("str", "the hand's name", rule=True),
+        "entry": Opt("value", "the hands.registry entry (its model keys)"),
+        "base_dir": Opt("path", "folder relative descriptions are relative to"),
+        "out": OUT,
+    }),
+    "spheres": Command("collision spheres per link", {
+        "model_dir": MODEL_DIR,
+        "spheres": Opt("value", "hands.spheres, per_link from the hand's entry"),
+        "seed": Opt("int"),
+        "kernel_cache": Opt("path", "warp kernel cache folder", default=None),
+        "out": OUT,
+    }),
+    "contacts": Command("contact candidates per link", {
+        "model_dir": MODEL_DIR,
+        "contacts": Opt("value", "hands.contacts"),
+        "seed": Opt("int"),
+        "out": OUT,
+    }),
+    "index": Command("the hands table", {
+        "hands": Opt("strs", "hands.build", default=[]),
+        "licenses": Opt("value", "hand -> license", default={}),
+        "model_dirs": Opt("paths", default=[], rule=True),
+        "spheres_dirs": Opt("paths", default=[], rule=True),
+        "contacts_dirs": Opt("paths", default=[], rule=True),
+        "out": Opt("path", rule=True),
+    }),
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m dexdata.hands")
-    sub = p.add_subparsers(dest="step", required=True)
-    s = sub.add_parser("model", help="parse a hand and write its simulation URDFs")
-    s.add_argument("--name", required=True)
-    s.add_argument("--entry", type=json_arg, required=True, help="the hands.registry entry (JSON)")
-    s.add_argument("--base-dir", type=Path, required=True, help="folder relative descriptions are relative to")
-    s.add_argument("--out", type=Path, required=True)
-    for step, key in (("spheres", "--spheres"), ("contacts", "--contacts")):
-        s = sub.add_parser(step)
-        s.add_argument("--model-dir", type=Path, required=True)
-        s.add_argument(key, type=json_arg, required=True, help=f"hands.{step} (JSON)")
-        s.add_argument("--seed", type=int, required=True)
-        s.add_argument("--kernel-cache", type=Path, default=None, help="warp kernel cache folder")
-        s.add_argument("--out", type=Path, required=True)
-    s = sub.add_parser("index", help="the hands table")
-    s.add_argument("--hands", nargs="*", default=[])
-    s.add_argument("--licenses", type=json_arg, default={})
-    s.add_argument("--model-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--spheres-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--contacts-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--out", type=Path, required=True)
-    return p
+    return build_parser("python -m dexdata.hands", COMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:

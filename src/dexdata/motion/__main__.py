@@ -4,39 +4,44 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from dexdata.cli_util import json_arg, run_main, setup_logging
+from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+
+
+COMMANDS = {
+    "plan": Command("a lift trajectory for every seed grasp of one hand and shard", {
+        "hand_dir": Opt("path", "assets/hands/<hand>"),
+        "seed_grasps": Opt("path", "seed/<hand>/<shard>.parquet", rule=True),
+        "object_dirs": Opt("paths", "assets/objects/<id> of the shard", default=[]),
+        "scene": Opt("str", "grasp.scene"),
+        "scales": Opt("numbers", "grasp.scales"),
+        "poses_per_scale": Opt("int", "grasp.poses_per_scale"),
+        "lift": Opt("value", "trajectories.lift"),
+        "seed": Opt("int"),
+        "device": Opt("str", default="cpu"),
+        "kernel_cache": Opt("path", "warp kernel cache folder", default=None),
+        "only_given_objects": Opt("bool", "plan only the grasps of --object-dirs' objects (a shard of a round's"
+                                          " proposals)", default=False),
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "articulation": Command("an opening trajectory for every articulation key pose of one hand", {
+        "hand_dir": Opt("path"),
+        "seed_grasps": Opt("path", "articulation/seed/<hand>.parquet", rule=True),
+        "object_dirs": Opt("paths", "assets/articulated/<id>", default=[]),
+        "lift": Opt("value", "trajectories.lift"),
+        "opening": Opt("value", "articulation.opening"),
+        "seed": Opt("int"),
+        "device": Opt("str", default="cpu"),
+        "kernel_cache": Opt("path", "warp kernel cache folder", default=None),
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m dexdata.motion")
-    sub = p.add_subparsers(dest="step", required=True)
-    s = sub.add_parser("plan", help="a lift trajectory for every seed grasp of one hand and shard")
-    s.add_argument("--hand-dir", type=Path, required=True, help="assets/hands/<hand>")
-    s.add_argument("--seed-grasps", type=Path, required=True, help="seed/<hand>/<shard>.parquet")
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[], help="assets/objects/<id> of the shard")
-    s.add_argument("--grasp", type=json_arg, required=True, help="the grasp config block (JSON)")
-    s.add_argument("--trajectories", type=json_arg, required=True, help="the trajectories config block (JSON)")
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--device", default="cpu")
-    s.add_argument("--kernel-cache", type=Path, default=None)
-    s.add_argument("--only-given-objects", action="store_true",
-                   help="plan only the grasps of --object-dirs' objects (a shard of a round's proposals)")
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--summary", type=Path, default=None)
-    s = sub.add_parser("articulation", help="an opening trajectory for every articulation key pose of one hand")
-    s.add_argument("--hand-dir", type=Path, required=True)
-    s.add_argument("--seed-grasps", type=Path, required=True, help="articulation/seed/<hand>.parquet")
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[], help="assets/articulated/<id>")
-    s.add_argument("--trajectories", type=json_arg, required=True)
-    s.add_argument("--articulation", type=json_arg, required=True)
-    s.add_argument("--seed", type=int, required=True)
-    s.add_argument("--device", default="cpu")
-    s.add_argument("--kernel-cache", type=Path, default=None)
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--summary", type=Path, default=None)
-    return p
+    return build_parser("python -m dexdata.motion", COMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,13 +51,16 @@ def main(argv: list[str] | None = None) -> int:
     from dexdata.motion.stage import run_articulation_trajectories, run_trajectory_shard
 
     init_warp(args.kernel_cache)
+    traj_cfg = {"lift": args.lift}
     if args.step == "plan":
-        result = run_trajectory_shard(args.hand_dir, args.seed_grasps, args.object_dirs, args.grasp,
-                                      args.trajectories, args.seed, args.device, args.out, args.summary,
+        grasp_cfg = {"poses_per_scale": args.poses_per_scale, "scales": args.scales, "scene": args.scene}
+        result = run_trajectory_shard(args.hand_dir, args.seed_grasps, args.object_dirs, grasp_cfg,
+                                      traj_cfg, args.seed, args.device, args.out, args.summary,
                                       only_given_objects=args.only_given_objects)
     else:
-        result = run_articulation_trajectories(args.hand_dir, args.seed_grasps, args.object_dirs, args.trajectories,
-                                               args.articulation, args.seed, args.device, args.out, args.summary)
+        result = run_articulation_trajectories(args.hand_dir, args.seed_grasps, args.object_dirs, traj_cfg,
+                                               {"opening": args.opening}, args.seed, args.device, args.out,
+                                               args.summary)
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])
     return 0
 

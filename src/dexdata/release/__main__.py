@@ -4,29 +4,33 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from dexdata.cli_util import json_arg, run_main, setup_logging
+from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+
+
+COMMANDS = {
+    "build": Command("publish <root>/<name>/<version>/ from the engine's outputs", {
+        "lift_datasets": Opt("paths", "generate/<hand>/round-R/dataset.parquet", default=[], rule=True),
+        "articulation": Opt("paths", "per hand, three paths: articulation seed, trajectories, simulate tables",
+                            default=[], rule=True),
+        "objects_index": Opt("path", rule=True),
+        "generate_summary": Opt("path", default=None, rule=True),
+        "workdir": Opt("path", "the work folder as the job sees it"),
+        "config": Opt("value", "the resolved config (recorded in the manifest), kernel_cache apart"),
+        "kernel_cache": Opt("str", "the config's kernel_cache, put back into --config (a cache location: no"
+                                   " rule reruns on it)", default=None),
+        "licences": Opt("value", "hand -> licence"),
+        "out": Opt("path", "receipt JSON", rule=True),
+        "out_report": Opt("path", "copy of the published report.html", default=None, rule=True),
+        "root": Opt("path", "where releases go (default: release.root of --config, relative to the repository"
+                            " root)", default=None),
+        "repo": Opt("path", "the workflow's checkout (git commit in the manifest)", default=None),
+    }),
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m dexdata.release")
-    sub = p.add_subparsers(dest="step", required=True)
-    s = sub.add_parser("build", help="publish <root>/<name>/<version>/ from the engine's outputs")
-    s.add_argument("--lift-datasets", type=Path, nargs="*", default=[], help="generate/<hand>/round-R/dataset.parquet")
-    s.add_argument("--articulation", type=Path, nargs="*", default=[],
-                   help="per hand, three paths: articulation seed, trajectories, simulate tables")
-    s.add_argument("--objects-index", type=Path, required=True)
-    s.add_argument("--generate-summary", type=Path, default=None)
-    s.add_argument("--workdir", type=Path, required=True)
-    s.add_argument("--config", type=json_arg, required=True, help="the resolved config (JSON)")
-    s.add_argument("--licences", type=json_arg, required=True, help="hand -> licence (JSON)")
-    s.add_argument("--out", type=Path, required=True, help="receipt JSON")
-    s.add_argument("--out-report", type=Path, default=None, help="copy of the published report.html")
-    s.add_argument("--root", type=Path, default=None,
-                   help="where releases go (default: release.root of --config, relative to the repository root)")
-    s.add_argument("--repo", type=Path, default=None, help="the workflow's checkout (git commit in the manifest)")
-    return p
+    return build_parser("python -m dexdata.release", COMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,11 +42,13 @@ def main(argv: list[str] | None = None) -> int:
     if len(args.articulation) % 3:
         raise ValueError("--articulation takes three paths per hand (seed, trajectories, simulate)")
     arti = [tuple(args.articulation[i:i + 3]) for i in range(0, len(args.articulation), 3)]
-    rel = args.config["release"]
+    config = args.config if args.kernel_cache is None else {**args.config, "kernel_cache": args.kernel_cache}
+    config = {k: config[k] for k in sorted(config)}
+    rel = config["release"]
     root = args.root if args.root is not None else resolve_path(rel["root"])
     result = build_release(rel["name"], rel["version"], root, args.lift_datasets, arti,
-                           args.objects_index, float(args.config["objects"]["test_fraction"]), args.workdir,
-                           args.generate_summary, args.config, args.licences, args.out,
+                           args.objects_index, float(config["objects"]["test_fraction"]), args.workdir,
+                           args.generate_summary, config, args.licences, args.out,
                            int(rel["rows_per_group"]), int(rel["rows_per_file"]),
                            date_published=rel.get("date_published"), url=rel.get("url"),
                            out_report=args.out_report, repo=args.repo)

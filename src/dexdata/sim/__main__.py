@@ -4,44 +4,52 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from dexdata.cli_util import json_arg, run_main, setup_logging
+from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+
+
+COMMANDS = {
+    "simulate": Command("label the trajectories of one hand and shard in SAPIEN", {
+        "hand_dir": Opt("path", "assets/hands/<hand>"),
+        "trajectories": Opt("path", "trajectories/<hand>/<shard>.parquet", rule=True),
+        "object_dirs": Opt("paths", "assets/objects/<id> of the shard", default=[]),
+        "rollout": Opt("value", "simulate.rollout: the rollout core"),
+        "lift": Opt("value", "simulate.lift: the lift verdict"),
+        "sim": Opt("value", "objects.sim: simulator parameters", default={}),
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "articulation": Command("label one hand's articulation trajectories in SAPIEN", {
+        "hand_dir": Opt("path"),
+        "trajectories": Opt("path", "articulation/trajectories/<hand>.parquet", rule=True),
+        "object_dirs": Opt("paths", "assets/articulated/<id>", default=[]),
+        "rollout": Opt("value", "simulate.rollout: the rollout core"),
+        "sim": Opt("value", "objects.sim: simulator parameters", default={}),
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "summary": Command("combine the shard summaries", {
+        "summaries": Opt("paths", default=[], rule=True),
+        "out": Opt("path", rule=True),
+    }),
+    "preview": Command("PNG of a few trajectories of one hand", {
+        "hand_dir": Opt("path"),
+        "trajectories": Opt("paths+", rule=True),
+        "results": Opt("paths+", rule=True),
+        "object_dirs": Opt("paths", default=[]),
+        "scene": Opt("str", "grasp.scene"),
+        "scales": Opt("numbers", "grasp.scales"),
+        "poses_per_scale": Opt("int", "grasp.poses_per_scale"),
+        "reach_frames": Opt("int", "trajectories.lift.reach_frames"),
+        "preview_count": Opt("int", "simulate.preview_count: trajectories in the figure", default=3),
+        "kernel_cache": Opt("path", "warp kernel cache folder", default=None),
+        "out": Opt("path", rule=True),
+    }),
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m dexdata.sim")
-    sub = p.add_subparsers(dest="step", required=True)
-    s = sub.add_parser("simulate", help="label the trajectories of one hand and shard in SAPIEN")
-    s.add_argument("--hand-dir", type=Path, required=True, help="assets/hands/<hand>")
-    s.add_argument("--trajectories", type=Path, required=True, help="trajectories/<hand>/<shard>.parquet")
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[], help="assets/objects/<id> of the shard")
-    s.add_argument("--simulate", type=json_arg, required=True, help="the simulate config block (JSON)")
-    s.add_argument("--sim", type=json_arg, default={}, help="objects.sim (JSON): simulator parameters")
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--summary", type=Path, default=None)
-    s = sub.add_parser("articulation", help="label one hand's articulation trajectories in SAPIEN")
-    s.add_argument("--hand-dir", type=Path, required=True)
-    s.add_argument("--trajectories", type=Path, required=True, help="articulation/trajectories/<hand>.parquet")
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[], help="assets/articulated/<id>")
-    s.add_argument("--simulate", type=json_arg, required=True)
-    s.add_argument("--sim", type=json_arg, default={})
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--summary", type=Path, default=None)
-    s = sub.add_parser("summary", help="combine the shard summaries")
-    s.add_argument("--summaries", type=Path, nargs="*", default=[])
-    s.add_argument("--out", type=Path, required=True)
-    s = sub.add_parser("preview", help="PNG of a few trajectories of one hand")
-    s.add_argument("--hand-dir", type=Path, required=True)
-    s.add_argument("--trajectories", type=Path, nargs="+", required=True)
-    s.add_argument("--results", type=Path, nargs="+", required=True)
-    s.add_argument("--object-dirs", type=Path, nargs="*", default=[])
-    s.add_argument("--grasp", type=json_arg, required=True)
-    s.add_argument("--reach-frames", type=int, required=True)
-    s.add_argument("--count", type=int, default=3)
-    s.add_argument("--kernel-cache", type=Path, default=None)
-    s.add_argument("--out", type=Path, required=True)
-    return p
+    return build_parser("python -m dexdata.sim", COMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,11 +58,12 @@ def main(argv: list[str] | None = None) -> int:
     from dexdata.sim import stage
 
     if args.step == "simulate":
-        result = stage.simulate_shard(args.hand_dir, args.trajectories, args.object_dirs, args.simulate, args.out,
-                                      args.summary, args.sim)
+        result = stage.simulate_shard(args.hand_dir, args.trajectories, args.object_dirs,
+                                      {"lift": args.lift, "rollout": args.rollout}, args.out, args.summary, args.sim)
     elif args.step == "articulation":
         result = stage.simulate_articulation_trajectories(args.hand_dir, args.trajectories, args.object_dirs,
-                                                          args.simulate, args.out, args.summary, args.sim)
+                                                          {"rollout": args.rollout}, args.out, args.summary,
+                                                          args.sim)
     elif args.step == "summary":
         result = stage.combine_simulate_summaries(args.summaries, args.out)
     else:
@@ -63,8 +72,9 @@ def main(argv: list[str] | None = None) -> int:
         init_warp(args.kernel_cache)  # the hand's sphere centres come from a warp kernel
         if len(args.trajectories) != len(args.results):
             raise ValueError("preview: give one --results table per --trajectories table")
-        result = str(stage.preview(args.hand_dir, args.trajectories, args.results, args.object_dirs, args.grasp,
-                                   args.reach_frames, args.count, args.out))
+        grasp_cfg = {"poses_per_scale": args.poses_per_scale, "scales": args.scales, "scene": args.scene}
+        result = str(stage.preview(args.hand_dir, args.trajectories, args.results, args.object_dirs, grasp_cfg,
+                                   args.reach_frames, args.preview_count, args.out))
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])
     return 0
 

@@ -1,0 +1,103 @@
+"""Rules call stages through one declaration per command (``COMMANDS`` in dexdata/<stage>/__main__.py):
+every rule of the real workflow passes exactly its command's param options as named params, its shell
+line names only declared options, and every param value reaches the stage as the JSON round trip of
+the former string arguments gave it (same types, same key order)."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+import yaml
+from snakemake.api import SnakemakeApi
+from snakemake.settings.types import ConfigSettings, DAGSettings, OutputSettings, ResourceSettings
+
+from dexdata.cli_util import build_parser, flag
+
+REPO = Path(__file__).resolve().parents[2]
+CI = REPO / "config" / "ci.yaml"
+COMMAND = re.compile(r"python -m dexdata\.(\w+) ([\w-]+)")
+
+
+@pytest.fixture(scope="module")
+def workflow(tmp_path_factory):
+    """The real workflow on the CI config (with the evaluation target), and its planned jobs."""
+    tmp = tmp_path_factory.mktemp("cli")
+    overlay = tmp / "o.yaml"
+    overlay.write_text(yaml.safe_dump({"workdir": str(tmp / "work"), "kernel_cache": str(tmp / "cache")}))
+    with SnakemakeApi(OutputSettings(quiet=None, dryrun=True)) as api:
+        wf = api.workflow(resource_settings=ResourceSettings(cores=2),
+                          config_settings=ConfigSettings(configfiles=[CI, overlay]),
+                          snakefile=REPO / "Snakefile", workdir=tmp)
+        dag = wf.dag(DAGSettings(targets={"all", "evaluate"}))
+        dag.execute_workflow(executor="dryrun")
+        workflow = dag.workflow_api._workflow
+        yield workflow, list(workflow.dag.jobs)
+
+
+def _command(shellcmd: str):
+    m = COMMAND.search(shellcmd or "")
+    if m is None:
+        return None
+    return importlib.import_module(f"dexdata.{m.group(1)}.__main__").COMMANDS[m.group(2)]
+
+
+def test_every_rule_passes_exactly_its_commands_param_options(workflow):
+    wf, _ = workflow
+    checked = 0
+    for rule in wf.rules:
+        names = list(rule.params.keys())
+        command = _command(rule.shellcmd)
+        if command is None:
+            assert names == [], f"{rule.name}: params {names} but no dexdata command"
+            continue
+        declared = command.param_options()
+        missing, extra = sorted(set(declared) - set(names)), sorted(set(names) - set(declared))
+        assert not missing and not extra, f"{rule.name}: params missing {missing}, not declared {extra}"
+        flags = set(re.findall(r"(--[a-z0-9-]+) ", rule.shellcmd))
+        assert flags <= {flag(n) for n in command.options}, f"{rule.name}: undeclared {flags}"
+        required = {flag(n) for n, o in command.options.items() if o.required}
+        assert required <= flags, f"{rule.name}: required options {sorted(required - flags)} not passed"
+        assert "json" not in rule.shellcmd and "{config" not in rule.shellcmd
+        checked += 1
+    assert checked >= 25  # every stage rule of the workflow
+
+
+def _json_round_trip(value):
+    return json.loads(json.dumps(value, sort_keys=True))
+
+
+def test_params_reach_the_stage_as_the_json_arguments_did(workflow):
+    """Each planned job's shell line, parsed by its command's parser: every config value arrives equal
+    to, of the same types as and with the key order of ``json.loads(json.dumps(v, sort_keys=True))``,
+    what the former ``--x '<json>'`` arguments gave the stage."""
+    wf, jobs = workflow
+    seen = set()
+    for job in jobs:
+        command = _command(job.rule.shellcmd)
+        if command is None:
+            continue
+        m = COMMAND.search(job.rule.shellcmd)
+        stage = importlib.import_module(f"dexdata.{m.group(1)}.__main__")
+        line = job.shellcmd.split(" > ")[0]
+        argv = shlex.split(line)[4:]
+        args = vars(build_parser("test", stage.COMMANDS).parse_args([m.group(2), *argv]))
+        for name in command.param_options():
+            value = job.params[name]
+            got = args[name]
+            kind = command.options[name].kind
+            if type(value).__name__ == "NotATrigger":  # the kernel cache: its text, out of the rerun trigger
+                assert str(got) == str(Path(str(value))) if kind == "path" else got == str(value), (name, got)
+            elif kind in ("value", "numbers", "int", "float", "str", "strs", "bool"):
+                want = _json_round_trip(value) if value is not None else None
+                assert got == want and repr(got) == repr(want), (job.rule.name, name, got, want)
+            elif kind in ("paths", "paths+"):
+                assert [str(p) for p in got] == [str(Path(p)) for p in value], (job.rule.name, name)
+            elif value is not None:
+                assert str(got) == str(Path(str(value))), (job.rule.name, name)
+            seen.add(job.rule.name)
+    assert {"prepare_object", "seed_grasps", "simulate_lift", "propose", "release", "evaluate_synthesis"} <= seen
