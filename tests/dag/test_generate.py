@@ -280,3 +280,44 @@ def test_the_same_version_with_other_content_fails_and_a_new_version_publishes(b
     overlay4 = _overlay(tmp_path, "r1c.yaml", release={"rows_per_file": 1, "version": "0.2.0"}, rounds=1)
     _run([CI, overlay4], tmp_path, ("release",))
     assert verify_release(_release(tmp_path, version="0.2.0")) == []
+
+
+def _edited(tmp_path: Path, overlay: Path, name: str, edit) -> Path:
+    """A copy of the build's overlay with ``edit(cfg)`` applied."""
+    cfg = yaml.safe_load(overlay.read_text())
+    edit(cfg)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def test_moving_the_kernel_cache_reruns_nothing(built):
+    """kernel_cache is a cache location: the jobs get it as a param Snakemake's params trigger does
+    not record (rules/common.smk: NotATrigger), so no job reruns on it, the release neither."""
+    tmp_path, overlay = built
+    moved = _edited(tmp_path, overlay, "cache.yaml", lambda c: c.update(kernel_cache=str(tmp_path / "elsewhere")))
+    assert _planned([CI, moved], tmp_path, TARGETS) == []
+
+
+ASSET_SEED_TRAJECTORY_RULES = {"prepare_object", "decompose_object", "sample_object_points", "check_object_poses",
+                               "index_objects", "hand_model", "fit_hand_spheres", "find_hand_contacts", "index_hands",
+                               "make_articulated", "seed_grasps", "seed_summary", "plan_trajectories",
+                               "seed_articulation", "plan_articulation"}
+
+
+def test_a_rollout_key_reruns_only_the_simulation_and_what_follows(built):
+    """simulate.rollout is read by the simulation jobs only: they rerun, with the jobs downstream of
+    their labels (round 0 and the rounds, summaries, previews, the release); no asset, seed or
+    trajectory job does."""
+    tmp_path, overlay = built
+    friction = _edited(tmp_path, overlay, "friction.yaml",
+                       lambda c: c.setdefault("simulate", {}).setdefault("rollout", {}).update(friction=0.9))
+    rules = {rule for rule, _ in _planned_jobs([CI, friction], tmp_path, TARGETS)}
+    assert {"simulate_lift", "simulate_articulation", "simulate_generated", "seed_dataset"} <= rules
+    assert not rules & ASSET_SEED_TRAJECTORY_RULES, rules & ASSET_SEED_TRAJECTORY_RULES
+    assert rules <= {"simulate_lift", "simulate_articulation", "simulate_generated", "seed_dataset"} | (
+        DOWNSTREAM_OF_TRAINING), rules
+    # another key of the same block reruns none of them: the preview count is the previews' only
+    # (not built here), where the whole block passed to the simulation reran it all
+    count = _edited(tmp_path, overlay, "preview.yaml", lambda c: c.setdefault("simulate", {}).update(preview_count=2))
+    assert _planned([CI, count], tmp_path, TARGETS) == []
