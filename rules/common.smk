@@ -7,6 +7,7 @@ from snakemake.utils import validate
 
 from dexdata import paths
 from dexdata.assets.sources import enumerate_objects
+from dexdata.cli_util import ConfigValue, NotATrigger, config_values
 from dexdata.config import check_config
 
 # -- validate, then derive ----------------------------------------------------------------------
@@ -18,6 +19,8 @@ config.update(
 
 
 validate(config, "../config/schema.yaml")
+# the config's mappings as params print as JSON on the shell lines (cli() below)
+config.update({k: config_values(v) for k, v in config.items()})
 
 WORK = config["workdir"]
 OBJECTS = {
@@ -77,22 +80,8 @@ def cli(stage_command, **rule_options):
     return " ".join(words) + " > {log} 2>&1"
 
 
-class NotATrigger:
-    """A param value that Snakemake's params rerun trigger does not see (it records builtin values
-    only): for values that change no output, such as the warp kernel cache's location. On the
-    shell line it is the value itself. tests/dag/test_generate.py shows no job reruns on it.
-    """
-
-    def __init__(self, value):
-        self.value = value
-
-    def __str__(self):
-        return str(self.value)
-
-    def __repr__(self):
-        return f"NotATrigger({self.value!r})"
-
-
+# the warp kernel cache: a location, not an input; a param the params trigger does not record, so
+# moving it reruns nothing (tests/dag/test_generate.py)
 KERNEL_CACHE = NotATrigger(config["kernel_cache"])
 
 
@@ -175,7 +164,7 @@ def get_prepare_object_input(wildcards):
 
 def object_spec(wildcards):
     """The object's source spec (ObjectSpec.as_dict)."""
-    return OBJECTS[wildcards.object_id].as_dict()
+    return config_values(OBJECTS[wildcards.object_id].as_dict())
 
 
 def get_index_objects_input(wildcards):
@@ -198,12 +187,12 @@ def hand_entry(hand):
 def hand_model_entry(wildcards):
     """The hand's registry entry, but the keys that do not change its kinematic model."""
     entry = hand_entry(wildcards.hand)
-    return {k: v for k, v in entry.items() if k not in NON_MODEL_KEYS}
+    return ConfigValue({k: v for k, v in entry.items() if k not in NON_MODEL_KEYS})
 
 
 def hand_spheres(wildcards):
     """hands.spheres, per_link from the hand's entry where it sets spheres_per_link."""
-    cfg = dict(config["hands"]["spheres"])
+    cfg = ConfigValue(config["hands"]["spheres"])
     cfg["per_link"] = hand_entry(wildcards.hand).get(
         "spheres_per_link", cfg["per_link"]
     )
@@ -219,7 +208,7 @@ def get_index_hands_input(wildcards):
 
 
 def hand_licenses():
-    return {h: hand_entry(h)["license"] for h in HANDS}
+    return ConfigValue({h: hand_entry(h)["license"] for h in HANDS})
 
 
 def get_hand_description(wildcards):
@@ -266,7 +255,7 @@ def get_seed_grasps_input(wildcards):
 
 def seed_grasp_block():
     """The grasp block as the seed stage reads it: all of it but shard_size (the grouping)."""
-    return {k: v for k, v in config["grasp"].items() if k != "shard_size"}
+    return ConfigValue({k: v for k, v in config["grasp"].items() if k != "shard_size"})
 
 
 def get_seed_output():
@@ -404,7 +393,9 @@ def articulation_seed_block():
     """The articulation block as the key-pose search reads it: but objects (the make_articulated
     jobs) and opening (the trajectories)."""
     skip = ("objects", "opening")
-    return {k: v for k, v in config["articulation"].items() if k not in skip}
+    return ConfigValue(
+        {k: v for k, v in config["articulation"].items() if k not in skip}
+    )
 
 
 def get_plan_articulation_input(wildcards):
@@ -592,11 +583,12 @@ def get_release_input(wildcards):
 def release_config():
     """The resolved config the release records, but kernel_cache (a cache location, passed apart
     as KERNEL_CACHE: moving the cache reruns nothing)."""
-    return {k: v for k, v in config.items() if k != "kernel_cache"}
+    return ConfigValue({k: v for k, v in config.items() if k != "kernel_cache"})
 
 
 def hand_licences():
-    return {h: config["hands"]["registry"][h].get("license") or "" for h in HANDS}
+    registry = config["hands"]["registry"]
+    return ConfigValue({h: registry[h].get("license") or "" for h in HANDS})
 
 
 def release_root():

@@ -54,7 +54,7 @@ def evaluate_config_slice():
     """What the evaluation reads of the config (dexdata.evaluate.config_slice)."""
     from dexdata.evaluate import config_slice
 
-    return config_slice(config)
+    return config_values(config_slice(config))
 
 
 def job_eval_models_dir(wildcards):

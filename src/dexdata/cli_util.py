@@ -99,6 +99,38 @@ def _json_like(value: Any) -> Any:
     return value
 
 
+class ConfigValue(dict):
+    """A mapping of the config as a rule's param: on the shell line, JSON (what config_value parses);
+    to Snakemake, and to its params rerun trigger, the dict it is."""
+
+    def __str__(self) -> str:
+        return json.dumps(self, sort_keys=True)
+
+
+def config_values(value: Any) -> Any:
+    """``value`` with every mapping in it a ConfigValue (lists stay lists)."""
+    if isinstance(value, dict):
+        return ConfigValue({k: config_values(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return [config_values(v) for v in value]
+    return value
+
+
+class NotATrigger:
+    """A param value that Snakemake's params rerun trigger does not see (it records values of builtin
+    types only): for values that change no output, such as the warp kernel cache's location. On the
+    shell line it is the value itself."""
+
+    def __init__(self, value: Any):
+        self.value = value
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+    def __repr__(self) -> str:
+        return f"NotATrigger({self.value!r})"
+
+
 def config_value(text: str) -> Any:
     """argparse type: a structured config value, as JSON or as Python writes it (a rule's param:
     ``str(dict)``). The same value the JSON round trip of the former string arguments gave."""

@@ -63,6 +63,8 @@ def test_every_rule_passes_exactly_its_commands_param_options(workflow):
         required = {flag(n) for n, o in command.options.items() if o.required}
         assert required <= flags, f"{rule.name}: required options {sorted(required - flags)} not passed"
         assert "json" not in rule.shellcmd and "{config" not in rule.shellcmd
+        if "kernel_cache" in names:  # a location: out of the params rerun trigger (test_generate.py)
+            assert type(rule.params.kernel_cache).__name__ == "NotATrigger", rule.name
         checked += 1
     assert checked >= 25  # every stage rule of the workflow
 
