@@ -6,7 +6,8 @@ in shard-0001, the inspire hand, one round):
 - a second build from an empty work folder gives byte-identical work tables and release files;
 - stale-only reruns, by the list of planned jobs: nothing after a full build; a model
   hyperparameter reruns from training on; raising the rounds plans only the new round; editing one
-  object's mesh reruns only that object's jobs, its shard and the aggregations downstream;
+  object's mesh reruns only that object's jobs, its shard and the aggregations downstream; moving
+  the kernel cache reruns nothing; a simulate.rollout key reruns the simulation and what follows;
 - immutability: the same version with other content fails and leaves the published files alone.
 """
 
@@ -246,42 +247,6 @@ def test_editing_one_mesh_reruns_only_that_object_and_what_aggregates_it(built):
     assert _planned([CI, overlay], tmp_path, TARGETS) == []  # mesh restored: current again
 
 
-def test_the_snakemake_report_holds_the_release_report(built):
-    tmp_path, overlay = built
-    zip_path = tmp_path / "report.zip"
-    subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory",
-                    str(tmp_path), "--configfile", str(CI), str(overlay), "--report", str(zip_path), *TARGETS],
-                   check=True, capture_output=True, text=True)
-    with zipfile.ZipFile(zip_path) as z:
-        names = z.namelist()
-        tagged = [n for n in names if n.endswith("0.1.0-report.html")]
-        assert len(tagged) == 1, names
-        assert z.read(tagged[0]) == (_release(tmp_path) / "report.html").read_bytes()
-        text = z.read(next(n for n in names if n.endswith("report/report.html"))).decode("utf-8", "replace")
-    assert "The published release's" in text and "Release" in text
-    assert any(n.endswith("training_curves.png") for n in names)
-
-
-def test_the_same_version_with_other_content_fails_and_a_new_version_publishes(built):
-    from dexdata.release import verify_release
-
-    tmp_path, _ = built
-    rel = _release(tmp_path)
-    # the same version with other content (one row per part file) fails and keeps the published one
-    before = {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*") if p.is_file()}
-    overlay3 = _overlay(tmp_path, "r1b.yaml", release={"rows_per_file": 1}, rounds=1)
-    with pytest.raises(Exception):
-        _run([CI, overlay3], tmp_path, ("release",))
-    log = (tmp_path / "work" / "logs" / "release" / "release" / "dexdata-default-0.1.0.log").read_text()
-    assert "already published with other content" in log and "bump release.version" in log
-    assert {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*") if p.is_file()} == before
-    assert sorted(p.name for p in rel.parent.iterdir()) == ["0.1.0"]
-    # ... and a new version publishes next to it
-    overlay4 = _overlay(tmp_path, "r1c.yaml", release={"rows_per_file": 1, "version": "0.2.0"}, rounds=1)
-    _run([CI, overlay4], tmp_path, ("release",))
-    assert verify_release(_release(tmp_path, version="0.2.0")) == []
-
-
 def _edited(tmp_path: Path, overlay: Path, name: str, edit) -> Path:
     """A copy of the build's overlay with ``edit(cfg)`` applied."""
     cfg = yaml.safe_load(overlay.read_text())
@@ -318,6 +283,44 @@ def test_a_rollout_key_reruns_only_the_simulation_and_what_follows(built):
     assert rules <= {"simulate_lift", "simulate_articulation", "simulate_generated", "seed_dataset"} | (
         DOWNSTREAM_OF_TRAINING), rules
     # another key of the same block reruns none of them: the preview count is the previews' only
-    # (not built here), where the whole block passed to the simulation reran it all
+    # (not built here), where the whole block passed to the simulation reran it all; the release
+    # does rerun, as on any key: its manifest records the resolved config
     count = _edited(tmp_path, overlay, "preview.yaml", lambda c: c.setdefault("simulate", {}).update(preview_count=2))
-    assert _planned([CI, count], tmp_path, TARGETS) == []
+    assert _planned([CI, count], tmp_path, TARGETS) == [("release", None)]
+
+
+def test_the_snakemake_report_holds_the_release_report(built):
+    tmp_path, overlay = built
+    zip_path = tmp_path / "report.zip"
+    subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory",
+                    str(tmp_path), "--configfile", str(CI), str(overlay), "--report", str(zip_path), *TARGETS],
+                   check=True, capture_output=True, text=True)
+    with zipfile.ZipFile(zip_path) as z:
+        names = z.namelist()
+        tagged = [n for n in names if n.endswith("0.1.0-report.html")]
+        assert len(tagged) == 1, names
+        assert z.read(tagged[0]) == (_release(tmp_path) / "report.html").read_bytes()
+        text = z.read(next(n for n in names if n.endswith("report/report.html"))).decode("utf-8", "replace")
+    assert "The published release's" in text and "Release" in text
+    assert any(n.endswith("training_curves.png") for n in names)
+
+
+def test_the_same_version_with_other_content_fails_and_a_new_version_publishes(built):
+    from dexdata.release import verify_release
+
+    tmp_path, _ = built
+    rel = _release(tmp_path)
+    # the same version with other content (one row per part file) fails and keeps the published one
+    before = {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*") if p.is_file()}
+    overlay3 = _overlay(tmp_path, "r1b.yaml", release={"rows_per_file": 1}, rounds=1)
+    with pytest.raises(Exception):
+        _run([CI, overlay3], tmp_path, ("release",))
+    log = (tmp_path / "work" / "logs" / "release" / "release" / "dexdata-default-0.1.0.log").read_text()
+    assert "already published with other content" in log and "bump release.version" in log
+    assert {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*") if p.is_file()} == before
+    assert sorted(p.name for p in rel.parent.iterdir()) == ["0.1.0"]
+    # ... and a new version publishes next to it
+    overlay4 = _overlay(tmp_path, "r1c.yaml", release={"rows_per_file": 1, "version": "0.2.0"}, rounds=1)
+    _run([CI, overlay4], tmp_path, ("release",))
+    assert verify_release(_release(tmp_path, version="0.2.0")) == []
+
