@@ -102,6 +102,7 @@ rule simulate_articulation:
         object_dirs=job_articulated_dirs,
         rollout=config["simulate"]["rollout"],
         sim=config["objects"]["sim"],
+        backend=config["simulate"]["backend"],
     shell:
         cli(
             "sim articulation",

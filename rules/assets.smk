@@ -84,6 +84,7 @@ rule check_object_poses:
         scales=config["objects"]["scales"],
         stable=config["objects"]["stable_poses"],
         sim=config["objects"]["sim"],
+        backend=config["simulate"]["backend"],
     shell:
         cli(
             "assets stable",

@@ -182,6 +182,7 @@ rule simulate_generated:
         rollout=config["simulate"]["rollout"],
         lift=config["simulate"]["lift"],
         sim=config["objects"]["sim"],
+        backend=config["simulate"]["backend"],
     shell:
         cli(
             "sim simulate",

@@ -26,6 +26,7 @@ rule seed_grasps:
         kernel_cache=KERNEL_CACHE,
         workdir=job_workdir,
         sim=config["objects"]["sim"],
+        backend=config["simulate"]["backend"],
     shell:
         cli("seed seed", out="{output.grasps}", summary="{output.summary}")
 

@@ -22,6 +22,7 @@ rule simulate_lift:
         rollout=config["simulate"]["rollout"],
         lift=config["simulate"]["lift"],
         sim=config["objects"]["sim"],
+        backend=config["simulate"]["backend"],
     shell:
         cli(
             "sim simulate",

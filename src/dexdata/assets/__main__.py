@@ -33,12 +33,13 @@ COMMANDS = {
         "seed": Opt("int"),
         "out": OUT,
     }),
-    "stable": Command("resting poses checked in SAPIEN", {
+    "stable": Command("resting poses checked in physics", {
         "prepared": PREPARED,
         "coacd_dir": Opt("path", "the object's coacd/ folder", rule=True),
         "scales": Opt("numbers", "objects.scales"),
         "stable": Opt("value", "objects.stable_poses"),
         "sim": Opt("value", "objects.sim"),
+        "backend": Opt("str", "simulate.backend: the physics backend", default="sapien"),
         "out": OUT,
     }),
     "articulated": Command("write one articulated object (procedural, or a PartNet-Mobility folder)", {
@@ -93,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             status = write_articulated(args.family, args.seed, args.out)
     elif args.step == "stable":
         status = steps.check_object_poses(args.prepared, args.coacd_dir, args.scales, args.stable,
-                                          args.sim, args.out)
+                                          args.sim, args.out, backend=args.backend)
     else:
         from dexdata.assets.index import build_index
 

@@ -9,22 +9,24 @@ from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
 
 
 COMMANDS = {
-    "simulate": Command("label the trajectories of one hand and shard in SAPIEN", {
+    "simulate": Command("label the trajectories of one hand and shard in physics", {
         "hand_dir": Opt("path", "assets/hands/<hand>"),
         "trajectories": Opt("path", "trajectories/<hand>/<shard>.parquet", rule=True),
         "object_dirs": Opt("paths", "assets/objects/<id> of the shard", default=[]),
         "rollout": Opt("value", "simulate.rollout: the rollout core"),
         "lift": Opt("value", "simulate.lift: the lift verdict"),
         "sim": Opt("value", "objects.sim: simulator parameters", default={}),
+        "backend": Opt("str", "simulate.backend: the physics backend", default="sapien"),
         "out": Opt("path", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
-    "articulation": Command("label one hand's articulation trajectories in SAPIEN", {
+    "articulation": Command("label one hand's articulation trajectories in physics", {
         "hand_dir": Opt("path"),
         "trajectories": Opt("path", "articulation/trajectories/<hand>.parquet", rule=True),
         "object_dirs": Opt("paths", "assets/articulated/<id>", default=[]),
         "rollout": Opt("value", "simulate.rollout: the rollout core"),
         "sim": Opt("value", "objects.sim: simulator parameters", default={}),
+        "backend": Opt("str", "simulate.backend: the physics backend", default="sapien"),
         "out": Opt("path", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
@@ -59,11 +61,12 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.step == "simulate":
         result = stage.simulate_shard(args.hand_dir, args.trajectories, args.object_dirs,
-                                      {"lift": args.lift, "rollout": args.rollout}, args.out, args.summary, args.sim)
+                                      {"lift": args.lift, "rollout": args.rollout}, args.out, args.summary, args.sim,
+                                      backend=args.backend)
     elif args.step == "articulation":
         result = stage.simulate_articulation_trajectories(args.hand_dir, args.trajectories, args.object_dirs,
                                                           {"rollout": args.rollout}, args.out, args.summary,
-                                                          args.sim)
+                                                          args.sim, backend=args.backend)
     elif args.step == "summary":
         result = stage.combine_simulate_summaries(args.summaries, args.out)
     else:
