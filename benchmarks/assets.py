@@ -21,13 +21,12 @@ import numpy as np
 
 
 def main() -> None:
-    from dexdata.assets import steps
+    from dexdata.assets import stage as asset_stage
     from dexdata.objects import folders
     from dexdata.objects.procedural import FAMILIES
     from dexdata.objects.sources import enumerate_objects
     from dexdata.config import load_config
-    from dexdata.hands import build
-
+    from dexdata.hands import stage as hand_stage
     p = argparse.ArgumentParser()
     p.add_argument("--count", type=int, default=len(FAMILIES))
     p.add_argument("--config", type=Path, nargs="*", default=[])
@@ -43,16 +42,16 @@ def main() -> None:
             d = Path(tmp) / spec.object_id
             t = {}
             t0 = time.perf_counter()
-            steps.prepare_object(spec, obj["repair"], d / "prepared")
+            asset_stage.prepare_object(spec, obj["repair"], d / "prepared")
             t["prepare"] = time.perf_counter() - t0
             t0 = time.perf_counter()
-            steps.decompose_object(d / "prepared", obj["coacd"], cfg["seed"], d / "coacd")
+            asset_stage.decompose_object(d / "prepared", obj["coacd"], cfg["seed"], d / "coacd")
             t["coacd"] = time.perf_counter() - t0
             t0 = time.perf_counter()
-            steps.sample_object_points(d / "prepared", obj["point_cloud"], cfg["seed"], d / "points")
+            asset_stage.sample_object_points(d / "prepared", obj["point_cloud"], cfg["seed"], d / "points")
             t["points"] = time.perf_counter() - t0
             t0 = time.perf_counter()
-            st = steps.check_object_poses(d / "prepared", d / "coacd", obj["scales"], obj["stable_poses"],
+            st = asset_stage.check_object_poses(d / "prepared", d / "coacd", obj["scales"], obj["stable_poses"],
                                           obj["sim"], d / "stable")
             t["stable"] = time.perf_counter() - t0
             parts = folders.read_status(d / "coacd", "coacd").get("num_parts", 0)
@@ -73,15 +72,15 @@ def main() -> None:
             entry = cfg["hands"]["registry"][hand]
             hd = Path(tmp) / "hands" / hand
             t0 = time.perf_counter()
-            build.build_hand_model(hand, entry, str(Path(__file__).resolve().parents[1]), hd / "model")
+            hand_stage.build_hand_model(hand, entry, str(Path(__file__).resolve().parents[1]), hd / "model")
             tm = time.perf_counter() - t0
             sph = dict(cfg["hands"]["spheres"])
             sph["per_link"] = entry.get("spheres_per_link", sph["per_link"])
             t0 = time.perf_counter()
-            s = build.build_hand_spheres(hd / "model", sph, cfg["seed"], hd / "spheres")
+            s = hand_stage.build_hand_spheres(hd / "model", sph, cfg["seed"], hd / "spheres")
             ts = time.perf_counter() - t0
             t0 = time.perf_counter()
-            build.build_hand_contacts(hd / "model", cfg["hands"]["contacts"], cfg["seed"], hd / "contacts")
+            hand_stage.build_hand_contacts(hd / "model", cfg["hands"]["contacts"], cfg["seed"], hd / "contacts")
             tc = time.perf_counter() - t0
             print(f"{hand:<10} {tm:>8.2f} {ts:>9.2f} {tc:>10.2f} {s['num_spheres']:>7} {s['min_coverage']:>7.3f}"
                   f" {1000 * s['max_overshoot_m']:>11.2f}")

@@ -85,7 +85,7 @@ def _timed(fn):
 def run(rows: int, dof: int, tmp: Path) -> dict:
     from dexdata.export import export_lerobot
     from dexdata.release import load_release, verify_release
-    from dexdata.release.build import build_release
+    from dexdata.release.stage import build_release
 
     work = tmp / f"work-{rows}"
     hand = "bench"

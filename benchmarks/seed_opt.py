@@ -193,7 +193,7 @@ def evaluate(args) -> None:
 
     from dexdata.grasp.batch import grasp_table
     from dexdata.seed.stage import object_rows
-    from dexdata.metrics.evaluate import evaluate_grasps, format_summary
+    from dexdata.metrics.grasps import evaluate_grasps, format_summary
 
     with open(args.inputs, "rb") as f:
         data = pickle.load(f)

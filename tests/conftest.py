@@ -52,18 +52,17 @@ def hand_assets(tmp_path_factory):
     """Build a configured hand's asset folders once per session: ``hand_assets("inspire")``."""
     from dexdata.config import REPO_ROOT as root
     from dexdata.config import load_config
-    from dexdata.hands import build
-
+    from dexdata.hands import stage as hand_stage
     cfg = load_config()
     cache: dict[str, Path] = {}
 
     def get(name: str) -> Path:
         if name not in cache:
             d = tmp_path_factory.mktemp(f"hand-{name}")
-            build.build_hand_model(name, cfg["hands"]["registry"][name], root, d / "model")
-            build.build_hand_spheres(d / "model", {**cfg["hands"]["spheres"], "surface_samples": 2048}, 0,
+            hand_stage.build_hand_model(name, cfg["hands"]["registry"][name], root, d / "model")
+            hand_stage.build_hand_spheres(d / "model", {**cfg["hands"]["spheres"], "surface_samples": 2048}, 0,
                                      d / "spheres")
-            build.build_hand_contacts(d / "model", cfg["hands"]["contacts"], 0, d / "contacts")
+            hand_stage.build_hand_contacts(d / "model", cfg["hands"]["contacts"], 0, d / "contacts")
             cache[name] = d
         return cache[name]
 
@@ -75,7 +74,7 @@ def object_assets(tmp_path_factory):
     """Procedural objects through every asset step, once per session: ``object_assets()`` ->
     the work folder (its ``assets/objects/<id>`` folders, index tables under ``assets/``)."""
     from dexdata import paths
-    from dexdata.assets import steps
+    from dexdata.assets import stage as asset_stage
     from dexdata.assets.index import build_index
     from dexdata.objects.sources import enumerate_objects
     from dexdata.config import load_config
@@ -91,10 +90,10 @@ def object_assets(tmp_path_factory):
     dirs = []
     for s in specs:
         d = paths.work_path(work, paths.OBJECT_DIR, object_id=s.object_id)
-        steps.prepare_object(s, obj["repair"], d / "prepared")
-        steps.decompose_object(d / "prepared", coacd, 0, d / "coacd")
-        steps.sample_object_points(d / "prepared", {"num_points": 256, "oversample": 4}, 0, d / "points")
-        steps.check_object_poses(d / "prepared", d / "coacd", scales, obj["stable_poses"], obj["sim"], d / "stable")
+        asset_stage.prepare_object(s, obj["repair"], d / "prepared")
+        asset_stage.decompose_object(d / "prepared", coacd, 0, d / "coacd")
+        asset_stage.sample_object_points(d / "prepared", {"num_points": 256, "oversample": 4}, 0, d / "points")
+        asset_stage.check_object_poses(d / "prepared", d / "coacd", scales, obj["stable_poses"], obj["sim"], d / "stable")
         dirs.append(d)
     build_index(dirs, work, scales, 0.2, 500.0, paths.work_path(work, paths.OBJECTS_INDEX),
                 paths.work_path(work, paths.OBJECT_REJECTS), paths.work_path(work, paths.STABLE_POSES))

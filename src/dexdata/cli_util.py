@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from dexdata.errors import DexdataError
+
 
 def json_arg(text: str) -> Any:
     """argparse type: a JSON value given on the command line."""
@@ -30,8 +32,6 @@ def setup_logging(verbose: bool = True) -> logging.Logger:
 
 def run_main(main: Callable[[list[str] | None], int], argv: list[str] | None = None) -> None:
     """Run an entry point; a DexdataError becomes one clear line on stderr and exit code 1."""
-    from dexdata.errors import DexdataError
-
     try:
         sys.exit(main(argv))
     except DexdataError as e:
@@ -57,7 +57,6 @@ class Opt:
     """One option of a command. ``kind``: path, paths (0 or more), paths+ (1 or more), int, float,
     str, strs, bool, numbers (a list of numbers, ints and floats kept apart), value (a structured
     config value: a mapping, a number or None)."""
-
     kind: str
     help: str = ""
     default: Any = REQUIRED
@@ -102,7 +101,6 @@ def _json_like(value: Any) -> Any:
 class ConfigValue(dict):
     """A mapping of the config as a rule's param: on the shell line, JSON (what config_value parses);
     to Snakemake, and to its params rerun trigger, the dict it is."""
-
     def __str__(self) -> str:
         return json.dumps(self, sort_keys=True)
 
@@ -120,7 +118,6 @@ class NotATrigger:
     """A param value that Snakemake's params rerun trigger does not see (it records values of builtin
     types only): for values that change no output, such as the warp kernel cache's location. On the
     shell line it is the value itself."""
-
     def __init__(self, value: Any):
         self.value = value
 
@@ -161,7 +158,6 @@ def boolean(text: str) -> bool:
 
 def _or_none(convert: Callable[[str], Any]) -> Callable[[str], Any]:
     """An optional option's type: the text ``None`` (a param that is None) is None."""
-
     def parse(text: str) -> Any:
         return None if text == "None" else convert(text)
 

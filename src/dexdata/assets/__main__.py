@@ -71,17 +71,17 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dexdata.assets import steps
+    from dexdata.assets import stage as asset_stage
     from dexdata.objects.sources import ObjectSpec
 
     args = _parser().parse_args(argv)
     log = setup_logging()
     if args.step == "prepare":
-        status = steps.prepare_object(ObjectSpec.from_dict(args.spec), args.repair, args.out)
+        status = asset_stage.prepare_object(ObjectSpec.from_dict(args.spec), args.repair, args.out)
     elif args.step == "decompose":
-        status = steps.decompose_object(args.prepared, args.coacd, args.seed, args.out)
+        status = asset_stage.decompose_object(args.prepared, args.coacd, args.seed, args.out)
     elif args.step == "points":
-        status = steps.sample_object_points(args.prepared, args.points, args.seed, args.out)
+        status = asset_stage.sample_object_points(args.prepared, args.points, args.seed, args.out)
     elif args.step == "articulated":
         from dexdata.objects.articulated import ingest_partnet, write_articulated
 
@@ -93,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             status = write_articulated(args.family, args.seed, args.out)
     elif args.step == "stable":
-        status = steps.check_object_poses(args.prepared, args.coacd_dir, args.scales, args.stable,
+        status = asset_stage.check_object_poses(args.prepared, args.coacd_dir, args.scales, args.stable,
                                           args.sim, args.out, backend=args.backend)
     else:
         from dexdata.assets.index import build_index

@@ -1,7 +1,7 @@
 """Entry points of the debias step: ``python -m dexdata.debias <step> ...``.
 
 - ``conditions``: a round's successes -> the next round's proposal conditions
-  (:func:`dexdata.debias.conditions.run_debias`);
+  (:func:`dexdata.debias.stage.run_debias`);
 - ``report``: before/after figures and statistics over rounds
   (:func:`dexdata.debias.report.write_debias_report`).
 """
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     log = setup_logging()
     if args.step == "conditions":
-        from dexdata.debias.conditions import run_debias
+        from dexdata.debias.stage import run_debias
 
         result = run_debias(args.successes, args.object_dirs, args.hand_dir, args.num_proposals, args.seed,
                             args.round, args.grasp, args.debias, args.out, args.counts, args.associated,

@@ -3,7 +3,7 @@
 Object folders are ``assets/objects/<object_id>`` (:data:`dexdata.paths.OBJECT_DIR`): the folder
 name is the object id. The point cloud is ``points/points.npy``, (N, 6) float32 surface points and
 outward unit normals at UNIT radius in the object frame (written by
-:func:`dexdata.assets.steps.sample_object_points`); multiply the points by ``scale_m`` for metres.
+:func:`dexdata.assets.stage.sample_object_points`); multiply the points by ``scale_m`` for metres.
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """The evaluation stage: single-frame grasp synthesis on held-out objects (docs/results.md).
 
-:func:`dexdata.evaluate.synthesis.evaluate_synthesis` trains DexSimple on the train split's seed
+:func:`dexdata.evaluate.stage.evaluate_synthesis` trains DexSimple on the train split's seed
 grasps of one hand, samples grasps for the test split's objects and measures them with the seed
-engine's metrics (:mod:`dexdata.metrics.evaluate`), without and with post-optimisation, for the
-full model and the loss ablations. :func:`dexdata.evaluate.synthesis.write_report` gathers every
+engine's metrics (:mod:`dexdata.metrics.grasps`), without and with post-optimisation, for the
+full model and the loss ablations. :func:`dexdata.evaluate.stage.write_report` gathers every
 hand's table into one CSV and a Markdown table.
 """
 

@@ -48,8 +48,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     log = setup_logging()
-    from dexdata.evaluate import synthesis
-
+    from dexdata.evaluate import stage as synthesis
     if args.step == "synthesis":
         from dexdata.kernels_setup import init_warp
 
@@ -79,7 +78,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from dexdata import paths
     from dexdata.config import load_config, resolve_path
-    from dexdata.evaluate import synthesis
+    from dexdata.evaluate import stage as synthesis
     from dexdata.kernels_setup import init_warp
 
     setup_logging()

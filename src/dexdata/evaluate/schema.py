@@ -1,6 +1,6 @@
 """Arrow schema of the evaluation table: one row per (hand, variant, post_opt).
 
-The metric columns are :func:`dexdata.metrics.evaluate.evaluate_grasps`' per-hand summary keys
+The metric columns are :func:`dexdata.metrics.grasps.evaluate_grasps`' per-hand summary keys
 (DexGraspNet's benchmark; see that module for each definition), measured on every sampled grasp of
 the test split. Grasps whose refinement became non-finite cannot be simulated: they count as
 failures in ``sr_*`` / ``sim_*`` and are left out of the other means (``evaluated`` < ``samples``).

@@ -47,21 +47,20 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dexdata.hands import build
-
+    from dexdata.hands import stage as hand_stage
     args = _parser().parse_args(argv)
     log = setup_logging()
     if args.step == "model":
-        result = build.build_hand_model(args.name, args.entry, args.base_dir, args.out)
+        result = hand_stage.build_hand_model(args.name, args.entry, args.base_dir, args.out)
     elif args.step == "spheres":
         from dexdata.kernels_setup import init_warp
 
         init_warp(args.kernel_cache)
-        result = build.build_hand_spheres(args.model_dir, args.spheres, args.seed, args.out)
+        result = hand_stage.build_hand_spheres(args.model_dir, args.spheres, args.seed, args.out)
     elif args.step == "contacts":
-        result = build.build_hand_contacts(args.model_dir, args.contacts, args.seed, args.out)
+        result = hand_stage.build_hand_contacts(args.model_dir, args.contacts, args.seed, args.out)
     else:
-        result = build.build_hands_index(args.hands, args.licenses, args.model_dirs, args.spheres_dirs,
+        result = hand_stage.build_hands_index(args.hands, args.licenses, args.model_dirs, args.spheres_dirs,
                                          args.contacts_dirs, args.out)
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str))
     return 0

@@ -26,7 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from dexdata.config import load_config, resolve_path
     from dexdata.io import write_parquet
-    from dexdata.metrics.evaluate import evaluate_grasps, format_summary, summary_json, with_metrics
+    from dexdata.metrics.grasps import evaluate_grasps, format_summary, summary_json, with_metrics
 
     files: list[Path] = []
     for p in args.grasps:

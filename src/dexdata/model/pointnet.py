@@ -7,7 +7,7 @@ so it knows both the point's neighbourhood in feature space and the whole object
 computed for the points asked for (the debias condition needs one point per pose), not all 1024.
 
 ``global_points`` (default: all) pools the global vector over the first that many points only.
-Object clouds are stored in farthest-point order (:func:`dexdata.assets.steps.farthest_point_sample`),
+Object clouds are stored in farthest-point order (:func:`dexdata.assets.stage.farthest_point_sample`),
 so their first K points are an even K-point subsample; the 128 -> 1024 layer is the cost of the
 encoder, and a CPU configuration pools over 256 points to train 4x faster. ``f_p`` exists for
 every point.

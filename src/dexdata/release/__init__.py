@@ -1,7 +1,7 @@
 """Versioned releases of the dataset (docs/release.md).
 
 - :mod:`dexdata.release.schema`: the columns of a release's demonstration files.
-- :mod:`dexdata.release.build`: gather the demonstrations, write ``<root>/<name>/<version>/``
+- :mod:`dexdata.release.stage`: gather the demonstrations, write ``<root>/<name>/<version>/``
   (data, meta/info.json, meta/manifest.json, README.md, croissant.json, report.html), refuse to
   change a published version.
 - :mod:`dexdata.release.croissant`: the Croissant 1.1 metadata; :mod:`dexdata.release.report`:

@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     log = setup_logging()
     from dexdata.config import resolve_path
-    from dexdata.release.build import build_release
+    from dexdata.release.stage import build_release
 
     if len(args.articulation) % 3:
         raise ValueError("--articulation takes three paths per hand (seed, trajectories, simulate)")

@@ -9,7 +9,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from dexdata.errors import ReleaseError
-from dexdata.release.build import content_digest, DERIVED, sha256_file
+from dexdata.release.stage import content_digest, DERIVED, sha256_file
 from dexdata.release.schema import BASE_FIELDS
 
 

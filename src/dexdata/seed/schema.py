@@ -1,7 +1,7 @@
 """Arrow schemas of the seed stage's outputs.
 
 - ``seed/<hand>/shard-NNNN.parquet``: the grasp table (:mod:`dexdata.grasp.schema`, the contract
-  every grasp stage shares) with the metric columns of :mod:`dexdata.metrics.evaluate`:
+  every grasp stage shares) with the metric columns of :mod:`dexdata.metrics.grasps`:
   :func:`seed_schema`;
 - ``articulation/seed/<hand>.parquet``: key poses on articulated objects: :func:`articulation_schema`.
 """
@@ -13,7 +13,7 @@ import json
 import pyarrow as pa
 
 from dexdata.grasp.schema import GRASP_FIELDS, grasp_schema
-from dexdata.metrics.evaluate import METRIC_FIELDS
+from dexdata.metrics.grasps import METRIC_FIELDS
 from dexdata.tables import column
 
 

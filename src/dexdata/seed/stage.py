@@ -24,7 +24,7 @@ from dexdata.grasp.articulation import ARTI_TERMS, keep_mask, load_articulated_s
 from dexdata.grasp.batch import grasp_table, optimise_items
 from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz
 from dexdata.io import write_json, write_parquet
-from dexdata.metrics.evaluate import METRIC_FIELDS, evaluate_grasps, with_metrics
+from dexdata.metrics.grasps import METRIC_FIELDS, evaluate_grasps, with_metrics
 from dexdata.objects import folders
 from dexdata.objects.items import shard_items, table_mesh
 from dexdata.objects.repair import mass_properties

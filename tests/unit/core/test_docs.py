@@ -27,7 +27,7 @@ def test_every_config_key_is_documented():
 
 def test_every_grasp_column_is_documented():
     from dexdata.grasp.schema import grasp_schema
-    from dexdata.metrics.evaluate import METRIC_FIELDS
+    from dexdata.metrics.grasps import METRIC_FIELDS
 
     text = (REPO_ROOT / "docs" / "grasp.md").read_text()
     for field in grasp_schema({}, METRIC_FIELDS):

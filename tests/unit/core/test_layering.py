@@ -3,7 +3,11 @@
 - every package (and top-level module) sits in a layer and imports only from its own or lower
   layers, so there is no cycle between packages;
 - dexdata's own imports are at the top of files (a function-local import is only for an optional
-  heavy third-party dependency, never for a dexdata module);
+  heavy third-party dependency, never for a dexdata module), except in the entry points of
+  LAZY_ENTRY_POINTS: a stage's ``__main__`` holds its command declaration (``COMMANDS``), which the
+  Snakefile reads when it loads (rules/common.smk's ``cli()``), so it imports the stage's code (torch,
+  warp, the physics engine) only when the command runs; ``dexdata/__init__`` keeps ``import dexdata``
+  light;
 - only ``dexdata.physics.<engine>`` imports a physics engine;
 - no source file is longer than 700 lines.
 The layers are docs/architecture.md's; a new package gets a line here.
@@ -36,6 +40,7 @@ LAYERS = [
 ]
 ENGINES = {"sapien": "physics.sapien", "mujoco": "physics.mujoco", "mujoco_warp": "physics.mjwarp"}
 MAX_LINES = 700
+LAZY_ENTRY_POINTS = ("__main__.py", "dexdata/__init__.py", "dexdata/cli.py")
 
 
 def _unit(path: Path) -> str:
@@ -121,6 +126,8 @@ def test_no_cycle_between_packages():
 def test_dexdata_imports_are_at_the_top_of_files():
     local = []
     for path in FILES:
+        if str(path).endswith(LAZY_ENTRY_POINTS):
+            continue
         for node, mod, top in _imports(ast.parse(path.read_text())):
             if mod.split(".")[0] == "dexdata" and not top:
                 local.append(f"{path.relative_to(SRC)}:{node.lineno}: {mod}")

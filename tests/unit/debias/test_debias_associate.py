@@ -269,10 +269,10 @@ def test_hand_without_the_named_links_is_a_hand_description_error():
 
 def test_hand_heading_loads_a_built_hand_folder(tmp_path):
     from dexdata.config import REPO_ROOT
-    from dexdata.hands import build
+    from dexdata.hands import stage as hand_stage
     from dexdata.hands.registry import builtin_hand_entries
 
-    build.build_hand_model("ability", builtin_hand_entries()["ability"], REPO_ROOT, tmp_path / "model")
+    hand_stage.build_hand_model("ability", builtin_hand_entries()["ability"], REPO_ROOT, tmp_path / "model")
     hand = HandHeading.load(tmp_path)
     assert hand.name == "ability" and len(hand.joint_names) == 6
     with pytest.raises(AssetError, match="hand model not found"):

@@ -13,11 +13,12 @@ from debias_helpers import SCALE_M, grasp_rows_table, mid_joints, pose_pointing_
 from dexdata.debias import schema
 from dexdata.debias.associate import quat_wxyz_to_matrix
 from dexdata.debias.conditions import (
-    DebiasParams, conditions_from_counts, debias_conditions, read_grasp_tables, run_debias, select_successes,
+    DebiasParams, conditions_from_counts, debias_conditions, read_grasp_tables, select_successes,
 )
 from dexdata.debias.frequency import point_counts_table
 from dexdata.debias.objects import PointClouds, load_unit_points, scene_rows
 from dexdata.errors import AssetError, ConfigError, DexdataError
+from dexdata.debias.stage import run_debias
 
 SCALES = [SCALE_M]
 
@@ -157,11 +158,11 @@ def test_select_successes_keeps_labelled_grasps_in_order(setup):
 def test_run_debias_writes_every_output(setup, tmp_path):
     hand, dirs, easy, hard, successes, targets = setup
     from dexdata.config import REPO_ROOT
-    from dexdata.hands import build
+    from dexdata.hands import stage as hand_stage
     from dexdata.hands.registry import builtin_hand_entries
 
     hand_dir = tmp_path / "hand"
-    build.build_hand_model("inspire", builtin_hand_entries()["inspire"], REPO_ROOT, hand_dir / "model")
+    hand_stage.build_hand_model("inspire", builtin_hand_entries()["inspire"], REPO_ROOT, hand_dir / "model")
     pq.write_table(successes.slice(0, 6), tmp_path / "a.parquet")
     pq.write_table(successes.slice(6), tmp_path / "b.parquet")
     labels = successes.select(["object_id", "scale_m", "pose_id", "hand", "grasp_id"]).append_column(

@@ -17,7 +17,7 @@ import pytest
 
 from dexdata import paths
 from dexdata.evaluate import config_slice, schema as eval_schema
-from dexdata.evaluate.synthesis import (EvalParams, EvaluationError, evaluate_synthesis, read_splits,
+from dexdata.evaluate.stage import (EvalParams, EvaluationError, evaluate_synthesis, read_splits,
                                         variant_weights, write_report)
 
 HAND = "inspire"

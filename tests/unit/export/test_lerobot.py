@@ -19,7 +19,7 @@ import pytest
 from dexdata.export import ExportError, export_lerobot
 from dexdata.export import lerobot as lr
 from dexdata.release import load_release, verify_release
-from dexdata.release.build import ReleaseError, content_digest, sha256_file
+from dexdata.release.stage import ReleaseError, content_digest, sha256_file
 from dexdata.release.schema import FORMAT_VERSION, release_schema
 
 ROOT = ["x", "y", "z", "a", "b", "c"]
@@ -55,7 +55,7 @@ def _rows(task: str, hand: str, n: int, frames: int, rng: np.random.Generator) -
 
 
 def write_release(root: Path, groups=GROUPS, seed: int = 0) -> Path:
-    """A release folder as release/build.py lays it out: sorted part files, info.json, manifest."""
+    """A release folder as release/stage.py lays it out: sorted part files, info.json, manifest."""
     rng = np.random.default_rng(seed)
     rel = root / "tiny" / "0.0.1"
     files = {}

@@ -72,7 +72,7 @@ def test_config_enum_lists_the_available_backends(repo_root):
 def test_importing_the_neutral_modules_imports_no_engine():
     code = ("import sys\n"
             "import dexdata.physics, dexdata.physics.tasks, dexdata.sim.stage, dexdata.sim.schema\n"
-            "import dexdata.assets.stable, dexdata.metrics.evaluate\n"
+            "import dexdata.assets.stable, dexdata.metrics.grasps\n"
             "assert 'sapien' not in sys.modules, 'sapien imported'\n"
             "dexdata.physics.get_backend('sapien')\n"
             "assert 'sapien' in sys.modules\n")

@@ -14,7 +14,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from dexdata.release.build import ReleaseError
+from dexdata.release.stage import ReleaseError
 from dexdata.release.report import previous_release, write_report
 from dexdata.release.schema import release_schema
 

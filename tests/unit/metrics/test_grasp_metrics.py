@@ -16,7 +16,7 @@ from dexdata import paths
 from dexdata.assets import schema as aschema
 from dexdata.grasp.schema import grasp_schema, joint_names_of
 from dexdata.io import write_parquet
-from dexdata.metrics.evaluate import METRIC_FIELDS, evaluate_grasps, format_summary, with_metrics
+from dexdata.metrics.grasps import METRIC_FIELDS, evaluate_grasps, format_summary, with_metrics
 
 from test_sim_test import HAND, SPHERE_RADIUS_M, build_hand, fingertip_grasp
 
@@ -53,7 +53,7 @@ def work(tmp_path_factory):
     model_dir = build_hand(paths.work_path(workdir, paths.HAND_MODEL_DIR, hand=HAND))
     write_sphere_object(workdir, SPHERE_RADIUS_M)
     q, center = fingertip_grasp(model_dir)
-    from dexdata.hands.build import load_model_dir
+    from dexdata.hands.stage import load_model_dir
 
     _, model, _ = load_model_dir(model_dir)
     names = list(model.actuated)

@@ -5,7 +5,9 @@ import pyarrow.parquet as pq
 import pytest
 import trimesh
 
-from dexdata.assets import schema, steps
+from dexdata.assets import schema
+
+from dexdata.assets import stage as asset_stage
 from dexdata.objects import folders
 from dexdata.assets.index import build_index, split_of
 from dexdata.objects.sources import ObjectSpec, enumerate_objects
@@ -19,10 +21,10 @@ FAST_COACD = {**OBJ["coacd"], "preprocess_resolution": 30, "resolution": 1000, "
 
 def _run_object(spec, root, scales=(0.08,)):
     d = root / spec.object_id
-    steps.prepare_object(spec, OBJ["repair"], d / "prepared")
-    steps.decompose_object(d / "prepared", FAST_COACD, 0, d / "coacd")
-    steps.sample_object_points(d / "prepared", {"num_points": 128, "oversample": 4}, 0, d / "points")
-    steps.check_object_poses(d / "prepared", d / "coacd", list(scales), OBJ["stable_poses"], OBJ["sim"], d / "stable")
+    asset_stage.prepare_object(spec, OBJ["repair"], d / "prepared")
+    asset_stage.decompose_object(d / "prepared", FAST_COACD, 0, d / "coacd")
+    asset_stage.sample_object_points(d / "prepared", {"num_points": 128, "oversample": 4}, 0, d / "points")
+    asset_stage.check_object_poses(d / "prepared", d / "coacd", list(scales), OBJ["stable_poses"], OBJ["sim"], d / "stable")
     return d
 
 
@@ -54,16 +56,16 @@ def test_box_goes_through_every_step(tmp_path):
 def test_point_cloud_is_deterministic(tmp_path):
     spec = enumerate_objects({"sources": [{"type": "procedural", "name": "p", "count": 2}]}, 0, tmp_path)[1]
     d = tmp_path / "o"
-    steps.prepare_object(spec, OBJ["repair"], d / "prepared")
-    steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "a")
-    steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "b")
+    asset_stage.prepare_object(spec, OBJ["repair"], d / "prepared")
+    asset_stage.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "a")
+    asset_stage.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "b")
     assert (d / "a" / folders.POINTS_FILE).read_bytes() == (d / "b" / folders.POINTS_FILE).read_bytes()
 
 
 def test_farthest_point_sample_spreads():
     rng = np.random.default_rng(0)
     pts = np.concatenate([rng.normal(0, 0.01, (500, 3)), [[1.0, 0, 0], [-1.0, 0, 0]]])
-    idx = steps.farthest_point_sample(pts, 3, np.random.default_rng(1))
+    idx = asset_stage.farthest_point_sample(pts, 3, np.random.default_rng(1))
     assert {500, 501} <= set(idx.tolist())
 
 
@@ -142,16 +144,16 @@ def test_bad_geometry_and_extreme_sizes(tmp_path):
 def test_rerun_of_a_step_never_corrupts_the_previous_output(tmp_path, monkeypatch):
     spec = enumerate_objects({"sources": [{"type": "procedural", "name": "p", "count": 1}]}, 0, tmp_path)[0]
     d = tmp_path / "o"
-    steps.prepare_object(spec, OBJ["repair"], d / "prepared")
-    steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "points")
+    asset_stage.prepare_object(spec, OBJ["repair"], d / "prepared")
+    asset_stage.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "points")
     good = (d / "points" / folders.POINTS_FILE).read_bytes()
 
     def boom(*a, **k):
         raise RuntimeError("killed mid-step")
 
-    monkeypatch.setattr(steps, "farthest_point_sample", boom)
+    monkeypatch.setattr(asset_stage, "farthest_point_sample", boom)
     with pytest.raises(RuntimeError):
-        steps.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "points")
+        asset_stage.sample_object_points(d / "prepared", {"num_points": 64, "oversample": 4}, 0, d / "points")
     assert (d / "points" / folders.POINTS_FILE).read_bytes() == good
     assert sorted(p.name for p in d.iterdir()) == ["points", "prepared"]
 
@@ -163,7 +165,7 @@ def test_non_manifold_mesh_is_remeshed_then_decimated(tmp_path):
     path = tmp_path / "pair.obj"
     trimesh.util.concatenate([a, b]).export(path)
     spec = ObjectSpec("m-pair", "mesh_dir", str(path), files=(str(path),))
-    status = steps.prepare_object(spec, {**OBJ["repair"], "max_faces": 3000}, tmp_path / "prepared")
+    status = asset_stage.prepare_object(spec, {**OBJ["repair"], "max_faces": 3000}, tmp_path / "prepared")
     assert status["status"] == "ok" and status["remeshed"] and status["repair"]["decimated"]
     mesh = folders.load_unit_mesh(tmp_path / "prepared")
     assert mesh.is_watertight and len(mesh.faces) <= 3000

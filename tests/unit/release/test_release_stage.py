@@ -16,7 +16,7 @@ import yaml
 
 from dexdata.generate import schema as gen_schema
 from dexdata.release import load_release, release_info, verify_release
-from dexdata.release.build import ReleaseError, build_release
+from dexdata.release.stage import ReleaseError, build_release
 
 HANDS = {"inspire": ["j1", "j2"], "ability": ["a1", "a2", "a3"]}
 OBJECTS = {"proc-box-0000": "train", "proc-cyl-0001": "test"}
@@ -269,7 +269,7 @@ def test_bad_inputs_name_the_file_and_publish_nothing(tmp_path, inputs):
 
 
 def test_a_failed_or_killed_build_leaves_nothing_a_later_build_trusts(tmp_path, inputs, monkeypatch):
-    import dexdata.release.build as build
+    import dexdata.release.stage as build
 
     def broken(*args, **kwargs):
         raise RuntimeError("killed while writing report.html")

@@ -19,7 +19,7 @@ For one hand (:func:`evaluate_synthesis`, the rule ``evaluate_synthesis``):
    variant), joints clipped to the limits.
 5. **Metrics.** Every sample as drawn (``post_opt`` false) and after E_post
    (:func:`dexdata.generate.postopt.post_optimise`, ``generate.post_opt``: no force-closure term) goes
-   through :func:`dexdata.metrics.evaluate.evaluate_grasps`: SAPIEN six-direction test (SR, both
+   through :func:`dexdata.metrics.grasps.evaluate_grasps`: SAPIEN six-direction test (SR, both
    definitions), Q1, max penetration, joint entropy.
 
 Outputs: the results table (:mod:`dexdata.evaluate.schema`, Parquet, one row per (variant,
@@ -52,7 +52,7 @@ from dexdata.generate.stage import model_spec, sample_poses
 from dexdata.grasp.batch import append_grasp_row
 from dexdata.grasp.hand import HandGeometry, rot6d_to_matrix
 from dexdata.machine import describe
-from dexdata.metrics.evaluate import evaluate_grasps, METRIC_FIELDS, with_metrics
+from dexdata.metrics.grasps import evaluate_grasps, METRIC_FIELDS, with_metrics
 from dexdata.model.cvae import DexSimple
 from dexdata.model.data import pose_set
 from dexdata.model.losses import LossWeights

@@ -15,7 +15,7 @@ import torch
 from dexdata.hands import schema
 from dexdata.config import REPO_ROOT, load_config
 from dexdata.errors import HandDescriptionError
-from dexdata.hands import build
+from dexdata.hands import stage as hand_stage
 from dexdata.hands.kinematics import HandKinematics
 
 CFG = load_config()
@@ -31,21 +31,21 @@ def built(hand_assets):
 
 @pytest.mark.parametrize("hand", sorted(DOF))
 def test_every_configured_hand_builds_a_model(hand, tmp_path):
-    info = build.build_hand_model(hand, REGISTRY[hand], REPO_ROOT, tmp_path / "model")
+    info = hand_stage.build_hand_model(hand, REGISTRY[hand], REPO_ROOT, tmp_path / "model")
     assert info["num_dof"] == DOF[hand]
-    text = (tmp_path / "model" / build.SIM_FLOATING_URDF).read_text()
+    text = (tmp_path / "model" / hand_stage.SIM_FLOATING_URDF).read_text()
     assert "<mimic" not in text and "<visual" not in text
     assert text.count("floating_") >= 6
 
 
 def test_sphere_tables_and_report(built):
     for hand, d in built.items():
-        spheres = pq.read_table(d / "spheres" / build.SPHERES_FILE)
-        report = pq.read_table(d / "spheres" / build.FIT_REPORT_FILE).to_pandas()
+        spheres = pq.read_table(d / "spheres" / hand_stage.SPHERES_FILE)
+        report = pq.read_table(d / "spheres" / hand_stage.FIT_REPORT_FILE).to_pandas()
         assert not schema.validate_table(spheres, schema.HAND_SPHERES)
         assert (np.array(spheres.column("radius_m").to_pylist()) > 0).all()
-        assert (d / "spheres" / build.SPHERES_PNG).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-        md = (d / "spheres" / build.FIT_REPORT_MD).read_text()
+        assert (d / "spheres" / hand_stage.SPHERES_PNG).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        md = (d / "spheres" / hand_stage.FIT_REPORT_MD).read_text()
         assert all(link in md for link in report["link"])
         # finger links (small, convex-ish) meet the targets; a large palm may not, and is reported
         fingers = report[~report["link"].isin([REGISTRY[hand]["palm_link"]])]
@@ -54,20 +54,20 @@ def test_sphere_tables_and_report(built):
 
 
 def _chain(model, spec, tip):
-    return build.finger_links(model, dataclasses.replace(spec, fingertips=(tip,)))
+    return hand_stage.finger_links(model, dataclasses.replace(spec, fingertips=(tip,)))
 
 
 def test_contacts_lie_on_the_palmar_side(built):
     """In the world frame, non-thumb finger contacts face where the palm faces."""
     for hand, d in built.items():
-        spec, model, _ = build.load_model_dir(d / "model")
-        table = pq.read_table(d / "contacts" / build.CONTACTS_FILE)
+        spec, model, _ = hand_stage.load_model_dir(d / "model")
+        table = pq.read_table(d / "contacts" / hand_stage.CONTACTS_FILE)
         assert not schema.validate_table(table, schema.HAND_CONTACTS)
         rows = table.to_pandas()
         kin = HandKinematics(model, dtype=torch.float64)
-        poses = kin.link_poses(build.reference_configuration(kin))[0].numpy()
+        poses = kin.link_poses(hand_stage.reference_configuration(kin))[0].numpy()
         index = {n: i for i, n in enumerate(kin.link_names)}
-        palm_dir_link = build.palm_direction(model, spec)
+        palm_dir_link = hand_stage.palm_direction(model, spec)
         palm_dir_world = poses[index[spec.palm_link]][:3, :3] @ palm_dir_link
         excluded = set(_chain(model, spec, spec.thumb_tip)) | {spec.palm_link}
         fingers = rows[~rows["link"].isin(excluded)]
@@ -89,7 +89,7 @@ def test_contacts_lie_on_the_palmar_side(built):
 def test_hands_index_and_cli(built, tmp_path):
     hands = sorted(built)
     out = tmp_path / "assets" / "hands.parquet"
-    build.build_hands_index(hands, {h: REGISTRY[h]["license"] for h in hands},
+    hand_stage.build_hands_index(hands, {h: REGISTRY[h]["license"] for h in hands},
                             [built[h] / "model" for h in hands], [built[h] / "spheres" for h in hands],
                             [built[h] / "contacts" for h in hands], out)
     table = pq.read_table(out)
@@ -120,7 +120,7 @@ def test_broken_urdf_fails_with_file_and_joint(tmp_path):
     (tmp_path / "meshes").symlink_to(src.parent.parent / "meshes")
     entry = {**REGISTRY["inspire"], "description": str(broken)}
     with pytest.raises(HandDescriptionError) as e:
-        build.build_hand_model("inspire", entry, REPO_ROOT, tmp_path / "model")
+        hand_stage.build_hand_model("inspire", entry, REPO_ROOT, tmp_path / "model")
     assert "broken.urdf" in str(e.value) and "no_such_link" in str(e.value)
     assert not (tmp_path / "model").exists()
     # through the step's command line: one clear line, exit code 1
