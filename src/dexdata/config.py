@@ -20,7 +20,7 @@ from typing import Any
 import yaml
 
 from dexdata.errors import ConfigError
-from dexdata.params import REPO_ROOT, from_config, resolve_path  # noqa: F401 (re-exported)
+from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported for the CLIs)
 from dexdata.hands.registry import resolve_description
 from dexdata.objects.procedural import FAMILIES
 

@@ -53,7 +53,8 @@ from dexdata.hands.kinematics import HandKinematics
 from dexdata.hands.model import HandModel
 from dexdata.hands.registry import HandSpec
 from dexdata.grasp.schema import joint_names_of
-from dexdata.hands.stage import load_model_dir, MODEL_JSON, reference_configuration
+from dexdata.hands.derived import reference_configuration
+from dexdata.hands.folders import load_model_dir, MODEL_JSON
 from dexdata.hands.model import link_collision_mesh
 from dexdata.hands.registry import load_hand
 

@@ -40,7 +40,7 @@ from dexdata.debias.report import write_debias_report
 from dexdata.generate.postopt import post_optimise
 from dexdata.grasp.batch import append_grasp_row, within_limits
 from dexdata.grasp.hand import rot6d_to_matrix
-from dexdata.hands import stage as hand_stage
+from dexdata.hands import folders as hand_folders
 from dexdata.hands.kinematics import HandKinematics
 from dexdata.metrics.entropy import entropy_summary
 from dexdata.model.cvae import Conditions, DexSimple, ModelSpec
@@ -66,7 +66,7 @@ class HandJoints:
 
     @staticmethod
     def load(hand_dir: str | Path) -> "HandJoints":
-        spec, model, _ = hand_stage.load_model_dir(Path(hand_dir) / "model")
+        spec, model, _ = hand_folders.load_model_dir(Path(hand_dir) / "model")
         kin = HandKinematics(model, dtype=torch.float64)
         lo, hi = kin.joint_limits()
         return HandJoints(spec.name, list(kin.actuated_names), lo.numpy(), hi.numpy())

@@ -17,7 +17,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import torch
 
-from dexdata.hands import stage as hand_stage
+from dexdata.hands import derived as hand_derived
+from dexdata.hands import folders as hand_folders
 from dexdata.hands.kinematics import HandKinematics
 from dexdata.hands.registry import HandSpec
 from dexdata.kernels.self_penetration import SpherePairGroups, group_pairs
@@ -158,9 +159,9 @@ class HandGeometry:
         """The plain data a HandGeometry is made of (spec, model, sphere and contact tables),
         read from ``assets/hands/<hand>/``; picklable, so it can travel to another machine."""
         hand_dir = Path(hand_dir)
-        spec, model, _ = hand_stage.load_model_dir(hand_dir / "model")
-        spheres = pq.read_table(hand_dir / "spheres" / hand_stage.SPHERES_FILE).to_pydict()
-        contacts = pq.read_table(hand_dir / "contacts" / hand_stage.CONTACTS_FILE).to_pydict()
+        spec, model, _ = hand_folders.load_model_dir(hand_dir / "model")
+        spheres = pq.read_table(hand_dir / "spheres" / hand_folders.SPHERES_FILE).to_pydict()
+        contacts = pq.read_table(hand_dir / "contacts" / hand_folders.CONTACTS_FILE).to_pydict()
         if not spheres["link"]:
             raise ValueError(f"{hand_dir}: hand has no collision spheres")
         if not contacts["link"]:
@@ -187,7 +188,7 @@ class HandGeometry:
         pairs = nonadjacent_sphere_pairs(sphere_link, parent)
         lo, hi = kin.joint_limits()
         kin64 = HandKinematics(model, dtype=torch.float64)
-        ref = hand_stage.reference_configuration(kin64)
+        ref = hand_derived.reference_configuration(kin64)
         pos, rot = kin64.forward(ref)
         pairs = _drop_rest_overlaps(pairs, sphere_link, np.asarray(spheres["center_link_m"]),
                                     np.asarray(spheres["radius_m"]), pos[0].numpy(), rot[0].numpy())
@@ -197,7 +198,7 @@ class HandGeometry:
         palm_pts = np.array([p for n, p in zip(contacts["link"], contacts["point_link_m"]) if n == spec.palm_link])
         centre_palm = palm_pts.mean(0) if len(palm_pts) else np.zeros(3)
         centre_root = rot[0, palm].numpy() @ centre_palm + pos[0, palm].numpy()
-        palm_dir = hand_stage.palm_direction(model, spec)
+        palm_dir = hand_derived.palm_direction(model, spec)
         return HandGeometry(
             name=spec.name, spec=spec, kin=kin, joint_names=list(kin.actuated_names),
             sphere_link=torch.as_tensor(sphere_link, device=device, dtype=torch.long),
@@ -211,7 +212,7 @@ class HandGeometry:
             palm_dir_palm=torch.as_tensor(palm_dir, **f32),
             palm_center_root=torch.as_tensor(centre_root, **f32),
             palm_dir_root=torch.as_tensor(rot[0, palm].numpy() @ palm_dir, **f32),
-            closing=hand_stage.closing_direction(kin).to(device), device=device,
+            closing=hand_derived.closing_direction(kin).to(device), device=device,
         )
 
     def links(self, root_pos_world: torch.Tensor, root_rot_world: torch.Tensor, q: torch.Tensor):

@@ -40,7 +40,7 @@ from dexdata.metrics import entropy, penetration, q1 as q1m
 from dexdata.physics import DEFAULT_BACKEND, GraspTestItem, SimParams, SimTestParams, get_backend
 from dexdata import paths
 from dexdata.grasp.schema import joint_names_of
-from dexdata.hands.stage import load_model_dir
+from dexdata.hands.folders import load_model_dir
 from dexdata.hands.model import quat_wxyz_to_matrix
 from dexdata.objects.folders import load_convex_parts
 

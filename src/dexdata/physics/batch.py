@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from dexdata.hands.stage import SIM_FLOATING_URDF
+from dexdata.hands.folders import SIM_FLOATING_URDF
 from dexdata.physics.cache import hand_model
 from dexdata.physics.params import ArticulationParams, LiftParams, RolloutParams, SimParams
 from dexdata.physics.registry import DEFAULT_BACKEND, get_backend

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from dexdata.objects.folders import load_convex_parts
-from dexdata.hands.stage import MODEL_JSON, load_model_dir
+from dexdata.hands.folders import MODEL_JSON, load_model_dir
 from dexdata.hands.kinematics import HandKinematics
 
 CACHE_SIZE = 32  # entries kept per cache and process (a hand is ~30 link builders, an object a few)

@@ -19,7 +19,7 @@ from typing import Iterable, Mapping
 import numpy as np
 import torch
 
-from dexdata.hands.stage import closing_direction
+from dexdata.hands.derived import closing_direction
 from dexdata.physics.params import ArticulationParams, LiftParams, SimTestParams, StableParams
 from dexdata.physics.types import (
     ArticulationObservation,
@@ -191,7 +191,7 @@ def squeeze_targets(kin, q_actuated: np.ndarray, params: SimTestParams) -> np.nd
 
 def finger_chains(spec, model) -> dict[str, str]:
     """Finger link -> the fingertip that ends its chain (the finger's name): every link on a
-    chain from the palm to a fingertip, the palm left out (``dexdata.hands.stage.finger_links``)."""
+    chain from the palm to a fingertip, the palm left out (``dexdata.hands.derived.finger_links``)."""
     parent = {j.child: j.parent for j in model.joints}
     out: dict[str, str] = {}
     for tip in spec.fingertips:

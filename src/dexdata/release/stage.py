@@ -31,7 +31,7 @@ from dexdata.release import schema as rel_schema
 from dexdata.release.croissant import croissant_metadata
 from dexdata.release.report import previous_release, write_report
 from dexdata.assets.index import split_of
-from dexdata.config import REPO_ROOT
+from dexdata.params import REPO_ROOT
 from dexdata.io import atomic_path
 from dexdata.motion.schema import frame_names_of
 

@@ -133,11 +133,11 @@ def test_seed_shard_writes_a_valid_table(setup, tmp_path):
 
 @pytest.mark.parametrize("name", ["inspire", "allegro"])
 def test_no_self_penetration_at_the_reference_pose(hand_assets, name):
-    from dexdata.hands import stage as hand_stage
+    from dexdata.hands import derived as hand_derived
     from dexdata.kernels.self_penetration import self_penetration
 
     hand = HandGeometry.load(hand_assets(name), "cpu")
-    q = hand_stage.reference_configuration(hand.kin)
+    q = hand_derived.reference_configuration(hand.kin)
     pos, rot = hand.links(torch.zeros(1, 3), torch.eye(3)[None], q)
     centers = hand.spheres_world(pos, rot)
     assert self_penetration(centers, hand.sphere_radius, hand.sphere_pairs).item() == 0.0

@@ -53,7 +53,7 @@ def work(tmp_path_factory):
     model_dir = build_hand(paths.work_path(workdir, paths.HAND_MODEL_DIR, hand=HAND))
     write_sphere_object(workdir, SPHERE_RADIUS_M)
     q, center = fingertip_grasp(model_dir)
-    from dexdata.hands.stage import load_model_dir
+    from dexdata.hands.folders import load_model_dir
 
     _, model, _ = load_model_dir(model_dir)
     names = list(model.actuated)

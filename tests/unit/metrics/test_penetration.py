@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from dexdata.hands.stage import load_model_dir
+from dexdata.hands.folders import load_model_dir
 from dexdata.hands.model import Geom, HandModel, Link, make_transform
 from dexdata.metrics.penetration import HandGeometry, max_penetration_m
 

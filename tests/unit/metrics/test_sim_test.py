@@ -11,7 +11,8 @@ import torch
 import trimesh
 
 from dexdata.config import REPO_ROOT, load_config
-from dexdata.hands.stage import build_hand_model, load_model_dir
+from dexdata.hands.folders import load_model_dir
+from dexdata.hands.stage import build_hand_model
 from dexdata.hands.kinematics import HandKinematics
 from dexdata.physics import GraspTestItem, SimParams, SimTestParams, get_backend
 from dexdata.physics.sapien import GraspSimulator
@@ -156,7 +157,7 @@ def test_squeeze_targets_close_and_respect_limits(grasp):
     kin = HandKinematics(model, dtype=torch.float64)
     params = SimTestParams(squeeze_rad=0.1)
     t = squeeze_targets(kin, q, params)
-    from dexdata.hands.stage import closing_direction
+    from dexdata.hands.derived import closing_direction
 
     sign = closing_direction(kin).numpy()
     lo, hi = (x.numpy() for x in kin.joint_limits())

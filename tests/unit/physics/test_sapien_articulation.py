@@ -102,7 +102,7 @@ class Hand:
 
 @pytest.fixture(scope="module")
 def hand(hand_assets) -> Hand:
-    from dexdata.hands.stage import load_model_dir
+    from dexdata.hands.folders import load_model_dir
     from dexdata.hands.kinematics import HandKinematics
 
     model_dir = hand_assets(HAND) / "model"

@@ -25,7 +25,7 @@ import pytest
 import torch
 import trimesh
 
-from dexdata.hands.stage import closing_direction
+from dexdata.hands.derived import closing_direction
 from dexdata.hands.kinematics import floating_root_values
 from dexdata.physics import (
     FAILURE_REASONS, LiftParams, RolloutObservation, RolloutParams, SimObject, Trajectory, simulate_lift,
@@ -84,7 +84,7 @@ def scripted_lift(hand: Hand, obj: SimObject, standoff_m: float = 0.0, axis_root
 
 @pytest.fixture(scope="module")
 def hand(hand_assets) -> Hand:
-    from dexdata.hands.stage import load_model_dir
+    from dexdata.hands.folders import load_model_dir
     from dexdata.hands.kinematics import HandKinematics
 
     model_dir = hand_assets(HAND) / "model"
@@ -136,7 +136,7 @@ def test_scripted_lift_succeeds(simulator, hand):
 
 
 def test_fingers_are_the_palm_to_fingertip_chains(simulator):
-    from dexdata.hands.stage import finger_links
+    from dexdata.hands.derived import finger_links
 
     assert simulator.finger_links == set(finger_links(simulator.model, simulator.spec))
     assert simulator.spec.palm_link not in simulator.finger_links

@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-from dexdata.hands.stage import MODEL_JSON, SIM_FLOATING_URDF
+from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF
 from dexdata.physics.cache import file_key, remember
 from dexdata.physics.params import RolloutParams, SimParams, SimTestParams, StableParams
 from dexdata.physics.registry import register_backend

@@ -8,7 +8,7 @@ Each grasp is tested in SAPIEN 3 PhysX (CPU, no renderer):
   URDF (actuated and mimic) gets a PD position drive; mimic joints are driven in software: their
   targets are :meth:`HandKinematics.full_joint_values` of the squeezed actuated targets.
 * **Squeeze**: targets = grasp joint values moved by ``squeeze_rad`` (revolute) / ``squeeze_m``
-  (prismatic) along the hand's closing direction (:func:`dexdata.hands.stage.closing_direction`,
+  (prismatic) along the hand's closing direction (:func:`dexdata.hands.derived.closing_direction`,
   which leaves symmetric-range joints such as abduction at their grasp value), clipped into the
   joint limits. With stiffness ``K`` a blocked joint presses with ``K * squeeze`` (default
   5 N m/rad * 0.1 rad = 0.5 N m, i.e. ~5-10 N at a fingertip 5-10 cm from the joint, several times
@@ -48,7 +48,7 @@ import numpy as np
 import sapien
 import torch
 
-from dexdata.hands.stage import SIM_URDF, load_model_dir
+from dexdata.hands.folders import SIM_URDF, load_model_dir
 from dexdata.hands.kinematics import HandKinematics
 from dexdata.physics.params import SimParams, SimTestParams
 from dexdata.physics.sapien.scene import add_convex_object, make_scene, pose_from_matrix

@@ -38,7 +38,7 @@ import numpy as np
 import sapien
 import torch
 
-from dexdata.hands.stage import SIM_FLOATING_URDF
+from dexdata.hands.folders import SIM_FLOATING_URDF
 from dexdata.hands.sim_urdf import FLOATING_JOINT_NAMES
 from dexdata.physics.batch import articulation_item, lift_item
 from dexdata.physics.cache import hand_model
@@ -112,7 +112,7 @@ class TrajectorySimulator:
         self._build_scene()
         self.hand_reach_m = self._hand_reach()
         self.finger_of = finger_chains(self.spec, self.model)
-        self.finger_links = set(self.finger_of)  # the links of dexdata.hands.stage.finger_links
+        self.finger_links = set(self.finger_of)  # the links of dexdata.hands.derived.finger_links
 
     # -- setup ----------------------------------------------------------------------------------
     def _build_scene(self) -> None:
