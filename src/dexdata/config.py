@@ -20,9 +20,9 @@ from typing import Any
 import yaml
 
 from dexdata.errors import ConfigError
-from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported for the CLIs)
 from dexdata.hands.registry import resolve_description
 from dexdata.objects.procedural import FAMILIES
+from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported for the CLIs)
 
 SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"

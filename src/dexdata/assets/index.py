@@ -10,8 +10,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from dexdata.assets import schema
-from dexdata.objects.folders import MESH_FILE, POINTS_FILE, POSES_FILE, load_unit_mesh, read_status
 from dexdata.io import write_parquet
+from dexdata.objects.folders import MESH_FILE, POINTS_FILE, POSES_FILE, load_unit_mesh, read_status
 from dexdata.objects.repair import mass_properties
 
 

@@ -24,15 +24,15 @@ import numpy as np
 import trimesh
 
 from dexdata.assets import schema
-from dexdata.objects.sources import ObjectSpec, load_source_mesh
+from dexdata.assets.stable import candidate_poses, check_stable_poses, scale_candidates
 from dexdata.errors import AssetError
 from dexdata.io import atomic_dir, write_json, write_parquet
 from dexdata.objects.folders import MESH_FILE, POINTS_FILE, POSES_FILE, load_convex_parts, load_unit_mesh, read_status  # noqa: F401 (re-exported)
-from dexdata.paths import STATUS_JSON
-from dexdata.seeding import derive_seed, make_rng
-from dexdata.assets.stable import candidate_poses, check_stable_poses, scale_candidates
 from dexdata.objects.repair import decimate_mesh, normalise_mesh, repair_mesh
+from dexdata.objects.sources import ObjectSpec, load_source_mesh
+from dexdata.paths import STATUS_JSON
 from dexdata.physics import SimParams, StableParams # dexdata.physics reads convex parts with this module
+from dexdata.seeding import derive_seed, make_rng
 
 def _upstream_rejected(status: dict[str, Any]) -> dict[str, Any] | None:
     if status["status"] == "ok":

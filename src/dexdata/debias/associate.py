@@ -49,13 +49,13 @@ import torch
 from dexdata.debias import schema
 from dexdata.debias.objects import PointClouds
 from dexdata.errors import AssetError, DexdataError, HandDescriptionError
-from dexdata.hands.kinematics import HandKinematics
-from dexdata.hands.model import HandModel
-from dexdata.hands.registry import HandSpec
 from dexdata.grasp.schema import joint_names_of
 from dexdata.hands.derived import reference_configuration
 from dexdata.hands.folders import load_model_dir, MODEL_JSON
+from dexdata.hands.kinematics import HandKinematics
+from dexdata.hands.model import HandModel
 from dexdata.hands.model import link_collision_mesh
+from dexdata.hands.registry import HandSpec
 from dexdata.hands.registry import load_hand
 
 # default band of the near-side rule for bare tensors; grasp tables use the cloud's median point

@@ -14,10 +14,10 @@ from typing import Iterable, Sequence
 import numpy as np
 import pyarrow.parquet as pq
 
-from dexdata.errors import AssetError, ConfigError, DexdataError
-from dexdata.objects.folders import POINTS_FILE, POSES_FILE
 from dexdata.debias import schema
+from dexdata.errors import AssetError, ConfigError, DexdataError
 from dexdata.io import read_json
+from dexdata.objects.folders import POINTS_FILE, POSES_FILE
 from dexdata.paths import STATUS_JSON
 
 SCENE_KINDS = ("table", "free")

@@ -44,13 +44,12 @@ import torch
 
 from dexdata.errors import DexdataError
 from dexdata.evaluate import schema as eval_schema
-from dexdata.grasp import schema as grasp_schema
-from dexdata.io import atomic_path, write_json, write_parquet
-from dexdata.seeding import derive_seed
 from dexdata.generate.postopt import post_optimise
 from dexdata.generate.stage import model_spec, sample_poses
+from dexdata.grasp import schema as grasp_schema
 from dexdata.grasp.batch import append_grasp_row
 from dexdata.grasp.hand import HandGeometry, rot6d_to_matrix
+from dexdata.io import atomic_path, write_json, write_parquet
 from dexdata.machine import describe
 from dexdata.metrics.grasps import evaluate_grasps, METRIC_FIELDS, with_metrics
 from dexdata.model.cvae import DexSimple
@@ -60,6 +59,7 @@ from dexdata.model.pose import PoseCodec
 from dexdata.model.train import Checkpoint, config_hash, save_checkpoint, train_dexsimple, TrainParams, write_curves
 from dexdata.objects.items import shard_items
 from dexdata.seed.stage import object_rows
+from dexdata.seeding import derive_seed
 
 log = logging.getLogger(__name__)
 

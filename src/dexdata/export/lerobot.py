@@ -32,8 +32,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from dexdata.errors import DexdataError, ReleaseError
 from dexdata import __version__
+from dexdata.errors import DexdataError, ReleaseError
 from dexdata.io import atomic_dir
 from dexdata.release.verify import release_info, release_manifest, verify_release
 

@@ -17,12 +17,12 @@ import torch
 
 from dexdata.grasp.energy import TERMS, EnergyWeights, GraspEnergy
 from dexdata.grasp.hand import HandGeometry
-from dexdata.grasp.optimizer import AnnealingParams, optimise
-from dexdata.objects.items import Item, table_mesh
-from dexdata.seeding import derive_seed
 from dexdata.grasp.hand import rot6d_to_matrix
+from dexdata.grasp.optimizer import AnnealingParams, optimise
 from dexdata.kernels.contact import surface_contact
 from dexdata.kernels.meshes import MeshBank
+from dexdata.objects.items import Item, table_mesh
+from dexdata.seeding import derive_seed
 
 
 def nearest_contacts(hand: HandGeometry, energy: GraspEnergy, root_pos: torch.Tensor, rot6d: torch.Tensor,

@@ -13,8 +13,8 @@ import json
 
 import pyarrow as pa
 
-from dexdata.tables import QUAT, column, validate_table  # noqa: F401 (re-exported)
 from dexdata.grasp.schema import GRASP_FIELDS
+from dexdata.tables import QUAT, column, validate_table  # noqa: F401 (re-exported)
 
 SCHEMA_VERSION = "1.0"
 # generated grasps of round r get grasp_id = r * GRASP_ID_STRIDE + k, unique within their group

@@ -26,28 +26,28 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import torch
 
-from dexdata.generate import schema as gen_schema
-from dexdata.grasp import schema as grasp_schema
-from dexdata.grasp.energy import TERMS
-from dexdata.grasp.hand import HandGeometry
-from dexdata.io import atomic_path, write_json, write_parquet
-from dexdata.seeding import derive_seed, make_rng
 from dexdata.debias.associate import associate_grasps, HandHeading, point_indices_by_object
 from dexdata.debias.conditions import conditions_from_counts, DebiasParams
 from dexdata.debias.frequency import point_counts_table
 from dexdata.debias.objects import PointClouds, scene_rows
 from dexdata.debias.report import write_debias_report
+from dexdata.generate import schema as gen_schema
 from dexdata.generate.postopt import post_optimise
+from dexdata.grasp import schema as grasp_schema
 from dexdata.grasp.batch import append_grasp_row, within_limits
+from dexdata.grasp.energy import TERMS
+from dexdata.grasp.hand import HandGeometry
 from dexdata.grasp.hand import rot6d_to_matrix
 from dexdata.hands import folders as hand_folders
 from dexdata.hands.kinematics import HandKinematics
+from dexdata.io import atomic_path, write_json, write_parquet
 from dexdata.metrics.entropy import entropy_summary
 from dexdata.model.cvae import Conditions, DexSimple, ModelSpec
 from dexdata.model.data import load_points_obj, pose_set, posed_points
 from dexdata.model.pose import PoseCodec
 from dexdata.model.train import config_hash, load_checkpoint, save_checkpoint, save_untrained, train_dexsimple, TrainParams, write_curves
 from dexdata.objects.items import shard_items
+from dexdata.seeding import derive_seed, make_rng
 
 log = logging.getLogger(__name__)
 

@@ -29,18 +29,18 @@ import numpy as np
 import torch
 import trimesh
 
+from dexdata.grasp.batch import within_limits
 from dexdata.grasp.energy import EnergyWeights, GraspEnergy
 from dexdata.grasp.hand import HandGeometry, rot6d_to_matrix
 from dexdata.grasp.init import palm_facing_starts, tilted_inward
 from dexdata.grasp.optimizer import AnnealingParams, optimise
-from dexdata.seeding import derive_seed, make_rng
-from dexdata.grasp.batch import within_limits
 from dexdata.grasp.tws import target_wrenches
 from dexdata.hands.kinematics import HandKinematics
 from dexdata.hands.model import movable_joints
 from dexdata.hands.urdf import parse_urdf
 from dexdata.kernels.meshes import MeshBank
 from dexdata.objects.articulated import read_articulation, URDF_FILE
+from dexdata.seeding import derive_seed, make_rng
 
 log = logging.getLogger(__name__)
 

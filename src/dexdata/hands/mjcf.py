@@ -43,10 +43,8 @@ from dexdata.hands.model import (
     HandModel,
     Joint,
     Link,
-    axis_angle_to_matrix,
-    make_transform,
-    quat_wxyz_to_matrix,
 )
+from dexdata.transforms import axis_angle_to_matrix, make_transform, quat_wxyz_to_matrix
 from dexdata.urdf import read_xml_root
 
 class _Ctx:

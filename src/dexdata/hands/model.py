@@ -13,9 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dexdata.transforms import (  # noqa: F401 (the model's frame helpers, re-exported)
-    axis_angle_to_matrix, make_transform, matrix_to_rpy, quat_wxyz_to_matrix, rpy_to_matrix,
-)
+from dexdata.transforms import axis_angle_to_matrix, make_transform
 
 
 @dataclass(frozen=True)

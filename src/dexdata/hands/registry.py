@@ -28,8 +28,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from dexdata.errors import ConfigError, HandDescriptionError
-from dexdata.hands.model import HandModel, Mimic, configure, subtree
 from dexdata.hands.mjcf import parse_mjcf
+from dexdata.hands.model import HandModel, Mimic, configure, subtree
 from dexdata.hands.urdf import parse_urdf
 
 _KEYS_REQUIRED = ("description", "format", "root_link", "actuated", "fingertips", "palm_link", "thumb_tip", "middle_tip")

@@ -26,7 +26,8 @@ import numpy as np
 from lxml import etree
 
 from dexdata.errors import HandDescriptionError
-from dexdata.hands.model import HandModel, joint_motion, matrix_to_rpy
+from dexdata.hands.model import HandModel, joint_motion
+from dexdata.transforms import matrix_to_rpy
 
 FLOATING_BASE_LINK = "floating_base"
 FLOATING_JOINT_NAMES = (

@@ -24,12 +24,12 @@ import numpy as np
 import torch
 
 from dexdata.hands import schema
+from dexdata.hands.contacts import contact_candidates
+from dexdata.hands.derived import finger_links, link_motion_screws, palm_direction, reference_configuration
 from dexdata.hands.model import joint_by_name, link_collision_mesh, link_names
 from dexdata.hands.registry import load_hand
 from dexdata.io import atomic_dir, read_json, write_json, write_parquet
 from dexdata.seeding import make_rng
-from dexdata.hands.contacts import contact_candidates
-from dexdata.hands.derived import finger_links, link_motion_screws, palm_direction, reference_configuration
 from dexdata.hands.folders import (
     CONTACTS_FILE, FIT_REPORT_FILE, FIT_REPORT_MD, MODEL_JSON, SIM_FLOATING_URDF, SIM_URDF, SPHERES_FILE, SPHERES_PNG,
     load_model_dir, spec_from_entry,

@@ -35,14 +35,14 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from dexdata.tables import column as field_
-from dexdata.metrics import entropy, penetration, q1 as q1m
-from dexdata.physics import DEFAULT_BACKEND, GraspTestItem, SimParams, SimTestParams, get_backend
 from dexdata import paths
 from dexdata.grasp.schema import joint_names_of
 from dexdata.hands.folders import load_model_dir
-from dexdata.hands.model import quat_wxyz_to_matrix
+from dexdata.metrics import entropy, penetration, q1 as q1m
 from dexdata.objects.folders import load_convex_parts
+from dexdata.physics import DEFAULT_BACKEND, GraspTestItem, SimParams, SimTestParams, get_backend
+from dexdata.tables import column as field_
+from dexdata.transforms import quat_wxyz_to_matrix
 
 PENETRATION_LIMIT_M = 0.005
 

@@ -19,8 +19,8 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from dexdata.errors import DexdataError
-from dexdata.objects import folders
 from dexdata.model.pose import PoseCodec
+from dexdata.objects import folders
 
 ItemKey = tuple[str, float, int]
 

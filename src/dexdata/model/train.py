@@ -20,13 +20,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from dexdata import __version__
 from dexdata.grasp.hand import HandGeometry
 from dexdata.io import atomic_path
 from dexdata.model.cvae import Conditions, DexSimple, ModelSpec
 from dexdata.model.data import PoseSet
 from dexdata.model.losses import TERMS, LossWeights, contact_mask, dexsimple_losses
 from dexdata.model.pose import PoseCodec
-from dexdata import __version__
 
 log = logging.getLogger(__name__)
 

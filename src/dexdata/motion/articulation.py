@@ -31,8 +31,8 @@ from dexdata.motion.lift import (
     post_frames,
     smoothstep,
 )
-from dexdata.params import from_config
 from dexdata.objects.items import table_mesh
+from dexdata.params import from_config
 
 
 @dataclass(frozen=True)

@@ -41,11 +41,11 @@ import trimesh
 from scipy.spatial.transform import Rotation, Slerp
 
 from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz, matrix_to_rot6d, rot6d_to_matrix
-from dexdata.motion.euler import continuous_euler_xyz
-from dexdata.params import from_config
 from dexdata.kernels.meshes import MeshBank
 from dexdata.kernels.penetration import sphere_penetration
+from dexdata.motion.euler import continuous_euler_xyz
 from dexdata.motion.euler import euler_xyz_matrix
+from dexdata.params import from_config
 
 ROOT_NAMES = ("root_x_m", "root_y_m", "root_z_m", "root_rx_rad", "root_ry_rad", "root_rz_rad")
 

@@ -23,8 +23,8 @@ from matplotlib.collections import EllipseCollection  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
 from dexdata.grasp.hand import HandGeometry  # noqa: E402
-from dexdata.motion.euler import euler_xyz_matrix  # noqa: E402
 from dexdata.io import atomic_path
+from dexdata.motion.euler import euler_xyz_matrix  # noqa: E402
 
 
 def sphere_centres(hand: HandGeometry, frame: np.ndarray, base_rot_world: np.ndarray | None = None) -> np.ndarray:

@@ -12,14 +12,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from scipy.spatial.transform import Rotation
 
+from dexdata.grasp.articulation import load_articulated_scene
 from dexdata.grasp.hand import HandGeometry
-from dexdata.objects.items import shard_items, table_mesh
 from dexdata.io import write_json, write_parquet
 from dexdata.motion import schema as traj_schema
-from dexdata.motion.lift import ROOT_NAMES, KeyPoses, LiftTrajectoryParams, empty_plan, plan_lift
-from dexdata.seeding import make_rng
-from dexdata.grasp.articulation import load_articulated_scene
 from dexdata.motion.articulation import OpeningParams, plan_articulation
+from dexdata.motion.lift import ROOT_NAMES, KeyPoses, LiftTrajectoryParams, empty_plan, plan_lift
+from dexdata.objects.items import shard_items, table_mesh
+from dexdata.seeding import make_rng
 
 log = logging.getLogger(__name__)
 

@@ -19,11 +19,11 @@ from typing import Any
 
 import trimesh
 
-from dexdata.params import resolve_path
 from dexdata.errors import AssetError
-from dexdata.seeding import derive_seed
 from dexdata.objects.procedural import FAMILIES, make_object
 from dexdata.objects.repair import load_mesh
+from dexdata.params import resolve_path
+from dexdata.seeding import derive_seed
 
 MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")

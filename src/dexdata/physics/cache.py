@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dexdata.objects.folders import load_convex_parts
 from dexdata.hands.folders import MODEL_JSON, load_model_dir
 from dexdata.hands.kinematics import HandKinematics
+from dexdata.objects.folders import load_convex_parts
 
 CACHE_SIZE = 32  # entries kept per cache and process (a hand is ~30 link builders, an object a few)
 _hand_models: dict[tuple, tuple] = {}

@@ -29,8 +29,8 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from dexdata.errors import ReleaseError
-from dexdata.metrics.entropy import COARSE_BINS, joint_entropy
 from dexdata.io import atomic_path
+from dexdata.metrics.entropy import COARSE_BINS, joint_entropy
 
 READ_COLUMNS = ("demo_id", "object_id", "split", "round", "key_joint_pos_rad")
 ROUND_COLUMNS = ("hand", "round", "size", "new", "proposals", "proposals_kept", "rollouts", "success_rate",

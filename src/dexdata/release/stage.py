@@ -25,15 +25,15 @@ from typing import Any, Sequence
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from dexdata.assets.index import split_of
 from dexdata.errors import ReleaseError  # noqa: F401 (re-exported: the release API raises it)
 from dexdata.io import write_json
+from dexdata.io import atomic_path
+from dexdata.motion.schema import frame_names_of
+from dexdata.params import REPO_ROOT
 from dexdata.release import schema as rel_schema
 from dexdata.release.croissant import croissant_metadata
 from dexdata.release.report import previous_release, write_report
-from dexdata.assets.index import split_of
-from dexdata.params import REPO_ROOT
-from dexdata.io import atomic_path
-from dexdata.motion.schema import frame_names_of
 
 log = logging.getLogger(__name__)
 

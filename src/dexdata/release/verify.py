@@ -9,8 +9,8 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from dexdata.errors import ReleaseError
-from dexdata.release.stage import content_digest, DERIVED, sha256_file
 from dexdata.release.schema import BASE_FIELDS
+from dexdata.release.stage import content_digest, DERIVED, sha256_file
 
 
 def release_manifest(path: str | Path) -> dict[str, Any]:

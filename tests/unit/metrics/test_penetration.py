@@ -7,7 +7,8 @@ import pytest
 import trimesh
 
 from dexdata.hands.folders import load_model_dir
-from dexdata.hands.model import Geom, HandModel, Link, make_transform
+from dexdata.hands.model import Geom, HandModel, Link
+from dexdata.transforms import make_transform
 from dexdata.metrics.penetration import HandGeometry, max_penetration_m
 
 from test_sim_test import build_hand

@@ -21,10 +21,10 @@ from dexdata.objects.articulated.model import (
     box_mesh, concat_meshes, convex_hull_mesh, link_poses, opening_target, plain_mesh,
     transformed_mesh, translated_mesh, translation_matrix,
 )
+from dexdata.errors import AssetError, DescriptionError
 from dexdata.objects.articulated.reader import read_object_urdf
 from dexdata.objects.articulated.writer import write_object
 from dexdata.objects.repair import decimate_mesh, load_mesh, repair_mesh
-from dexdata.errors import AssetError, DescriptionError
 from dexdata.urdf import UrdfGeom, UrdfLink, resolve_mesh_path
 
 

@@ -20,8 +20,8 @@ from dexdata.objects.articulated.model import (
     ARTICULATION_JSON, DAMPING_TIME_S, JOINT_FRICTION_COEF, JOINT_TYPES, MESH_DIR, MOVABLE_TYPES,
     SCHEMA_VERSION, URDF_FILE, ArticulatedJoint, ArticulatedObject, bbox_obj, link_poses,
 )
-from dexdata.objects.repair import mass_properties
 from dexdata.io import atomic_dir, write_json
+from dexdata.objects.repair import mass_properties
 
 
 # a link without geometry (PartNet's empty "base") gets this tiny inertial so PhysX accepts it
