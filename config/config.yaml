@@ -203,6 +203,14 @@ evaluate:
   samples_per_item: 64        # grasps sampled per test (object, scale, stable pose)
   ablations: [no_sdf, no_dis] # variants besides `full`: no_sdf (SDF loss weight 0), no_dis (distance loss weight 0)
 
+resources:
+  # What the heavy jobs (CoACD, repair, seed, planning, simulation, training) declare to a scheduler:
+  # runtime and mem_mb grow with the job's input (faces, input MB, starts x steps, rows), from cost
+  # models measured in benchmarks/job_cost.py (docs/scaling.md, "Resources").
+  safety_factor: 3.0          # declared = measured cost x this x the attempt (Snakemake --retries)
+  min_runtime_min: 10         # never less than this (minutes)
+  min_mem_mb: 1000            # never less than this (MB)
+
 release:
   # The published dataset (docs/release.md): <root>/<name>/<version>/ with data/<task>/<hand>/
   # part-NNNNN.parquet, meta/info.json, meta/manifest.json (provenance) and a dataset card.

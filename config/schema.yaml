@@ -516,6 +516,18 @@ properties:
         items: {enum: [no_sdf, no_dis]}
         uniqueItems: true
         default: [no_sdf, no_dis]
+  resources:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: what the heavy jobs declare to a scheduler (runtime, mem_mb), from their measured cost (dexdata.resources)
+    properties:
+      safety_factor:
+        $ref: "#/$defs/pos_number"
+        default: 3.0
+        description: declared = measured cost model x this x the attempt number
+      min_runtime_min: {$ref: "#/$defs/pos_int", default: 10, description: the smallest declared runtime (minutes)}
+      min_mem_mb: {$ref: "#/$defs/pos_int", default: 1000, description: the smallest declared memory (MB)}
   release:
     type: object
     additionalProperties: false

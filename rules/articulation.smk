@@ -95,8 +95,8 @@ rule simulate_articulation:
     conda:
         "../environments/conda.yaml"
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=job_mem_mb("simulate_articulation"),
+        runtime=job_runtime("simulate_articulation"),
     params:
         hand_dir=job_hand_dir,
         object_dirs=job_articulated_dirs,

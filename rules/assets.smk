@@ -14,8 +14,8 @@ rule prepare_object:
     conda:
         "../environments/conda.yaml"
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=job_mem_mb("prepare_object"),
+        runtime=job_runtime("prepare_object"),
     params:
         spec=object_spec,
         repair=config["objects"]["repair"],
@@ -35,8 +35,8 @@ rule decompose_object:
     conda:
         "../environments/conda.yaml"
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=job_mem_mb("decompose_object"),
+        runtime=job_runtime("decompose_object"),
     params:
         coacd=config["objects"]["coacd"],
         seed=config["seed"],
@@ -78,8 +78,8 @@ rule check_object_poses:
     conda:
         "../environments/conda.yaml"
     resources:
-        mem_mb=1000,
-        runtime=10,
+        mem_mb=job_mem_mb("check_object_poses"),
+        runtime=job_runtime("check_object_poses"),
     params:
         scales=config["objects"]["scales"],
         stable=config["objects"]["stable_poses"],

@@ -6,6 +6,7 @@ from snakemake.io import get_flag_value
 from snakemake.utils import validate
 
 from dexdata import paths
+import dexdata.resources as job_costs
 from dexdata.objects.sources import enumerate_objects
 from dexdata.cli_util import ConfigValue, NotATrigger, config_values
 from dexdata.config import check_config
@@ -88,6 +89,116 @@ KERNEL_CACHE = NotATrigger(config["kernel_cache"])
 def gpus():
     """The `gpu` resource of the steps that run on the configured device: 1 on CUDA, else unset."""
     return 1 if config["device"].startswith("cuda") else None
+
+
+# -- what a heavy job declares: runtime and mem_mb from its input -------------------------------
+# dexdata.resources holds the measured cost models; each modelled rule's units come from its input
+# (read when the job is about to run) or from the config. A callable per resource, so Snakemake
+# evaluates it per job and attempt (`--retries` reruns a killed job with more).
+def _seed_starts(shard):
+    g = config["grasp"]
+    return (
+        len(SHARDS[shard])
+        * len(g["scales"])
+        * g["poses_per_scale"]
+        * g["grasps_per_item"]
+    )
+
+
+def _round_bound():
+    """Most proposals a round plans: max_proposals, else pi x every seed start of a hand."""
+    gen = config["generate"]
+    if gen.get("max_proposals") is not None:
+        return gen["max_proposals"]
+    return gen["scaling_ratio"] * sum(_seed_starts(s) for s in SHARDS)
+
+
+def _read_or(read, path, bound):
+    """Units read from an input file. Not built yet: the FileNotFoundError (naming the input) makes
+    Snakemake show the value as <TBD> and evaluate it again when the job is about to run. Without a
+    shared file system (a default storage provider) the file may never be here: the config's
+    upper bound instead."""
+    if workflow.storage_settings.default_storage_provider is None:
+        return read(path)
+    try:
+        return read(path)
+    except FileNotFoundError:
+        return bound
+
+
+def _job_units(step, wildcards, input):
+    """[(cost model name, units)] of one job of a modelled step."""
+    objects = config["objects"]
+    if step == "prepare_object":
+        return [(step, job_costs.file_megabytes(input.sources))]
+    if step == "decompose_object":
+        faces = _read_or(
+            job_costs.prepared_faces, input.prepared, objects["repair"]["max_faces"]
+        )
+        return [(step, faces)]
+    if step == "check_object_poses":
+        return [(step, len(objects["scales"]) * objects["stable_poses"]["max_poses"])]
+    if step == "seed_grasps":
+        g = config["grasp"]
+        starts = _seed_starts(wildcards.shard)
+        tests = starts if g["metrics"].get("simulate", True) else 0
+        return [(step, starts * g["steps"]), ("grasp_tests", tests)]
+    if step == "plan_trajectories":
+        rows = _read_or(
+            job_costs.parquet_rows, input.seed, _seed_starts(wildcards.shard)
+        )
+        return [(step, rows)]
+    if step == "simulate_lift":
+        rows = _read_or(
+            job_costs.parquet_rows, input.trajectories, _seed_starts(wildcards.shard)
+        )
+        return [(step, rows)]
+    if step == "simulate_articulation":
+        bound = len(ARTICULATED) * config["articulation"]["grasps_per_object"]
+        return [
+            (
+                "simulate_lift",
+                _read_or(job_costs.parquet_rows, input.trajectories, bound),
+            )
+        ]
+    if step == "plan_generated":
+        rows = _read_or(job_costs.parquet_rows, input.proposals, _round_bound())
+        return [("plan_trajectories", rows)]
+    if step == "simulate_generated":
+        rows = _read_or(job_costs.parquet_rows, input.trajectories, _round_bound())
+        return [("simulate_lift", rows)]
+    if step == "propose":
+        gen = config["generate"]
+        rows = _read_or(job_costs.parquet_rows, input.dataset, _round_bound())
+        proposals = gen["scaling_ratio"] * rows
+        if gen.get("max_proposals") is not None:
+            proposals = min(proposals, gen["max_proposals"])
+        return [(step, proposals)]
+    if step == "train_dexsimple":
+        return [(step, config["generate"]["train"]["steps"])]
+    raise KeyError(f"no job units for step {step!r}")
+
+
+def _declared(step, wildcards, input, attempt):
+    terms = [
+        (job_costs.cost_of(name, config["device"]), units)
+        for name, units in _job_units(step, wildcards, input)
+    ]
+    return job_costs.declare(terms, attempt, **config["resources"])
+
+
+def job_runtime(step):
+    """The `runtime` (minutes) of a modelled step's jobs."""
+    return lambda wildcards, input, attempt: _declared(step, wildcards, input, attempt)[
+        0
+    ]
+
+
+def job_mem_mb(step):
+    """The `mem_mb` of a modelled step's jobs."""
+    return lambda wildcards, input, attempt: _declared(step, wildcards, input, attempt)[
+        1
+    ]
 
 
 # -- paths as a job sees them -------------------------------------------------------------------

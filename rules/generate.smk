@@ -58,8 +58,8 @@ rule train_dexsimple:
         "../environments/conda.yaml"
     threads: 1
     resources:
-        mem_mb=4000,
-        runtime=60,
+        mem_mb=job_mem_mb("train_dexsimple"),
+        runtime=job_runtime("train_dexsimple"),
         gpu=gpus(),
     params:
         hand_dir=job_hand_dir,
@@ -95,8 +95,8 @@ rule propose:
         "../environments/conda.yaml"
     threads: 1
     resources:
-        mem_mb=4000,
-        runtime=10,
+        mem_mb=job_mem_mb("propose"),
+        runtime=job_runtime("propose"),
         gpu=gpus(),
     params:
         hand_dir=job_hand_dir,
@@ -138,8 +138,8 @@ rule plan_generated:
     conda:
         "../environments/conda.yaml"
     resources:
-        mem_mb=4000,
-        runtime=10,
+        mem_mb=job_mem_mb("plan_generated"),
+        runtime=job_runtime("plan_generated"),
         gpu=gpus(),
     params:
         hand_dir=job_hand_dir,
@@ -174,8 +174,8 @@ rule simulate_generated:
     conda:
         "../environments/conda.yaml"
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=job_mem_mb("simulate_generated"),
+        runtime=job_runtime("simulate_generated"),
     params:
         hand_dir=job_hand_dir,
         object_dirs=job_round_shard_object_dirs,

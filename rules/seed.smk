@@ -14,8 +14,8 @@ rule seed_grasps:
     conda:
         "../environments/conda.yaml"
     resources:
-        mem_mb=4000,
-        runtime=10,
+        mem_mb=job_mem_mb("seed_grasps"),
+        runtime=job_runtime("seed_grasps"),
         gpu=gpus(),
     params:
         hand_dir=job_hand_dir,

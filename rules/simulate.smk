@@ -14,8 +14,8 @@ rule simulate_lift:
     conda:
         "../environments/conda.yaml"
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=job_mem_mb("simulate_lift"),
+        runtime=job_runtime("simulate_lift"),
     params:
         hand_dir=job_hand_dir,
         object_dirs=job_shard_object_dirs,

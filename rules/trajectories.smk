@@ -14,8 +14,8 @@ rule plan_trajectories:
     conda:
         "../environments/conda.yaml"
     resources:
-        mem_mb=4000,
-        runtime=10,
+        mem_mb=job_mem_mb("plan_trajectories"),
+        runtime=job_runtime("plan_trajectories"),
         gpu=gpus(),
     params:
         hand_dir=job_hand_dir,

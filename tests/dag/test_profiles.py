@@ -7,14 +7,19 @@ Only dry-runs: this machine has no cluster."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+import trimesh
 import yaml
+
+from dexdata.resources import cost_of, declare
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -33,6 +38,10 @@ HEAVY_RULES = DEVICE_RULES | {"prepare_object", "decompose_object", "sample_obje
                               "find_hand_contacts", "simulate_lift", "preview_trajectories",
                               "simulate_articulation", "seed_dataset", "simulate_generated",
                               "merge_round", "generate_summary"}
+
+# the rules whose declared runtime and mem_mb come from an input file (dexdata.resources)
+INPUT_SIZED_RULES = {"decompose_object", "plan_trajectories", "simulate_lift", "simulate_articulation",
+                     "propose", "plan_generated", "simulate_generated"}
 
 
 def _needs_plugin(profile: str):
@@ -130,10 +139,18 @@ def test_profile_dry_run_plans_every_job(profile, tmp_path):
     for job in jobs:
         if job["rule"] in HEAVY_RULES:
             res = job["resources"]
-            assert int(res["mem_mb"]) >= 1000 and int(res["runtime"]) >= 10, job
+            if job["rule"] in INPUT_SIZED_RULES and profile != "kubernetes":
+                # read from an input not built yet: evaluated when it is (Kubernetes, no shared file
+                # system: the config's upper bound)
+                assert res["mem_mb"] == res["runtime"] == "<TBD>", job
+            else:
+                assert int(res["mem_mb"]) >= 1000 and int(res["runtime"]) >= 10, job
             assert "gpu" not in res, job  # device: cpu asks for no GPU
+    # training declares its measured cost (dexdata.resources) for the config's Adam steps
+    cfg = yaml.safe_load(overlay.read_text())
+    expected = declare([(cost_of("train_dexsimple"), cfg["generate"]["train"]["steps"])])
     train = next(j for j in jobs if j["rule"] == "train_dexsimple")
-    assert train["resources"]["runtime"] == "60" and train["resources"]["mem_mb"] == "4000"
+    assert (int(train["resources"]["runtime"]), int(train["resources"]["mem_mb"])) == expected
 
 
 @pytest.mark.parametrize("profile", [p for p in PROFILE_PARAMS if p.values[0] != "local"])
@@ -157,7 +174,7 @@ def test_set_resources_overrides_one_rule(profile, tmp_path):
         if job["rule"] == "seed_grasps":
             assert job["resources"]["runtime"] == "240" and job["resources"]["slurm_partition"] == "gpu"
         elif job["rule"] == "plan_trajectories":
-            assert job["resources"]["runtime"] == "10" and "slurm_partition" not in job["resources"]
+            assert job["resources"]["runtime"] != "240" and "slurm_partition" not in job["resources"]
 
 
 @pytest.mark.parametrize("profile", [p for p in PROFILE_PARAMS if p.values[0] == "kubernetes"])
@@ -182,3 +199,52 @@ def test_kubernetes_jobs_read_their_storage_copies(profile, tmp_path):
                     assert path.startswith(copy), (job["rule"], path)
                     checked += 1
     assert checked > 50
+
+
+def _scan_like(subdivisions: int) -> trimesh.Trimesh:
+    """A closed, manifold, bumpy blob (as benchmarks/job_cost.py's scan-like objects)."""
+    mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.05)
+    v = mesh.vertices / 0.05
+    r = 1.0 + 0.2 * np.clip(v[:, 0], 0, None) ** 4 + 0.01 * np.random.default_rng(0).normal(size=len(v))
+    return trimesh.Trimesh(v * r[:, None] * 0.05, mesh.faces, process=False)
+
+
+def test_heavy_jobs_declare_what_their_input_costs(tmp_path):
+    """Issue #13: runtime and mem_mb grow with the input. prepare_object: from the source file's
+    size (known when planning); decompose_object: from the prepared mesh's faces, read when its
+    input exists (before that: the config's max_faces bound)."""
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    trimesh.creation.box((0.05, 0.04, 0.03)).export(meshes / "box.stl")
+    scan = _scan_like(6)  # 81,920 faces, 4 MB
+    scan.export(meshes / "scan.stl")
+    overlay = _overlay(tmp_path, objects={"sources": [{"type": "mesh_dir", "name": "mine", "path": str(meshes)}]})
+    run_dir = tmp_path / "run-local"
+    run_dir.mkdir()
+    work = tmp_path / "work" / "assets" / "objects"
+    coacd = [str(work / o / "coacd") for o in ("mine-box", "mine-scan")]
+    defaults = {"attempt": 1}
+
+    def planned(rule):
+        jobs = [j for j in _jobs(_dry_run("local", tmp_path, overlay, "--until", "decompose_object"))
+                if j["rule"] == rule]
+        return {("scan" if "scan" in j["input"] else "box"): (int(j["resources"]["runtime"]),
+                                                                  int(j["resources"]["mem_mb"]))
+                for j in jobs if j["resources"]["runtime"] != "<TBD>"}
+
+    prepare = planned("prepare_object")
+    size_mb = {"box": (meshes / "box.stl").stat().st_size / 1e6, "scan": (meshes / "scan.stl").stat().st_size / 1e6}
+    assert prepare == {k: declare([(cost_of("prepare_object"), size_mb[k])], **defaults) for k in size_mb}
+    assert prepare["scan"][1] > prepare["box"][1]
+    assert planned("decompose_object") == {}  # <TBD>: the prepared meshes are not built yet
+    # build the prepared meshes; the CoACD jobs now declare from their faces
+    cmd = [sys.executable, "-m", "snakemake", *[c.replace("coacd", "prepared") for c in coacd], "--snakefile",
+           str(REPO / "Snakefile"), "--cores", "2", "--directory", str(run_dir), "--configfile", str(overlay)]
+    res = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode == 0, (res.stdout + res.stderr)[-3000:]
+    faces = {k: json.loads((work / f"mine-{k}" / "prepared" / "prepare.json").read_text())["num_faces"]
+             for k in ("box", "scan")}
+    assert faces["box"] < 100 < 20000 < faces["scan"]  # the scan is kept as it is (decimation would open it)
+    decompose = planned("decompose_object")
+    assert decompose == {k: declare([(cost_of("decompose_object"), faces[k])], **defaults) for k in faces}
+    assert decompose["scan"][0] > 60 > decompose["box"][0] == 10  # over an hour against the 10-min floor

@@ -7,6 +7,9 @@ executor: slurm
 jobs: 200
 latency-wait: 60
 rerun-incomplete: true
+# A job killed at its limit runs once more with twice the runtime and memory: the heavy rules declare
+# both from their input and attempt (dexdata.resources, docs/scaling.md).
+retries: 1
 # The heavy rules carry mem_mb, runtime (minutes) and gpu (1 with device: cuda) themselves; these
 # defaults are for the light ones (indexes, summaries: seconds, < 0.4 GB). No slurm_partition:
 # jobs go to the cluster's default partition unless a site adds one, for all jobs here or per rule

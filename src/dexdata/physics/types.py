@@ -236,7 +236,8 @@ class GraspTestItem:
     """One grasp of a 6-direction test batch: the hand root's (4, 4) pose in the world [m], the (A,)
     actuated joint values in ``HandKinematics.actuated_names`` order [rad or m], the object frame's
     (4, 4) pose in the world, the object's convex parts (object frame, m), and ``object_key`` (e.g.
-    (object_id, scale)): consecutive items with the same key share one object body."""
+    (object_id, scale)): a name for the object; items with the same key have the same parts, so a
+    backend may share their geometry (never simulation state: a result depends on its item only)."""
 
     root_world: np.ndarray
     q_actuated: np.ndarray

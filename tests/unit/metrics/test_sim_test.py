@@ -77,9 +77,7 @@ def grasp(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def simulator(grasp):
-    sim = GraspSimulator(grasp[0], SimTestParams())
-    sim.set_object(sphere_parts(), key=("sphere", SPHERE_RADIUS_M))
-    return sim
+    return GraspSimulator(grasp[0], SimTestParams())
 
 
 def test_good_grasp_holds_in_all_six_directions(grasp, simulator):
@@ -88,35 +86,67 @@ def test_good_grasp_holds_in_all_six_directions(grasp, simulator):
     root = np.eye(4)
     root[:3, :3] = trimesh.transformations.rotation_matrix(0.7, [1, 2, 3])[:3, :3]
     root[:3, 3] = [0.1, -0.2, 0.3]
-    res = simulator.test(root, q, root @ translation(center))
+    res = simulator.test(root, q, root @ translation(center), sphere_parts())
     assert res.holds.tolist() == [True] * 6, res.translation_m
     assert res.success_all6 and res.success_any
     assert np.all(res.translation_m < 0.02)
     assert res.settle_translation_m < 0.01
 
 
-def test_backend_grasp_tests_keep_the_items_order(grasp, backend):
-    """The protocol's grasp test: one result per item, in order; the first item of a batch is the
-    same grasp alone (the SAPIEN test reuses its scene within a call only, issue #13)."""
-    model_dir, q, center = grasp
+def _rotated_root() -> np.ndarray:
     root = np.eye(4)
     root[:3, :3] = trimesh.transformations.rotation_matrix(0.7, [1, 2, 3])[:3, :3]
     root[:3, 3] = [0.1, -0.2, 0.3]
+    return root
+
+
+def _same(a, b) -> bool:
+    """Field-for-field identical results (but the wall time)."""
+    return (np.array_equal(a.holds, b.holds) and np.array_equal(a.translation_m, b.translation_m)
+            and a.settle_translation_m == b.settle_translation_m)
+
+
+def test_backend_grasp_tests_keep_the_items_order(grasp, backend):
+    """The protocol's grasp test: one result per item, in order."""
+    model_dir, q, center = grasp
+    root = _rotated_root()
     key = ("sphere", SPHERE_RADIUS_M)
     good = GraspTestItem(root, q, root @ translation(center), sphere_parts(), key)
     far = GraspTestItem(np.eye(4), q, translation(center + np.array([0.3, 0.0, 0.0])), sphere_parts(), key)
     physics = get_backend(backend)
     results = physics.grasp_tests(model_dir, [good, far], SimTestParams(), SimParams())
     assert [r.holds.tolist() for r in results] == [[True] * 6, [False] * 6]
-    alone = physics.grasp_tests(model_dir, [good], SimTestParams(), SimParams())
-    assert np.array_equal(alone[0].translation_m, results[0].translation_m)
-    assert alone[0].settle_translation_m == results[0].settle_translation_m
+
+
+def test_a_grasp_label_depends_on_that_grasp_only(grasp, backend):
+    """Issue #13: the same grasp gives the same result, field for field, alone, after other grasps
+    (of another object, one that slips, one that holds), in reversed order and in another call
+    (another shard). A scene reused across grasps fails this: PhysX keeps contact state that a
+    teleport does not clear."""
+    model_dir, q, center = grasp
+    root = _rotated_root()
+    small = ("sphere", 0.025)
+    items = [
+        GraspTestItem(root, q, root @ translation(center), sphere_parts(), ("sphere", SPHERE_RADIUS_M)),
+        GraspTestItem(np.eye(4), q, translation(center + np.array([0.0, 0.004, 0.0])), sphere_parts(0.025), small),
+        GraspTestItem(np.eye(4), q * 0.5, translation(center + np.array([0.01, 0.0, 0.0])), sphere_parts(), None),
+        GraspTestItem(root, q, root @ translation(center + np.array([0.002, -0.003, 0.001])), sphere_parts(),
+                      ("sphere", SPHERE_RADIUS_M)),
+    ]
+    physics = get_backend(backend)
+    params, sim = SimTestParams(), SimParams()
+    batch = physics.grasp_tests(model_dir, items, params, sim)
+    reverse = physics.grasp_tests(model_dir, items[::-1], params, sim)[::-1]
+    for i, item in enumerate(items):
+        alone = physics.grasp_tests(model_dir, [item], params, sim)[0]
+        assert _same(alone, batch[i]), (i, alone, batch[i])
+        assert _same(alone, reverse[i]), (i, alone, reverse[i])
 
 
 def test_hand_far_from_the_object_fails_every_direction(grasp, simulator):
     _, q, center = grasp
     obj = translation(center + np.array([0.3, 0.0, 0.0]))  # 30 cm away: nothing touches
-    res = simulator.test(np.eye(4), q, obj)
+    res = simulator.test(np.eye(4), q, obj, sphere_parts())
     assert res.holds.tolist() == [False] * 6
     assert not res.success_all6 and not res.success_any
     assert np.all(res.translation_m > 0.2)
@@ -132,23 +162,14 @@ def test_open_hand_next_to_the_object_does_not_hold_everywhere(grasp, simulator)
     kin = HandKinematics(model, dtype=torch.float64)
     lo, hi = kin.joint_limits()
     q_open = torch.clamp(torch.zeros_like(lo), lo, hi).numpy()
-    res = simulator.test(np.eye(4), q_open, translation(center + np.array([0.03, 0.0, 0.0])))
+    res = simulator.test(np.eye(4), q_open, translation(center + np.array([0.03, 0.0, 0.0])), sphere_parts())
     assert not res.success_all6
 
 
-def test_scene_is_reused_and_object_replaced(grasp, simulator):
+def test_an_object_without_parts_is_an_error(grasp, simulator):
     _, q, center = grasp
-    body = simulator.object
-    simulator.set_object(sphere_parts(), key=("sphere", SPHERE_RADIUS_M))
-    assert simulator.object is body  # same key: not rebuilt
-    simulator.set_object(sphere_parts(0.025), key=("sphere", 0.025))
-    assert simulator.object is not body
-    assert len([e for e in simulator.scene.entities if e.name == "object"]) == 1
-    t0 = time.perf_counter()
-    res = simulator.test(np.eye(4), q, translation(center))
-    assert time.perf_counter() - t0 < 5.0
-    assert res.holds.shape == (6,)
-    simulator.set_object(sphere_parts(), key=("sphere", SPHERE_RADIUS_M))
+    with pytest.raises(ValueError, match="no convex parts"):
+        simulator.test(np.eye(4), q, translation(center), [])
 
 
 def test_squeeze_targets_close_and_respect_limits(grasp):
@@ -170,7 +191,7 @@ def test_squeeze_targets_close_and_respect_limits(grasp):
 
 def test_wrong_joint_count_is_an_error(grasp, simulator):
     with pytest.raises(ValueError, match="expected 16 joint values"):
-        simulator.test(np.eye(4), np.zeros(3), np.eye(4))
+        simulator.test(np.eye(4), np.zeros(3), np.eye(4), sphere_parts())
 
 
 def test_missing_urdf_is_an_error(tmp_path):

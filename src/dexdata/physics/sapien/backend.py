@@ -1,11 +1,12 @@
 """The SAPIEN 3 PhysX CPU backend: :class:`SapienBackend`, registered as ``"sapien"``.
 
-One CPU scene at a time, items in order: each lift or articulation rollout in a fresh scene
-(:class:`~dexdata.physics.sapien.rollout.TrajectorySimulator`, one per hand and parameters, kept
-between calls while the hand's files are unchanged), the grasp test in one scene per call
-(:class:`~dexdata.physics.sapien.grasp_test.GraspSimulator`, scene reused across the call's
-grasps: issue #13), each stable-pose candidate in a fresh scene
-(:func:`~dexdata.physics.sapien.stable.settle`).
+One CPU scene at a time, items in order, and every item in scenes of its own, so a result depends
+on its item only (never on the batch, its order or what ran before): each lift or articulation
+rollout in a fresh scene (:class:`~dexdata.physics.sapien.rollout.TrajectorySimulator`, one per
+hand and parameters, kept between calls while the hand's files are unchanged), each grasp test's
+settle and each of its six directions in a fresh scene
+(:class:`~dexdata.physics.sapien.grasp_test.GraspSimulator`), each stable-pose candidate in a
+fresh scene (:func:`~dexdata.physics.sapien.stable.settle`).
 """
 
 from __future__ import annotations
@@ -69,11 +70,7 @@ class SapienBackend:
     def grasp_tests(self, hand_model_dir: str | Path, items: Sequence[GraspTestItem], params: SimTestParams,
                     sim: SimParams) -> list[SimTestResult]:
         simulator = GraspSimulator(hand_model_dir, params, sim)
-        out = []
-        for it in items:
-            simulator.set_object(it.parts_obj_m, key=it.object_key)
-            out.append(simulator.test(it.root_world, it.q_actuated, it.object_world))
-        return out
+        return [simulator.test(it.root_world, it.q_actuated, it.object_world, it.parts_obj_m) for it in items]
 
     def settle_poses(self, items: Sequence[SettleItem], params: StableParams,
                      sim: SimParams) -> list[SettleObservation]:

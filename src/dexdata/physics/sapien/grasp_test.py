@@ -2,8 +2,8 @@
 
 Each grasp is tested in SAPIEN 3 PhysX (CPU, no renderer):
 
-* **Hand**: the hand's fixed-base ``sim.urdf`` (collision shapes only), loaded once per
-  :class:`GraspSimulator`; its root link is teleported to the grasp's root pose and every link has
+* **Hand**: the hand's fixed-base ``sim.urdf`` (collision shapes only), parsed once per process
+  and built into a fresh scene for every trial; its root link is teleported to the grasp's root pose and every link has
   gravity disabled (as DexGraspNet's ``disable_gravity`` hand asset). Every movable joint of the
   URDF (actuated and mimic) gets a PD position drive; mimic joints are driven in software: their
   targets are :meth:`HandKinematics.full_joint_values` of the squeezed actuated targets.
@@ -20,10 +20,10 @@ Each grasp is tested in SAPIEN 3 PhysX (CPU, no renderer):
   gravity disabled, no table. Static = dynamic friction ``friction`` = 1.0 on hand and object
   (restitution 0). DexGraspNet's Isaac validator uses friction 3 on both; UniDexGrasp/UGG's Q1 uses
   mu = 1; 1.0 is a rubber-on-plastic value and stays below DexGraspNet's generous 3.
-* **Sequence**: the hand is set to the grasp's joint values, the object to its world pose; the
-  drives then settle the squeeze for ``settle_time_s`` = 0.3 s without any external force. That
+* **Sequence**: in a new scene the hand is set to the grasp's joint values, the object to its
+  world pose; the drives then settle the squeeze for ``settle_time_s`` = 0.3 s without any external force. That
   settled state (joint positions, object pose, zero velocities) is the start of each of the six
-  trials: for each direction d in +x, -x, +y, -y, +z, -z (world axes), a constant acceleration
+  trials, each in a new scene of its own (so a label depends on its grasp only, issue #13): for each direction d in +x, -x, +y, -y, +z, -z (world axes), a constant acceleration
   ``acceleration_m_s2 * d`` = 9.8 m/s^2 (gravity) acts on the object's centre of mass for
   ``test_time_s`` = 1.0 s (DexGraspNet: 100 steps at 60 Hz = 1.67 s; an object that slips falls
   4.9 m in 1 s, far past the threshold). Rotating gravity in the world is equivalent to
@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import sapien
@@ -51,17 +52,21 @@ import torch
 from dexdata.hands.folders import SIM_URDF, load_model_dir
 from dexdata.hands.kinematics import HandKinematics
 from dexdata.physics.params import SimParams, SimTestParams
-from dexdata.physics.sapien.scene import add_convex_object, make_scene, pose_from_matrix
+from dexdata.physics.sapien.scene import add_convex_object, build_urdf, make_scene, pose_from_matrix
 from dexdata.physics.tasks import squeeze_targets
 from dexdata.physics.types import GRAVITY_DIRECTIONS, SimTestResult
 
 
 class GraspSimulator:
-    """One SAPIEN scene holding one hand, reused for every grasp of that hand.
+    """The six-direction test of one hand's grasps, every trial in a fresh SAPIEN scene.
 
-    Grasps run one after another in that scene (teleporting the hand and object), so a label can
-    depend on the grasps before it (PhysX keeps contact state a teleport does not clear; to be
-    fixed by issue #13). Kept as it is so that outputs do not change.
+    A grasp's label depends on that grasp alone (issue #13): the settle runs in a new scene (hand,
+    object), and each of the six directions runs in another new scene started from the settled
+    state (joint positions, object pose, zero velocities), so nothing PhysX carries between steps
+    (contact pairs and their order, solver warm starts, sleeping) passes from one grasp, or one
+    direction, to the next. A grasp gives the same result alone, in any batch, in any order and in
+    any shard. The hand's URDF is parsed once per process and file version
+    (:func:`~dexdata.physics.sapien.scene.build_urdf`); a scene costs about 1 ms.
 
     Args:
         model_dir: the hand's ``hand_model`` step folder (``sim.urdf``, ``model.json``).
@@ -71,103 +76,98 @@ class GraspSimulator:
     def __init__(self, model_dir: str | Path, params: SimTestParams | None = None, sim: SimParams | None = None):
         self.params = params or SimTestParams()
         self.sim = sim or SimParams()
+        self.urdf = Path(model_dir) / SIM_URDF
+        if not self.urdf.is_file():
+            raise FileNotFoundError(f"{self.urdf}: the hand's simulation URDF is missing (build the hand assets first)")
         self.spec, self.model, _ = load_model_dir(model_dir)
         self.kin = HandKinematics(self.model, dtype=torch.float64)
-        self.scene = make_scene(self.sim)
-        self.material = sapien.physx.PhysxMaterial(self.params.friction, self.params.friction, 0.0)
-        loader = self.scene.create_urdf_loader()
-        loader.fix_root_link = True
-        loader.set_material(self.params.friction, self.params.friction, 0.0)
-        urdf = Path(model_dir) / SIM_URDF
-        if not urdf.is_file():
-            raise FileNotFoundError(f"{urdf}: the hand's simulation URDF is missing (build the hand assets first)")
-        self.robot = loader.load(str(urdf))
-        for link in self.robot.links:
-            link.disable_gravity = True
-        self.joints = list(self.robot.active_joints)
-        names = [j.name for j in self.joints]
+        friction = float(self.params.friction)
+        self._material = (friction, friction, 0.0)
+        scene = make_scene(self.sim)
+        robot = self._load_hand(scene)
+        names = [j.name for j in robot.active_joints]
         col = {n: i for i, n in enumerate(self.kin.joint_names)}
         missing = [n for n in names if n not in col]
         if missing:
             raise ValueError(f"hand {self.spec.name!r}: sim.urdf joints {missing} are not movable joints of the model")
         self._sapien_to_full = np.array([col[n] for n in names], dtype=np.int64)
-        for j in self.joints:
+
+    # -- one trial's world ------------------------------------------------------------------------
+    def _load_hand(self, scene: sapien.Scene) -> sapien.physx.PhysxArticulation:
+        robot = build_urdf(scene, self.urdf, True, self._material)
+        if robot is None:
+            raise ValueError(f"{self.urdf}: SAPIEN could not load the URDF")
+        for link in robot.links:
+            link.disable_gravity = True
+        for j in robot.active_joints:
             j.set_drive_property(self.params.stiffness, self.params.damping, force_limit=self.params.force_limit)
-        self.object: sapien.physx.PhysxRigidDynamicComponent | None = None
-        self.object_key = None
+        return robot
 
-    # -- object ---------------------------------------------------------------------------------
-    def set_object(self, parts_obj_m: list[np.ndarray], key=None) -> None:
-        """Replace the object by one made of these convex parts (object frame, metres).
+    def _world(self, root_world: np.ndarray, targets: np.ndarray, qpos: np.ndarray,
+               parts_obj_m: Sequence[np.ndarray], obj_pose: sapien.Pose):
+        """A new scene: the hand at ``root_world`` with joint positions ``qpos`` driven towards
+        ``targets``, the object (gravity off) at ``obj_pose``, everything at rest."""
+        scene = make_scene(self.sim)
+        robot = self._load_hand(scene)
+        robot.set_root_pose(pose_from_matrix(root_world))
+        for j, t in zip(robot.active_joints, targets):
+            j.set_drive_target(float(t))
+        robot.set_qpos(qpos.astype(np.float32))
+        robot.set_qvel(np.zeros(len(qpos), np.float32))
+        material = sapien.physx.PhysxMaterial(*self._material)
+        body = add_convex_object(scene, [np.asarray(v, np.float64) for v in parts_obj_m], material,
+                                 self.params.object_mass_kg, obj_pose, name="object")
+        body.disable_gravity = True
+        return scene, robot, body
 
-        ``key`` (e.g. (object_id, scale)) lets repeated calls with the same object skip the rebuild.
-        """
-        if key is not None and key == self.object_key and self.object is not None:
-            return
-        if self.object is not None:
-            self.scene.remove_entity(self.object.entity)
-            self.object = None
-        if not parts_obj_m:
-            raise ValueError(f"object {key!r}: no convex parts")
-        self.object = add_convex_object(self.scene, parts_obj_m, self.material, self.params.object_mass_kg,
-                                        sapien.Pose(p=[0.0, 0.0, 10.0]), name="object")
-        self.object.disable_gravity = True
-        self.object_key = key
-
-    def _com_world(self) -> np.ndarray:
-        pose = self.object.entity_pose * self.object.cmass_local_pose
+    @staticmethod
+    def _com_world(body) -> np.ndarray:
+        pose = body.entity_pose * body.cmass_local_pose
         return np.asarray(pose.p, dtype=np.float64)
 
-    def _set_state(self, qpos: np.ndarray, obj_pose: sapien.Pose) -> None:
-        self.robot.set_qpos(qpos.astype(np.float32))
-        self.robot.set_qvel(np.zeros(len(qpos), np.float32))
-        self.object.entity_pose = obj_pose
-        self.object.linear_velocity = np.zeros(3, np.float32)
-        self.object.angular_velocity = np.zeros(3, np.float32)
-
     # -- test -----------------------------------------------------------------------------------
-    def test(self, root_world: np.ndarray, q_actuated: np.ndarray, object_world: np.ndarray) -> SimTestResult:
+    def test(self, root_world: np.ndarray, q_actuated: np.ndarray, object_world: np.ndarray,
+             parts_obj_m: Sequence[np.ndarray]) -> SimTestResult:
         """Run the six-direction test of one grasp.
 
         Args:
             root_world: (4, 4) pose of the hand's root link in the world [m].
             q_actuated: (A,) actuated joint values in ``kin.actuated_names`` order [rad or m].
             object_world: (4, 4) pose of the object frame in the world [m].
+            parts_obj_m: the object's convex parts, (V, 3) vertices each in the object frame [m].
         """
-        if self.object is None:
-            raise RuntimeError("set_object() first")
         t0 = time.perf_counter()
         p = self.params
         q_actuated = np.asarray(q_actuated, np.float64).reshape(-1)
         if q_actuated.shape[0] != self.kin.num_actuated:
             raise ValueError(f"hand {self.spec.name!r}: expected {self.kin.num_actuated} joint values, "
                              f"got {q_actuated.shape[0]}")
+        if not len(parts_obj_m):
+            raise ValueError("the object has no convex parts")
+        root_world = np.asarray(root_world, np.float64)
         full_q = self.kin.full_joint_values(torch.as_tensor(q_actuated[None]))[0].numpy()
         full_t = self.kin.full_joint_values(torch.as_tensor(squeeze_targets(self.kin, q_actuated, p)[None]))[0].numpy()
         qpos0 = full_q[self._sapien_to_full]
         targets = full_t[self._sapien_to_full]
-        self.robot.set_root_pose(pose_from_matrix(np.asarray(root_world, np.float64)))
-        for j, t in zip(self.joints, targets):
-            j.set_drive_target(float(t))
-        obj_pose0 = pose_from_matrix(np.asarray(object_world, np.float64))
-        self._set_state(qpos0, obj_pose0)
-        com0 = self._com_world()
+        scene, robot, body = self._world(root_world, targets, qpos0, parts_obj_m,
+                                         pose_from_matrix(np.asarray(object_world, np.float64)))
+        com0 = self._com_world(body)
         for _ in range(int(round(p.settle_time_s / self.sim.timestep_s))):
-            self.scene.step()
-        qpos_s = np.asarray(self.robot.get_qpos(), np.float64)
-        obj_pose_s = self.object.entity_pose
-        settle = float(np.linalg.norm(self._com_world() - com0))
+            scene.step()
+        qpos_s = np.asarray(robot.get_qpos(), np.float64)
+        obj_pose_s = body.entity_pose
+        settle = float(np.linalg.norm(self._com_world(body) - com0))
         n_test = int(round(p.test_time_s / self.sim.timestep_s))
         holds = np.zeros(6, dtype=bool)
         travel = np.zeros(6, dtype=np.float64)
         zero = np.zeros(3, np.float32)
         for k, d in enumerate(GRAVITY_DIRECTIONS):
-            self._set_state(qpos_s, obj_pose_s)
+            scene, robot, body = self._world(root_world, targets, qpos_s, parts_obj_m, obj_pose_s)
             acc = (p.acceleration_m_s2 * d).astype(np.float32)
             for _ in range(n_test):
-                self.object.add_force_torque(acc, zero, mode="acceleration")
-                self.scene.step()
-            com = self._com_world()
+                body.add_force_torque(acc, zero, mode="acceleration")
+                scene.step()
+            com = self._com_world(body)
             dist = float(np.linalg.norm(com - com0)) if np.all(np.isfinite(com)) else float("inf")
             travel[k] = dist
             holds[k] = dist < p.max_translation_m
