@@ -22,6 +22,8 @@ objects:
     # - type: mesh_dir          # a folder of obj/stl/ply/glb/off files, one object per file or sub-folder
     #   name: mine
     #   path: /data/my_meshes
+    #   multi_part: false       # true: a sub-folder's mesh files are the parts of one object (merged);
+    #                           # false: a sub-folder holding several meshes is rejected
     # - type: dexgraspnet       # DexGraspNet's meshdata/<code>/coacd/decomposed.obj layout
     #   name: dgn
     #   path: /data/DexGraspNet/meshdata
@@ -32,6 +34,10 @@ objects:
   test_fraction: 0.2
   # Density used for mass properties (kg/m^3).
   density_kg_m3: 500.0
+  # An (object, scale) thinner than this across its thinnest direction (the smallest side of its
+  # oriented bounding box, in m) is rejected: no hand can pinch it. 2 mm is below any procedural
+  # shape at the smallest scale (13 mm) and below what a fingertip pair can hold.
+  min_thickness_m: 0.002
   repair:
     # Voxel pitch of the watertight remesh, relative to the normalised radius (1.0).
     remesh_pitch: 0.02
@@ -40,6 +46,9 @@ objects:
     # Larger meshes (e.g. after a voxel remesh) are decimated to this many faces, if that keeps
     # them watertight and within 2% of their volume.
     max_faces: 20000
+    # false: a mesh of several separate bodies (parts that neither touch nor overlap) is rejected;
+    # true: they are kept as one object (the objects table records num_bodies).
+    allow_multiple_bodies: false
   coacd:
     threshold: 0.05             # concavity threshold (CoACD's -t)
     max_convex_hull: 16         # at most this many parts (-1: unlimited)

@@ -72,6 +72,7 @@ properties:
                 name: {$ref: "#/$defs/name"}
                 path: {type: string}
                 limit: {$ref: "#/$defs/pos_int"}
+                multi_part: {type: boolean, default: false}
               required: [path]
               additionalProperties: false
             - properties:
@@ -88,6 +89,7 @@ properties:
         items: {$ref: "#/$defs/pos_number"}
       test_fraction: {type: number, minimum: 0, maximum: 1, default: 0.2}
       density_kg_m3: {$ref: "#/$defs/pos_number", default: 500.0}
+      min_thickness_m: {$ref: "#/$defs/nonneg_number", default: 0.002}
       repair:
         type: object
         additionalProperties: false
@@ -96,6 +98,7 @@ properties:
           remesh_pitch: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 0.02}
           min_faces: {type: integer, minimum: 1, default: 4}
           max_faces: {type: integer, minimum: 100, default: 20000}
+          allow_multiple_bodies: {type: boolean, default: false}
       coacd:
         type: object
         additionalProperties: false

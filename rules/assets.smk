@@ -112,6 +112,8 @@ rule index_objects:
         scales=config["objects"]["scales"],
         test_fraction=config["objects"]["test_fraction"],
         density=config["objects"]["density_kg_m3"],
+        min_thickness=config["objects"]["min_thickness_m"],
+        skipped=skipped_source_entries(),
     shell:
         cli(
             "assets index",

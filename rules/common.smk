@@ -6,7 +6,7 @@ from snakemake.io import get_flag_value
 from snakemake.utils import validate
 
 from dexdata import paths
-from dexdata.objects.sources import enumerate_objects
+from dexdata.objects.sources import enumerate_sources
 from dexdata.cli_util import ConfigValue, NotATrigger, config_values
 from dexdata.config import check_config
 
@@ -23,10 +23,9 @@ validate(config, "../config/schema.yaml")
 config.update({k: config_values(v) for k, v in config.items()})
 
 WORK = config["workdir"]
-OBJECTS = {
-    o.object_id: o
-    for o in enumerate_objects(config["objects"], config["seed"], workflow.basedir)
-}
+# every entry the sources list: the objects, and the entries that are not (reject rows)
+SOURCES = enumerate_sources(config["objects"], config["seed"], workflow.basedir)
+OBJECTS = {o.object_id: o for o in SOURCES.objects}
 HANDS = list(config["hands"]["build"])
 
 
@@ -173,6 +172,13 @@ def get_index_objects_input(wildcards):
 
 def job_stable_dirs(wildcards):
     return job_paths(get_object_step_dirs("stable"))
+
+
+def skipped_source_entries():
+    """The sources' entries that are not objects (source path -> object id, reason): reject rows."""
+    return config_values(
+        {e.source: {"object_id": e.object_id, "reason": e.reason} for e in SOURCES.skipped}
+    )
 
 
 # -- hands --------------------------------------------------------------------------------------

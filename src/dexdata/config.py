@@ -22,6 +22,7 @@ import yaml
 from dexdata.errors import ConfigError
 from dexdata.hands.registry import resolve_description
 from dexdata.objects.procedural import FAMILIES
+from dexdata.objects.sources import source_problems
 from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported for the CLIs)
 
 SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
@@ -96,6 +97,8 @@ def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
                     messages.append(
                         f"{key}.families: unknown family {fam!r} (valid: {', '.join(FAMILIES)})"
                     )
+    # empty sources, object ids given twice (dexdata.objects.sources)
+    messages += source_problems(cfg.get("objects") or {}, cfg.get("seed", 0), base_dir)
     arti = (cfg.get("articulation") or {}).get("objects") or {}
     for i, src in enumerate(arti.get("partnet") or []):
         if not isinstance(src, dict) or "path" not in src:

@@ -59,6 +59,9 @@ COMMANDS = {
         "scales": Opt("numbers", "objects.scales"),
         "test_fraction": Opt("float", "objects.test_fraction"),
         "density": Opt("float", "objects.density_kg_m3"),
+        "min_thickness": Opt("float", "objects.min_thickness_m"),
+        "skipped": Opt("value", "the sources' entries that are not objects (source path -> object_id,"
+                                " reason): reject rows of stage source", default=None),
         "objects_out": Opt("path", rule=True),
         "rejects_out": Opt("path", rule=True),
         "poses_out": Opt("path", rule=True),
@@ -101,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         status = build_index(
             [d.parent for d in args.stable_dirs], args.workdir or args.objects_out.resolve().parents[1], args.scales, args.test_fraction,
             args.density, args.objects_out, args.rejects_out, args.poses_out,
+            min_thickness_m=args.min_thickness, skipped=args.skipped,
         )
     log.info("%s: %s", args.step, json.dumps(status, sort_keys=True, default=str)[:2000])
     return 0

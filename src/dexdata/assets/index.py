@@ -12,6 +12,7 @@ import pyarrow.parquet as pq
 from dexdata.assets import schema
 from dexdata.io import write_parquet
 from dexdata.objects.folders import MESH_FILE, POINTS_FILE, POSES_FILE, load_unit_mesh, read_status
+from dexdata.objects.geometry import min_thickness
 from dexdata.objects.repair import mass_properties
 
 
@@ -28,17 +29,50 @@ def _rel(path: Path, workdir: Path) -> str:
         return str(path)
 
 
+def _repair_record(prep: dict[str, Any]) -> dict[str, Any]:
+    """The objects table's record of what prepare changed, from its status (prepare.json)."""
+    rep, norm = prep.get("repair", {}), prep.get("normalisation", {})
+    nan3 = [float("nan")] * 3
+    return {
+        "num_bodies": int(rep.get("num_bodies", 1)),
+        "num_source_files": int(prep.get("num_source_files", len(prep["spec"].get("files", [])))),
+        "source_radius": float(norm.get("source_radius", prep.get("original_radius", float("nan")))),
+        "source_extent": [float(x) for x in norm.get("source_extent", nan3)],
+        "recentre_offset": [float(x) for x in norm.get("recentre_offset", nan3)],
+        "normalise_scale": float(norm.get("scale", float("nan"))),
+        "source_faces": int(rep.get("n_faces_in", 0)),
+        "vertices_merged": int(rep.get("merged_vertices", 0)),
+        "degenerate_faces_collapsed": int(rep.get("degenerate_faces_collapsed", 0)),
+        "faces_dropped": int(rep.get("removed_faces", 0)),
+        "nonmanifold_edges": int(rep.get("nonmanifold_edges", 0)),
+        "nonmanifold_faces_dropped": int(rep.get("nonmanifold_faces_dropped", 0)),
+        "faces_flipped": int(rep.get("faces_flipped", 0)),
+        "hole_faces_added": int(rep.get("hole_faces_added", 0)),
+        "remesh_reason": str(rep.get("remesh_reason", "")),
+        "decimated": bool(rep.get("decimated", False)),
+    }
+
+
 def build_index(
     object_dirs: list[str | Path], workdir: str | Path, scales_m: list[float], test_fraction: float,
     density_kg_m3: float, objects_out: str | Path, rejects_out: str | Path, poses_out: str | Path,
+    min_thickness_m: float = 0.0, skipped: dict[str, dict[str, str]] | None = None,
 ) -> dict[str, int]:
     """Read every object's step folders and write the three tables (atomically).
+
+    ``skipped``: the sources' entries that are not objects (source path -> object_id, reason; see
+    :func:`dexdata.objects.sources.enumerate_sources`), each a reject row of stage ``source``. An
+    (object, scale) thinner than ``min_thickness_m`` (oriented bounding box) is a reject of stage
+    ``thickness``.
 
     Returns counts: objects, accepted items, rejects.
     """
     workdir = Path(workdir)
     items: list[dict[str, Any]] = []
-    rejects: list[dict[str, Any]] = []
+    rejects: list[dict[str, Any]] = [
+        {"object_id": e["object_id"], "scale_m": None, "source": src, "stage": "source", "reason": e["reason"]}
+        for src, e in sorted((skipped or {}).items())
+    ]
     pose_tables: list[pa.Table] = []
     for obj_dir in sorted(Path(d) for d in object_dirs):
         prep = read_status(obj_dir / "prepared", "prepared")
@@ -58,7 +92,16 @@ def build_index(
         split = split_of(object_id, test_fraction)
         stable_col = poses.column("stable").to_pylist()
         scale_col = poses.column("scale_m").to_pylist()
+        thickness_unit = min_thickness(mesh)
+        record = _repair_record(prep)
         for scale in scales_m:
+            thickness_m = thickness_unit * float(scale)
+            if thickness_m < min_thickness_m:
+                rejects.append({**base, "scale_m": float(scale), "stage": "thickness", "reason": (
+                    f"too thin to grasp: {thickness_m * 1000:.3g} mm across its thinnest direction at "
+                    f"scale {scale:g} m (oriented bounding box; objects.min_thickness_m = "
+                    f"{min_thickness_m * 1000:g} mm)")})
+                continue
             n_stable = sum(1 for s, ok in zip(scale_col, stable_col) if s == scale and ok)
             if n_stable == 0:
                 n_cand = sum(1 for s in scale_col if s == scale)
@@ -80,7 +123,7 @@ def build_index(
                 "inertia_obj": [float(v) for v in mp["inertia"].reshape(-1)] if hasattr(mp["inertia"], "reshape")
                 else [float(v) for row in mp["inertia"] for v in row],
                 "bbox_extent_m": [float(v) * scale for v in prep["bbox_extent_unit"]],
-                "num_stable_poses": n_stable,
+                "num_stable_poses": n_stable, "min_thickness_m": thickness_m, **record,
             })
     write_parquet(objects_out, schema.to_table(items, schema.OBJECTS))
     write_parquet(rejects_out, schema.to_table(rejects, schema.REJECTS))

@@ -12,7 +12,7 @@ import pyarrow as pa
 
 from dexdata.tables import MAT3, QUAT, VEC3, column, markdown, table_schema, to_table, validate_table  # noqa: F401 (re-exported)
 
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"  # 1.1: geometry check and repair record columns of objects; rejects stages source, thickness
 
 OBJECTS = table_schema("objects", SCHEMA_VERSION, [
     column("object_id", pa.string(), "", "unique object id: <source name>-<local id>"),
@@ -33,13 +33,33 @@ OBJECTS = table_schema("objects", SCHEMA_VERSION, [
     column("inertia_obj", MAT3, "kg m^2", "inertia tensor about the centre of mass, row-major 3x3"),
     column("bbox_extent_m", VEC3, "m", "axis-aligned bounding box extents at this scale"),
     column("num_stable_poses", pa.int32(), "", "resting poses that passed the SAPIEN check"),
+    # geometry checks (thresholds: objects.min_thickness_m, objects.repair.allow_multiple_bodies)
+    column("min_thickness_m", pa.float64(), "m", "smallest extent of the oriented bounding box at this scale (checked against objects.min_thickness_m)"),
+    column("num_bodies", pa.int32(), "", "separate bodies in the mesh (more than 1 only with objects.repair.allow_multiple_bodies)"),
+    column("num_source_files", pa.int32(), "", "mesh files the object is made from (0: procedural; more than 1: a multi_part sub-folder, merged)"),
+    # what the normalisation did: unit vertices = (source vertices + recentre_offset) * normalise_scale
+    column("source_radius", pa.float64(), "source unit", "original size: farthest-vertex distance from the bounding-box centre of the source mesh, in its file's units"),
+    column("source_extent", VEC3, "source unit", "original axis-aligned bounding box sides of the source mesh, in its file's units"),
+    column("recentre_offset", VEC3, "source unit", "offset added to the source vertices to centre them (the bounding-box centre, negated, after repair)"),
+    column("normalise_scale", pa.float64(), "1/source unit", "factor from the recentred source mesh to unit radius"),
+    # what the repair changed (each 0 / false / empty when the source mesh was already a clean volume)
+    column("source_faces", pa.int32(), "", "faces of the source mesh as loaded"),
+    column("vertices_merged", pa.int32(), "", "coincident vertices merged (including the ends of collapsed zero-length edges)"),
+    column("degenerate_faces_collapsed", pa.int32(), "", "zero-area faces removed by collapsing them (the surface stays closed)"),
+    column("faces_dropped", pa.int32(), "", "faces removed in all: degenerate, duplicate, and open fins at non-manifold edges"),
+    column("nonmanifold_edges", pa.int32(), "", "edges shared by more than two faces in the source (repaired locally)"),
+    column("nonmanifold_faces_dropped", pa.int32(), "", "faces of open fins or flaps dropped at non-manifold edges"),
+    column("faces_flipped", pa.int32(), "", "faces whose winding was reversed to make it consistent and outward"),
+    column("hole_faces_added", pa.int32(), "", "faces added to fill small holes"),
+    column("remesh_reason", pa.string(), "", "why the mesh was voxel-remeshed (empty: not remeshed)"),
+    column("decimated", pa.bool_(), "", "the mesh was decimated to objects.repair.max_faces faces"),
 ])
 
 REJECTS = table_schema("rejects", SCHEMA_VERSION, [
     column("object_id", pa.string(), "", "object id"),
     column("scale_m", pa.float64(), "m", "scale, or null when the whole object was rejected", nullable=True),
-    column("source", pa.string(), "", "source file path, or procedural:<family>:<seed>"),
-    column("stage", pa.string(), "", "load | repair | coacd | points | stable_poses"),
+    column("source", pa.string(), "", "source file or folder path, or procedural:<family>:<seed>"),
+    column("stage", pa.string(), "", "source | load | repair | coacd | points | thickness | stable_poses"),
     column("reason", pa.string(), "", "human-readable reason"),
 ])
 

@@ -95,17 +95,27 @@ def prepare_object(spec: ObjectSpec, repair_cfg: dict[str, Any], out_dir: str | 
             repaired, report = repair_mesh(
                 pre, path=spec.source, remesh_pitch=float(repair_cfg["remesh_pitch"]),
                 min_faces=int(repair_cfg["min_faces"]),
+                allow_multiple_bodies=bool(repair_cfg.get("allow_multiple_bodies", False)),
             )
             repaired, decimated = decimate_mesh(repaired, int(repair_cfg["max_faces"]))
             report["decimated"] = decimated
-            unit, _ = normalise_mesh(repaired)
+            unit, post_info = normalise_mesh(repaired)
         except AssetError as e:
             status.update(status="rejected", stage=e.stage, reason=e.reason)
             return _finish(tmp, "prepared", status, t0)
         _export_obj(unit, tmp / MESH_FILE)
+        # unit vertices = (source vertices + offset) * scale, both normalisations together
+        s1, s2 = float(pre_info["scale"]), float(post_info["scale"])
         status.update(
             status="ok", repair=report, remeshed=bool(report.get("remeshed", False)),
             original_radius=float(pre_info.get("original_radius", 0.0)),
+            normalisation={
+                "source_radius": float(pre_info["original_radius"]),
+                "source_extent": [float(x) for x in pre_info["original_extent"]],
+                "recentre_offset": [float(x) for x in np.asarray(pre_info["offset"]) + np.asarray(post_info["offset"]) / s1],
+                "scale": s1 * s2,
+            },
+            num_source_files=len(spec.files),
             num_vertices=int(len(unit.vertices)), num_faces=int(len(unit.faces)),
             unit_volume=float(unit.volume), bbox_extent_unit=unit.extents.tolist(),
         )

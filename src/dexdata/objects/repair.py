@@ -42,6 +42,8 @@ import trimesh
 from scipy import ndimage
 
 from dexdata.errors import AssetError
+from dexdata.objects import geometry
+from dexdata.objects.geometry import surface_points
 
 __all__ = [
     "SUPPORTED_EXTENSIONS",
@@ -175,32 +177,6 @@ def _radius(vertices: np.ndarray) -> tuple[np.ndarray, float]:
     return centre, float(np.linalg.norm(vertices - centre, axis=1).max())
 
 
-def _surface_points(triangles: np.ndarray, spacing: float) -> np.ndarray:
-    """Points covering every triangle (T, 3, 3) with spacing <= ``spacing`` along each edge.
-
-    Deterministic (barycentric grids, no sampling RNG). Returns (N, 3).
-    """
-    edges = np.stack(
-        [
-            np.linalg.norm(triangles[:, 1] - triangles[:, 0], axis=1),
-            np.linalg.norm(triangles[:, 2] - triangles[:, 1], axis=1),
-            np.linalg.norm(triangles[:, 0] - triangles[:, 2], axis=1),
-        ],
-        axis=1,
-    ).max(axis=1)
-    n_div = np.maximum(1, np.ceil(edges / spacing)).astype(np.int64)
-    out = []
-    for n in np.unique(n_div):
-        tri = triangles[n_div == n]
-        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
-        keep = (i + j) <= n
-        a = i[keep] / n
-        b = j[keep] / n
-        w = np.stack([1.0 - a - b, a, b], axis=1)  # (P, 3)
-        out.append(np.einsum("pk,tkd->tpd", w, tri).reshape(-1, 3))
-    return np.concatenate(out, axis=0)
-
-
 def _voxel_remesh(
     mesh: trimesh.Trimesh,
     *,
@@ -223,7 +199,7 @@ def _voxel_remesh(
             "repair",
             f"remesh grid {tuple(int(s) for s in shape)} too large for remesh_pitch={pitch_rel}",
         )
-    points = _surface_points(mesh.triangles, 0.5 * pitch)
+    points = surface_points(mesh.triangles, 0.5 * pitch)
     idx = np.floor((points - lo) / pitch + 0.5).astype(np.int64)
     idx = np.clip(idx, 0, shape - 1)
     shell = np.zeros(tuple(shape), dtype=bool)
@@ -269,6 +245,15 @@ def _voxel_remesh(
     return out
 
 
+def _remesh_reason(mesh: trimesh.Trimesh) -> str:
+    """Why a cleaned mesh is not yet a valid volume (what the remesh is for)."""
+    if not mesh.is_watertight:
+        return f"not closed: {geometry.boundary_edge_count(mesh)} boundary edge(s) left after hole filling"
+    if not mesh.is_winding_consistent:
+        return "winding could not be made consistent"
+    return f"non-positive volume ({mesh.volume:.3g}) after fixing the winding"
+
+
 def repair_mesh(
     mesh: trimesh.Trimesh,
     *,
@@ -278,6 +263,7 @@ def repair_mesh(
     allow_remesh: bool = True,
     close_iterations: int = 1,
     min_interior_ratio: float = 0.01,
+    allow_multiple_bodies: bool = False,
 ) -> tuple[trimesh.Trimesh, dict[str, Any]]:
     """Repair a mesh into a watertight, outward-wound volume (see the module docstring).
 
@@ -286,20 +272,25 @@ def repair_mesh(
         path: the source file, used in error messages.
         remesh_pitch: voxel size for the watertight remesh, relative to the farthest-vertex
             radius about the bounding-box centre (1 = the normalised object's radius),
-            e.g. 0.02.
+            e.g. 0.02; also the resolution at which separate bodies are told apart.
         min_faces: fewer faces than this after cleaning is an error.
         allow_remesh: if False, a mesh that is still not a volume after cleaning is an error.
         close_iterations: dilation (voxels) used to seal small holes before the fill; it also
             bridges slots narrower than about ``2 * close_iterations`` voxels.
         min_interior_ratio: interior voxels / shell voxels below this rejects the mesh as open.
+        allow_multiple_bodies: keep a mesh of several separate bodies (else it is rejected).
 
     Returns:
         (repaired mesh, report) with report keys n_vertices_in, n_faces_in, merged_vertices,
-        removed_faces, filled_holes, was_watertight (after merging vertices), remeshed, n_vertices_out, n_faces_out,
-        volume (in the mesh's units cubed).
+        was_watertight (after merging vertices), degenerate_faces_collapsed, removed_faces (all faces
+        dropped: degenerate, duplicate, non-manifold fins), nonmanifold_edges,
+        nonmanifold_faces_dropped, faces_flipped, filled_holes, hole_faces_added, num_bodies,
+        remeshed, remesh_reason ("" when not remeshed), n_vertices_out, n_faces_out, volume (in the
+        mesh's units cubed).
 
     Raises:
-        AssetError(path, "repair", reason): too few faces, flat mesh, open surface, failure.
+        AssetError(path, "repair", reason): too few faces, flat mesh, several bodies, non-manifold
+            edges that cannot be repaired locally, open surface, failure.
     """
     if remesh_pitch is None or not (0.0 < float(remesh_pitch) < 1.0):
         raise ValueError(f"remesh_pitch must be in (0, 1) (relative to radius 1), got {remesh_pitch}")
@@ -318,16 +309,19 @@ def repair_mesh(
     )
     n_v = len(work.vertices)
     work.merge_vertices(merge_tex=True, merge_norm=True)
-    report["merged_vertices"] = int(n_v - len(work.vertices))
+    n_merged = n_v - len(work.vertices)
     # topology of the input once coincident vertices are one (a triangle soup of a closed
     # surface counts as watertight), before any face is removed or added
     report["was_watertight"] = bool(work.is_watertight)
 
+    # zero-area faces are collapsed (the surface stays closed), not deleted
     n_f = len(work.faces)
+    work, collapsed, merged = geometry.collapse_degenerate_faces(work, trimesh.tol.merge)
+    report["degenerate_faces_collapsed"] = int(collapsed)
     work.update_faces(work.nondegenerate_faces())
     work.update_faces(work.unique_faces())
     work.remove_unreferenced_vertices()
-    report["removed_faces"] = int(n_f - len(work.faces))
+    report["merged_vertices"] = int(n_merged + merged)
     if len(work.faces) < min_faces:
         raise AssetError(
             path,
@@ -341,26 +335,54 @@ def repair_mesh(
     if sv[-1] <= _FLAT_RATIO * sv[0]:
         raise AssetError(path, "repair", "mesh is flat (all vertices coplanar): it has no volume")
 
+    # non-manifold edges: fins dropped, touching closed parts unwelded; never thickened into a solid
+    work, nm = geometry.repair_non_manifold(work)
+    report["nonmanifold_edges"] = nm["nonmanifold_edges"]
+    report["nonmanifold_faces_dropped"] = nm["nonmanifold_faces_dropped"]
+    if nm["nonmanifold_edges_left"]:
+        raise AssetError(
+            path,
+            "repair",
+            f"non-manifold: {nm['nonmanifold_edges_left']} edge(s) shared by more than two faces and "
+            "no closed part to keep (an open surface with fins or flaps); not remeshed into a solid",
+        )
+    work.remove_unreferenced_vertices()
+    report["removed_faces"] = int(n_f - len(work.faces))
+
+    before = np.array(work.faces)
     trimesh.repair.fix_winding(work)
     trimesh.repair.fix_inversion(work, multibody=True)
     trimesh.repair.fix_normals(work, multibody=True)
+    report["faces_flipped"] = geometry.face_flips(before, np.asarray(work.faces))
     filled = False
+    n_f = len(work.faces)
     if not work.is_watertight:
-        n_f = len(work.faces)
         trimesh.repair.fill_holes(work)
         filled = len(work.faces) > n_f
         if filled:
             trimesh.repair.fix_winding(work)
             trimesh.repair.fix_normals(work, multibody=True)
     report["filled_holes"] = bool(filled)
+    report["hole_faces_added"] = int(len(work.faces) - n_f)
 
-    remeshed = False
+    bodies = geometry.count_bodies(work, float(remesh_pitch) * _radius(work.vertices)[1])
+    if bodies > 1 and not allow_multiple_bodies:
+        raise AssetError(
+            path,
+            "repair",
+            f"several bodies: the mesh holds {bodies} separate bodies (objects.repair."
+            "allow_multiple_bodies is false: one object per file)",
+        )
+    report["num_bodies"] = int(bodies)
+
+    remeshed, reason = False, ""
     if not _is_valid_volume(work):
+        reason = _remesh_reason(work)
         if not allow_remesh:
             raise AssetError(
                 path,
                 "repair",
-                "mesh is not a closed volume after repair and remeshing is disabled",
+                f"mesh is not a closed volume after repair ({reason}) and remeshing is disabled",
             )
         work = _voxel_remesh(
             work,
@@ -371,6 +393,7 @@ def repair_mesh(
         )
         remeshed = True
     report["remeshed"] = remeshed
+    report["remesh_reason"] = reason
     report["n_vertices_out"] = int(len(work.vertices))
     report["n_faces_out"] = int(len(work.faces))
     report["volume"] = float(work.volume)

@@ -158,14 +158,122 @@ def test_rerun_of_a_step_never_corrupts_the_previous_output(tmp_path, monkeypatc
     assert sorted(p.name for p in d.iterdir()) == ["points", "prepared"]
 
 
-def test_non_manifold_mesh_is_remeshed_then_decimated(tmp_path):
+def test_irregular_hole_is_remeshed_then_decimated_and_recorded(tmp_path):
+    box = trimesh.creation.box((1, 1, 1))
+    for _ in range(5):
+        box = box.subdivide()
+    sel = np.argsort(np.linalg.norm(box.triangles_center - [0.5, 0.03, 0.01], axis=1))[:3]  # 5-edge hole
+    path = tmp_path / "holed.obj"
+    trimesh.Trimesh(box.vertices, np.delete(box.faces, sel, axis=0)).export(path)
+    spec = ObjectSpec("m-holed", "mesh_dir", str(path), files=(str(path),))
+    status = asset_stage.prepare_object(spec, {**OBJ["repair"], "max_faces": 3000}, tmp_path / "prepared")
+    assert status["status"] == "ok" and status["remeshed"] and status["repair"]["decimated"]
+    assert status["repair"]["remesh_reason"].startswith("not closed:")
+    mesh = folders.load_unit_mesh(tmp_path / "prepared")
+    assert mesh.is_watertight and len(mesh.faces) <= 3000
+
+
+def test_non_manifold_pair_is_repaired_locally(tmp_path):
     a = trimesh.creation.box((1, 1, 1))
     b = trimesh.creation.box((1, 1, 1))
     b.apply_translation((1, 1, 0))  # shares one edge with a: not a manifold
     path = tmp_path / "pair.obj"
     trimesh.util.concatenate([a, b]).export(path)
     spec = ObjectSpec("m-pair", "mesh_dir", str(path), files=(str(path),))
-    status = asset_stage.prepare_object(spec, {**OBJ["repair"], "max_faces": 3000}, tmp_path / "prepared")
-    assert status["status"] == "ok" and status["remeshed"] and status["repair"]["decimated"]
-    mesh = folders.load_unit_mesh(tmp_path / "prepared")
-    assert mesh.is_watertight and len(mesh.faces) <= 3000
+    status = asset_stage.prepare_object(spec, OBJ["repair"], tmp_path / "prepared")
+    assert status["status"] == "ok" and not status["remeshed"] and status["num_faces"] == 24
+    assert status["repair"]["nonmanifold_edges"] == 1
+
+
+def _sliver_box():
+    """A watertight 50-face box with one zero-area face (see tests/unit/objects/test_repair.py)."""
+    box = trimesh.creation.box((0.1, 0.08, 0.06)).subdivide()
+    v, f = np.array(box.vertices), [list(x) for x in box.faces]
+    a, b, d = f[0]
+    c = len(v)
+    v = np.vstack([v, 0.5 * (v[a] + v[b])])
+    f[0] = [a, c, d]
+    f += [[c, b, d], [a, b, c]]
+    return trimesh.Trimesh(v, np.array(f), process=False)
+
+
+def _fin_box():
+    """A closed box with a one-sided fin (two triangles) on one top edge: a non-manifold edge."""
+    box = trimesh.creation.box((0.1, 0.1, 0.1))
+    v, f = np.array(box.vertices), np.array(box.faces)
+    ia = int(np.flatnonzero(np.all(np.isclose(v, [-0.05, -0.05, 0.05]), axis=1))[0])
+    ib = int(np.flatnonzero(np.all(np.isclose(v, [0.05, -0.05, 0.05]), axis=1))[0])
+    n = len(v)
+    v = np.vstack([v, [[-0.05, -0.05, 0.13], [0.05, -0.05, 0.13]]])
+    return trimesh.Trimesh(v, np.vstack([f, [[ia, ib, n + 1], [ia, n + 1, n]]]), process=False)
+
+
+def test_repairs_and_thickness_are_recorded_in_the_objects_table(tmp_path):
+    """#13: winding flips, collapsed faces, dropped fins, the recentring offset and the original
+    size were only in prepare.json, if anywhere."""
+    d = tmp_path / "in"
+    d.mkdir()
+    sliver = _sliver_box()
+    sliver.apply_translation((1.0, 2.0, 3.0))
+    sliver.faces[:3] = sliver.faces[:3, ::-1]  # three faces wound the wrong way too
+    sliver.export(d / "sliver.obj")
+    _fin_box().export(d / "fin.obj")
+    specs = enumerate_objects({"sources": [{"type": "mesh_dir", "name": "m", "path": str(d)}]}, 0, "/")
+    dirs = [_run_object(s, tmp_path / "objects") for s in specs]
+    build_index(dirs, tmp_path, [0.08], 0.2, 500.0, tmp_path / "o.parquet", tmp_path / "r.parquet",
+                tmp_path / "p.parquet", min_thickness_m=0.002)
+    table = pq.read_table(tmp_path / "o.parquet")
+    assert not schema.validate_table(table, schema.OBJECTS)
+    rows = {r["object_id"]: r for r in table.to_pylist()}
+    s, f = rows["m-sliver"], rows["m-fin"]
+    assert s["degenerate_faces_collapsed"] == 1 and s["faces_flipped"] == 3 and not s["remeshed"]
+    assert s["num_faces"] == 50 and s["source_faces"] == 50 and s["remesh_reason"] == ""
+    assert np.allclose(s["recentre_offset"], (-1.0, -2.0, -3.0))
+    assert s["source_radius"] == pytest.approx(np.linalg.norm((0.05, 0.04, 0.03)))
+    assert s["normalise_scale"] == pytest.approx(1 / s["source_radius"])
+    assert np.allclose(s["source_extent"], (0.1, 0.08, 0.06))
+    assert s["num_bodies"] == 1 and s["num_source_files"] == 1
+    assert s["min_thickness_m"] == pytest.approx(0.06 / s["source_radius"] * 0.08, rel=1e-3)
+    assert f["nonmanifold_edges"] == 1 and f["nonmanifold_faces_dropped"] == 2 and f["faces_dropped"] == 2
+    assert not f["remeshed"] and f["num_faces"] == 12
+
+
+def test_thin_plate_is_rejected_with_its_thickness(tmp_path):
+    """#13: a plate thinner than any hand can pinch was accepted."""
+    path = tmp_path / "plate.stl"
+    trimesh.creation.box((0.2, 0.2, 0.002)).export(path)  # 2 mm thick, 0.14 m radius
+    spec = ObjectSpec("m-plate", "mesh_dir", str(path), files=(str(path),))
+    d = _run_object(spec, tmp_path / "objects", scales=(0.08, 0.2))
+    counts = build_index([d], tmp_path, [0.08, 0.2], 0.2, 500.0, tmp_path / "o.parquet",
+                         tmp_path / "r.parquet", tmp_path / "p.parquet", min_thickness_m=0.002)
+    (rej,) = [r for r in pq.read_table(tmp_path / "r.parquet").to_pylist() if r["stage"] == "thickness"]
+    assert rej["scale_m"] == 0.08 and rej["object_id"] == "m-plate" and rej["source"] == str(path)
+    assert rej["reason"].startswith("too thin to grasp: 1.13 mm") and "objects.min_thickness_m = 2 mm" in rej["reason"]
+    kept = pq.read_table(tmp_path / "o.parquet").to_pylist()  # at 0.2 m it is 2.8 mm thick
+    assert [r["scale_m"] for r in kept] == [0.2] and kept[0]["min_thickness_m"] == pytest.approx(0.00283, rel=1e-2)
+    assert counts["rejects"] == 1
+
+
+def test_source_entries_that_are_not_objects_are_reject_rows(tmp_path):
+    """#13: they used to vanish; the index writes each one with its reason (stage ``source``)."""
+    import os
+
+    from dexdata.objects.sources import enumerate_sources
+
+    d = tmp_path / "in"
+    d.mkdir()
+    trimesh.creation.box((0.1, 0.1, 0.1)).export(d / "block.obj")
+    (d / "notes.txt").write_text("x")
+    os.symlink(d / "gone.obj", d / "link.obj")
+    (d / "empty").mkdir()
+    found = enumerate_sources({"sources": [{"type": "mesh_dir", "name": "m", "path": str(d)}]}, 0, "/")
+    skipped = {e.source: {"object_id": e.object_id, "reason": e.reason} for e in found.skipped}
+    counts = build_index([], tmp_path, [0.08], 0.2, 500.0, tmp_path / "o.parquet", tmp_path / "r.parquet",
+                         tmp_path / "p.parquet", skipped=skipped)
+    rejects = pq.read_table(tmp_path / "r.parquet")
+    assert not schema.validate_table(rejects, schema.REJECTS) and counts["rejects"] == 3
+    rows = {os.path.basename(r["source"]): r for r in rejects.to_pylist()}
+    assert {k: (r["stage"], r["reason"].split(":")[0].split(" '")[0]) for k, r in rows.items()} == {
+        "notes.txt": ("source", "unsupported format"), "link.obj": ("source", "broken link"),
+        "empty": ("source", "empty folder")}
+    assert all(r["scale_m"] is None for r in rows.values())

@@ -79,6 +79,84 @@ def test_flipped_winding_fixed():
     faces[:4] = faces[:4, ::-1]
     out, rep = repair_mesh(trimesh.Trimesh(box.vertices, faces, process=False), remesh_pitch=PITCH)
     assert out.is_winding_consistent and out.volume == pytest.approx(1.0)
+    assert rep["faces_flipped"] == 4  # recorded: how many faces were turned
+
+
+def _sliver_box() -> trimesh.Trimesh:
+    """A watertight box (50 faces) with one zero-area face: the edge a-b of one face is split at
+    its midpoint c on that side only, and the sliver a-b-c closes the surface."""
+    box = trimesh.creation.box((1.0, 0.8, 0.6)).subdivide()
+    v, f = np.array(box.vertices), [list(x) for x in box.faces]
+    a, b, d = f[0]
+    c = len(v)
+    v = np.vstack([v, 0.5 * (v[a] + v[b])])
+    f[0] = [a, c, d]
+    f += [[c, b, d], [a, b, c]]
+    return trimesh.Trimesh(v, np.array(f), process=False)
+
+
+def test_zero_area_face_is_collapsed_not_remeshed():
+    """#13: dropping the sliver opened the box and voxel-remeshed it (50 -> ~39,000 faces)."""
+    mesh = _sliver_box()
+    assert mesh.is_watertight and (~mesh.nondegenerate_faces()).sum() == 1
+    out, rep = repair_mesh(mesh, remesh_pitch=PITCH)
+    assert rep["degenerate_faces_collapsed"] == 1 and rep["remeshed"] is False
+    assert rep["remesh_reason"] == "" and not rep["filled_holes"]
+    assert out.is_watertight and len(out.faces) == 50  # the neighbour is split: one face in, one out
+    assert out.nondegenerate_faces().all() and out.volume == pytest.approx(0.48)
+
+
+def test_near_coincident_corners_are_merged_not_remeshed():
+    box = _fine_box(2)
+    v = np.array(box.vertices)
+    i, j = box.edges_unique[0]
+    v[j] = v[i] + 1e-10 * (v[j] - v[i])  # a zero-length edge: its two faces have no area
+    out, rep = repair_mesh(trimesh.Trimesh(v, box.faces, process=False), remesh_pitch=PITCH)
+    assert rep["remeshed"] is False and rep["degenerate_faces_collapsed"] >= 1
+    assert out.is_watertight and len(out.faces) == len(box.faces) - 2
+
+
+def _fin_box() -> trimesh.Trimesh:
+    """A closed unit box with a one-sided square fin (two triangles) standing on one top edge."""
+    box = _box()
+    v, f = np.array(box.vertices), np.array(box.faces)
+    ia = int(np.flatnonzero(np.all(np.isclose(v, [-0.5, -0.5, 0.5]), axis=1))[0])
+    ib = int(np.flatnonzero(np.all(np.isclose(v, [0.5, -0.5, 0.5]), axis=1))[0])
+    n = len(v)
+    v = np.vstack([v, [[-0.5, -0.5, 1.3], [0.5, -0.5, 1.3]]])
+    return trimesh.Trimesh(v, np.vstack([f, [[ia, ib, n + 1], [ia, n + 1, n]]]), process=False)
+
+
+def test_non_manifold_fin_is_dropped_not_turned_into_a_slab():
+    """#13: the fin was voxel-remeshed into a solid slab (14 -> ~30,000 faces, volume +5%)."""
+    out, rep = repair_mesh(_fin_box(), remesh_pitch=PITCH)
+    assert rep["nonmanifold_edges"] == 1 and rep["nonmanifold_faces_dropped"] == 2
+    assert rep["remeshed"] is False and rep["removed_faces"] == 2
+    assert len(out.faces) == 12 and out.is_watertight and out.volume == pytest.approx(1.0)
+
+
+def test_non_manifold_open_surface_is_rejected_not_remeshed():
+    fin = _fin_box()
+    holed = trimesh.Trimesh(fin.vertices, fin.faces[2:], process=False)  # the box is open too
+    with pytest.raises(AssetError, match="non-manifold") as err:
+        repair_mesh(holed, path="fin.obj", remesh_pitch=PITCH)
+    assert err.value.path == "fin.obj" and "not remeshed" in err.value.reason
+
+
+def test_two_disjoint_bodies_rejected_unless_allowed():
+    a, b = _box(), _box()
+    b.apply_translation([2.0, 0.0, 0.0])  # a gap of one box width
+    pair = trimesh.util.concatenate([a, b])
+    with pytest.raises(AssetError, match="several bodies: the mesh holds 2 separate bodies") as err:
+        repair_mesh(pair, path="pair.obj", remesh_pitch=PITCH)
+    assert err.value.stage == "repair" and err.value.path == "pair.obj"
+    out, rep = repair_mesh(pair, remesh_pitch=PITCH, allow_multiple_bodies=True)
+    assert rep["num_bodies"] == 2 and not rep["remeshed"] and out.volume == pytest.approx(2.0)
+    # overlapping or nested parts are one body (a union of parts, e.g. a DexGraspNet decomposition)
+    c = _box((0.5, 0.5, 0.5))
+    c.apply_translation([0.25, 0.25, 0.25])
+    _, rep = repair_mesh(trimesh.util.concatenate([_box(), c]), remesh_pitch=PITCH)
+    assert rep["num_bodies"] == 1
 
 
 def test_missing_face_hole_filled():
@@ -90,14 +168,16 @@ def test_missing_face_hole_filled():
     assert out.is_watertight and out.volume == pytest.approx(1.0)
 
 
-def test_non_manifold_edge_goes_through_remesh():
+def test_non_manifold_edge_repaired_locally_not_remeshed():
     a = _box()
     b = _box()
     b.apply_translation([1.0, 1.0, 0.0])  # shares one edge with a: 4 faces on that edge
     out, rep = repair_mesh(trimesh.util.concatenate([a, b]), remesh_pitch=PITCH)
-    assert rep["remeshed"] is True
-    assert out.is_watertight and out.is_winding_consistent and out.volume > 0
-    assert rep["volume"] == pytest.approx(2.0, rel=0.1)
+    # the two closed boxes get their own vertices along the shared edge: exact, not voxelised
+    assert rep["remeshed"] is False and rep["nonmanifold_edges"] == 1
+    assert rep["nonmanifold_faces_dropped"] == 0 and rep["num_bodies"] == 1  # they touch: one body
+    assert out.is_watertight and out.is_winding_consistent and len(out.faces) == 24
+    assert rep["volume"] == pytest.approx(2.0)
 
 
 def test_small_irregular_hole_goes_through_remesh():

@@ -1,7 +1,11 @@
-import pytest
+import os
 
-from dexdata.objects.sources import enumerate_objects, load_source_mesh
-from dexdata.errors import AssetError
+import pytest
+import trimesh
+
+from dexdata.config import check_config, load_config
+from dexdata.objects.sources import enumerate_objects, enumerate_sources, load_source_mesh, source_problems
+from dexdata.errors import AssetError, ConfigError
 
 
 def test_procedural_ids_and_seeds_are_stable(tmp_path):
@@ -48,5 +52,99 @@ def test_missing_folder_names_path(tmp_path):
 def test_duplicate_ids_rejected(tmp_path):
     cfg = {"sources": [{"type": "procedural", "name": "p", "count": 1},
                        {"type": "procedural", "name": "p", "count": 1}]}
-    with pytest.raises(ValueError, match="duplicate object id"):
+    with pytest.raises(ConfigError, match="duplicate object id"):
         enumerate_objects(cfg, 0, tmp_path)
+
+
+def _src(path, **extra):
+    return {"sources": [{"type": "mesh_dir", "name": "m", "path": str(path), **extra}]}
+
+
+@pytest.fixture
+def messy_dir(tmp_path):
+    """One good mesh and one of each entry that used to vanish without a trace."""
+    d = tmp_path / "messy"
+    d.mkdir()
+    trimesh.creation.box().export(d / "block.obj")
+    (d / "notes.txt").write_text("not a mesh")
+    os.symlink(d / "gone.obj", d / "link.obj")  # dangling
+    (d / "hollow").mkdir()
+    (d / "hollow" / "readme.md").write_text("no mesh here")
+    (d / "pair").mkdir()
+    trimesh.creation.box().export(d / "pair" / "a.obj")
+    trimesh.creation.icosphere().export(d / "pair" / "b.stl")
+    return d
+
+
+def test_every_entry_is_an_object_or_a_skipped_entry_with_its_reason(messy_dir):
+    """#13: unsupported files, broken links and empty or crowded sub-folders got no row at all."""
+    found = enumerate_sources(_src(messy_dir), 0, "/")
+    assert [s.object_id for s in found.objects] == ["m-block"]
+    why = {os.path.basename(e.source): e.reason for e in found.skipped}
+    assert set(why) == {"notes.txt", "link.obj", "hollow", "pair"}
+    assert why["notes.txt"].startswith("unsupported format '.txt'")
+    assert why["link.obj"].startswith("broken link") and "gone.obj" in why["link.obj"]
+    assert why["hollow"].startswith("empty folder") and "1 other file" in why["hollow"]
+    assert why["pair"].startswith("several meshes in one sub-folder") and "a.obj, b.stl" in why["pair"]
+    assert all(e.object_id.startswith("m-") for e in found.skipped)
+
+
+def test_multi_part_sub_folder_is_one_object_when_declared(messy_dir):
+    found = enumerate_sources(_src(messy_dir, multi_part=True), 0, "/")
+    pair = next(s for s in found.objects if s.object_id == "m-pair")
+    assert [os.path.basename(f) for f in pair.files] == ["a.obj", "b.stl"]
+    assert "pair" not in {os.path.basename(e.source) for e in found.skipped}
+
+
+def test_a_source_without_any_object_is_a_config_error_naming_it(tmp_path):
+    d = tmp_path / "junk"
+    d.mkdir()
+    (d / "a.txt").write_text("x")
+    os.symlink(d / "nowhere.stl", d / "b.stl")
+    with pytest.raises(ConfigError, match=r"objects.sources.0 \(m: .*junk\): the source yields no object") as err:
+        enumerate_objects(_src(d), 0, "/")
+    assert "a.txt: unsupported format" in str(err.value) and "b.stl: broken link" in str(err.value)
+    (d / "a.txt").unlink(), (d / "b.stl").unlink()
+    with pytest.raises(ConfigError, match="yields no object: it is empty"):
+        enumerate_objects(_src(d), 0, "/")
+
+
+def test_object_id_collision_names_both_files(tmp_path):
+    """#13: two names that sanitise to one id passed config check and failed snakemake -n."""
+    d = tmp_path / "meshes"
+    d.mkdir()
+    trimesh.creation.box().export(d / "a b.obj")
+    trimesh.creation.box().export(d / "a_b.obj")
+    with pytest.raises(ConfigError, match="duplicate object id 'm-a_b'") as err:
+        enumerate_objects(_src(d), 0, "/")
+    assert str(d / "a b.obj") in str(err.value) and str(d / "a_b.obj") in str(err.value)
+    (msg,) = source_problems(_src(d), 0, "/")
+    assert "a b.obj" in msg and "a_b.obj" in msg
+
+
+def test_config_check_reports_empty_sources_and_collisions(tmp_path):
+    """`dexdata config check` (check_config) reports both before any job."""
+    empty, clash = tmp_path / "empty", tmp_path / "clash"
+    empty.mkdir(), clash.mkdir()
+    (empty / "x.png").write_bytes(b"png")
+    trimesh.creation.box().export(clash / "cup 1.obj")
+    trimesh.creation.box().export(clash / "cup_1.stl")
+    cfg = load_config()
+    cfg["objects"]["sources"] = [{"type": "mesh_dir", "name": "e", "path": str(empty)},
+                                 {"type": "mesh_dir", "name": "c", "path": str(clash)}]
+    with pytest.raises(ConfigError) as err:
+        check_config(cfg, base_dir=tmp_path)
+    text = str(err.value)
+    assert "objects.sources.0 (e: " in text and "x.png: unsupported format" in text
+    assert "duplicate object id 'c-cup_1'" in text and "cup 1.obj" in text and "cup_1.stl" in text
+
+
+def test_dexgraspnet_code_without_mesh_is_a_skipped_entry(tmp_path):
+    for code in ("core-1", "core-2"):
+        (tmp_path / code).mkdir()
+    trimesh.creation.box().export(tmp_path / "core-1" / "model.obj")
+    (tmp_path / "core-1" / "coacd").mkdir()
+    trimesh.creation.box().export(tmp_path / "core-1" / "coacd" / "decomposed.obj")
+    found = enumerate_sources({"sources": [{"type": "dexgraspnet", "name": "d", "path": str(tmp_path)}]}, 0, "/")
+    assert [s.object_id for s in found.objects] == ["d-core-1"]
+    assert [(e.object_id, e.reason.split(":")[0]) for e in found.skipped] == [("d-core-2", "no coacd/decomposed.obj")]
