@@ -106,7 +106,8 @@ def repair_non_manifold(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, dict[st
     Returns:
         (mesh, info) with info keys ``nonmanifold_edges`` (edges with more than two faces found),
         ``nonmanifold_faces_dropped`` (faces of open patches dropped), ``nonmanifold_edges_left``
-        (non-manifold edges still there: 0 when repaired; open patches only, nothing to keep).
+        (non-manifold edges still there: 0 when repaired; not 0 when no patch is closed, or when
+        the open patches have more area than the closed ones: then they are the object, not fins).
     """
     faces = np.asarray(mesh.faces, dtype=np.int64)
     edge_of_side, face_of_side, counts = _edge_groups(faces)
@@ -124,9 +125,10 @@ def repair_non_manifold(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, dict[st
         sides = np.flatnonzero(labels[face_of_side] == lab)
         _, c = np.unique(edge_of_side[sides], return_counts=True)
         closed[lab] = bool((c == 2).all())
-    if not closed.any():
-        return mesh, info
     keep = closed[labels]
+    area = np.asarray(mesh.area_faces)
+    if not closed.any() or area[~keep].sum() > area[keep].sum():
+        return mesh, info  # nothing closed to keep, or the open part is the object: not a fin
     info["nonmanifold_faces_dropped"] = int((~keep).sum())
     # every closed patch gets its own copy of its vertices: touching patches no longer share edges
     verts = np.asarray(mesh.vertices)

@@ -263,7 +263,7 @@ def repair_mesh(
     allow_remesh: bool = True,
     close_iterations: int = 1,
     min_interior_ratio: float = 0.01,
-    allow_multiple_bodies: bool = False,
+    allow_multiple_bodies: bool = True,
 ) -> tuple[trimesh.Trimesh, dict[str, Any]]:
     """Repair a mesh into a watertight, outward-wound volume (see the module docstring).
 
@@ -278,7 +278,9 @@ def repair_mesh(
         close_iterations: dilation (voxels) used to seal small holes before the fill; it also
             bridges slots narrower than about ``2 * close_iterations`` voxels.
         min_interior_ratio: interior voxels / shell voxels below this rejects the mesh as open.
-        allow_multiple_bodies: keep a mesh of several separate bodies (else it is rejected).
+        allow_multiple_bodies: keep a mesh of several separate bodies (else it is rejected). The
+            asset stage passes ``objects.repair.allow_multiple_bodies`` (default false); articulated
+            links (several parts of one rigid link) keep the default, true.
 
     Returns:
         (repaired mesh, report) with report keys n_vertices_in, n_faces_in, merged_vertices,
@@ -344,7 +346,8 @@ def repair_mesh(
             path,
             "repair",
             f"non-manifold: {nm['nonmanifold_edges_left']} edge(s) shared by more than two faces and "
-            "no closed part to keep (an open surface with fins or flaps); not remeshed into a solid",
+            "no closed part to keep (an open surface with fins or flaps, or open parts larger than "
+            "the closed ones); not remeshed into a solid",
         )
     work.remove_unreferenced_vertices()
     report["removed_faces"] = int(n_f - len(work.faces))

@@ -116,7 +116,7 @@ def _procedural(src: dict[str, Any], seed: int) -> Enumeration:
 
 def _folder_entry(p: Path, multi_part: bool) -> tuple[list[Path], str | None]:
     """(mesh files, None) of a sub-folder that is an object, or ([], reason) of one that is not."""
-    below = sorted(p.rglob("*"))
+    below = sorted(f for f in p.rglob("*") if not f.is_dir())
     meshes = [f for f in below if _is_mesh(f)]
     broken = [f for f in below if f.is_symlink() and not f.exists()]
     if not meshes:

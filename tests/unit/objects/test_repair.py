@@ -141,6 +141,15 @@ def test_non_manifold_open_surface_is_rejected_not_remeshed():
     with pytest.raises(AssetError, match="non-manifold") as err:
         repair_mesh(holed, path="fin.obj", remesh_pitch=PITCH)
     assert err.value.path == "fin.obj" and "not remeshed" in err.value.reason
+    # an open shell with a small closed part touching it along an edge: the shell is the object
+    s = trimesh.creation.icosphere(3)
+    half = trimesh.Trimesh(s.vertices, s.faces[s.triangles_center[:, 2] < 0.1])
+    edge = half.vertices[half.edges_unique[0]]
+    tip = edge.mean(axis=0) + [0.0, 0.0, -0.05]
+    tet = trimesh.Trimesh(np.vstack([edge, tip, tip + [0.03, 0.03, 0.0]]), [[0, 1, 2], [1, 0, 3], [0, 2, 3], [1, 3, 2]])
+    tet.fix_normals()
+    with pytest.raises(AssetError, match="non-manifold"):
+        repair_mesh(trimesh.util.concatenate([half, tet]), remesh_pitch=PITCH)
 
 
 def test_two_disjoint_bodies_rejected_unless_allowed():
@@ -148,14 +157,14 @@ def test_two_disjoint_bodies_rejected_unless_allowed():
     b.apply_translation([2.0, 0.0, 0.0])  # a gap of one box width
     pair = trimesh.util.concatenate([a, b])
     with pytest.raises(AssetError, match="several bodies: the mesh holds 2 separate bodies") as err:
-        repair_mesh(pair, path="pair.obj", remesh_pitch=PITCH)
+        repair_mesh(pair, path="pair.obj", remesh_pitch=PITCH, allow_multiple_bodies=False)
     assert err.value.stage == "repair" and err.value.path == "pair.obj"
     out, rep = repair_mesh(pair, remesh_pitch=PITCH, allow_multiple_bodies=True)
     assert rep["num_bodies"] == 2 and not rep["remeshed"] and out.volume == pytest.approx(2.0)
     # overlapping or nested parts are one body (a union of parts, e.g. a DexGraspNet decomposition)
     c = _box((0.5, 0.5, 0.5))
     c.apply_translation([0.25, 0.25, 0.25])
-    _, rep = repair_mesh(trimesh.util.concatenate([_box(), c]), remesh_pitch=PITCH)
+    _, rep = repair_mesh(trimesh.util.concatenate([_box(), c]), remesh_pitch=PITCH, allow_multiple_bodies=False)
     assert rep["num_bodies"] == 1
 
 
