@@ -30,26 +30,26 @@ def _rel(path: Path, workdir: Path) -> str:
 
 
 def _repair_record(prep: dict[str, Any]) -> dict[str, Any]:
-    """The objects table's record of what prepare changed, from its status (prepare.json)."""
+    """The objects table's record of what prepare changed, from its status (prepare.json); null
+    where the prepared folder predates that record (objects schema 1.1)."""
     rep, norm = prep.get("repair", {}), prep.get("normalisation", {})
-    nan3 = [float("nan")] * 3
+
+    def get(d: dict[str, Any], key: str, kind: Any) -> Any:
+        value = d.get(key)
+        if value is None:
+            return None
+        return [float(x) for x in value] if kind is list else kind(value)
+
     return {
-        "num_bodies": int(rep.get("num_bodies", 1)),
-        "num_source_files": int(prep.get("num_source_files", len(prep["spec"].get("files", [])))),
-        "source_radius": float(norm.get("source_radius", prep.get("original_radius", float("nan")))),
-        "source_extent": [float(x) for x in norm.get("source_extent", nan3)],
-        "recentre_offset": [float(x) for x in norm.get("recentre_offset", nan3)],
-        "normalise_scale": float(norm.get("scale", float("nan"))),
-        "source_faces": int(rep.get("n_faces_in", 0)),
-        "vertices_merged": int(rep.get("merged_vertices", 0)),
-        "degenerate_faces_collapsed": int(rep.get("degenerate_faces_collapsed", 0)),
-        "faces_dropped": int(rep.get("removed_faces", 0)),
-        "nonmanifold_edges": int(rep.get("nonmanifold_edges", 0)),
-        "nonmanifold_faces_dropped": int(rep.get("nonmanifold_faces_dropped", 0)),
-        "faces_flipped": int(rep.get("faces_flipped", 0)),
-        "hole_faces_added": int(rep.get("hole_faces_added", 0)),
-        "remesh_reason": str(rep.get("remesh_reason", "")),
-        "decimated": bool(rep.get("decimated", False)),
+        "num_bodies": get(rep, "num_bodies", int), "num_source_files": get(prep, "num_source_files", int),
+        "source_radius": get(norm, "source_radius", float), "source_extent": get(norm, "source_extent", list),
+        "recentre_offset": get(norm, "recentre_offset", list), "normalise_scale": get(norm, "scale", float),
+        "source_faces": get(rep, "n_faces_in", int), "vertices_merged": get(rep, "merged_vertices", int),
+        "degenerate_faces_collapsed": get(rep, "degenerate_faces_collapsed", int),
+        "faces_dropped": get(rep, "removed_faces", int), "nonmanifold_edges": get(rep, "nonmanifold_edges", int),
+        "nonmanifold_faces_dropped": get(rep, "nonmanifold_faces_dropped", int),
+        "faces_flipped": get(rep, "faces_flipped", int), "hole_faces_added": get(rep, "hole_faces_added", int),
+        "remesh_reason": get(rep, "remesh_reason", str), "decimated": get(rep, "decimated", bool),
     }
 
 

@@ -277,3 +277,25 @@ def test_source_entries_that_are_not_objects_are_reject_rows(tmp_path):
         "notes.txt": ("source", "unsupported format"), "link.obj": ("source", "broken link"),
         "empty": ("source", "empty folder")}
     assert all(r["scale_m"] is None for r in rows.values())
+
+
+def test_folders_prepared_before_schema_1_1_index_with_nulls(tmp_path):
+    """Nothing already produced is lost: an object folder without the repair record still indexes."""
+    import json
+
+    from dexdata.paths import STATUS_JSON
+
+    spec = enumerate_objects({"sources": [{"type": "procedural", "name": "p", "count": 1}]}, 0, tmp_path)[0]
+    d = _run_object(spec, tmp_path / "objects")
+    status_path = d / "prepared" / STATUS_JSON["prepared"]
+    status = json.loads(status_path.read_text())
+    for key in ("normalisation", "num_source_files"):
+        status.pop(key)
+    for key in ("num_bodies", "degenerate_faces_collapsed", "faces_flipped", "remesh_reason"):
+        status["repair"].pop(key)
+    status_path.write_text(json.dumps(status))
+    build_index([d], tmp_path, [0.08], 0.2, 500.0, tmp_path / "o.parquet", tmp_path / "r.parquet",
+                tmp_path / "p.parquet", min_thickness_m=0.002)
+    (row,) = pq.read_table(tmp_path / "o.parquet").to_pylist()
+    assert row["num_bodies"] is None and row["recentre_offset"] is None and row["remesh_reason"] is None
+    assert row["source_faces"] == 768 and row["min_thickness_m"] > 0.002
