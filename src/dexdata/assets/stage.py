@@ -112,7 +112,8 @@ def prepare_object(spec: ObjectSpec, repair_cfg: dict[str, Any], out_dir: str | 
             normalisation={
                 "source_radius": float(pre_info["original_radius"]),
                 "source_extent": [float(x) for x in pre_info["original_extent"]],
-                "recentre_offset": [float(x) for x in np.asarray(pre_info["offset"]) + np.asarray(post_info["offset"]) / s1],
+                "recentre_offset": [float(x) for x in
+                                    np.asarray(pre_info["offset"]) + np.asarray(post_info["offset"]) / s1],
                 "scale": s1 * s2,
             },
             num_source_files=len(spec.files),

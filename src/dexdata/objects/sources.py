@@ -226,7 +226,8 @@ def source_problems(objects_cfg: dict[str, Any], seed: int, base_dir: str | Path
     a source that yields no object, two inputs with one object id. Sources whose folder is missing
     are left to the config's own check."""
     per_source = []
-    for i, src in enumerate(objects_cfg.get("sources") or []):
+    sources = objects_cfg.get("sources") if isinstance(objects_cfg, dict) else None
+    for i, src in enumerate(sources if isinstance(sources, list) else []):
         try:
             per_source.append((i, src, _source(src, seed, Path(base_dir))))
         except (AssetError, ValueError, KeyError, TypeError):
