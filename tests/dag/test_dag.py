@@ -137,21 +137,6 @@ def test_real_run_then_stale_only_reruns(tmp_path):
     assert summary["lift"]["inspire"]["rollouts"] == sum(
         pq.read_metadata(p).num_rows for p in (work / "simulate" / "inspire").glob("*.parquet"))
     assert (work / "simulate" / "preview" / "inspire.png").stat().st_size > 1000
-    # a label depends on its grasp only (issue #13): `dexdata metrics` on both shards in one batch
-    # (another composition and order than the seed jobs') gives every grasp the seed stage's labels
-    from dexdata.cli import main
-
-    assert main(["metrics", str(work / "seed" / "inspire"), "--workdir", str(work), "--config", str(overlay),
-                 "--out", str(tmp_path / "metrics.parquet"), "--json", str(tmp_path / "metrics.json")]) == 0
-    seed_rows = pq.read_table(shard0).to_pylist() + pq.read_table(shard1).to_pylist()
-    metric_rows = pq.read_table(tmp_path / "metrics.parquet").to_pylist()
-    label_cols = ["sim_hold_dirs", "sim_success_all6", "sim_success_any"]
-    assert [[r[c] for c in keys + label_cols] for r in metric_rows] == [[r[c] for c in keys + label_cols]
-                                                                        for r in seed_rows]
-    seed_summary = json.loads((work / "seed" / "summary.json").read_text())["inspire"]
-    metric_summary = json.loads((tmp_path / "metrics.json").read_text())["hands"]["inspire"]
-    for key in ("sr_all6", "sr_any"):
-        assert metric_summary[key] == pytest.approx(seed_summary[key], abs=1e-12), key
 
     # 1. nothing changed: nothing reruns
     before = _mtimes(work)

@@ -98,6 +98,41 @@ def test_metrics_of_good_far_and_rotated_grasps(work):
     assert HAND in text and "66.7" in text
 
 
+def test_labels_do_not_depend_on_the_batch_order_or_shard(work):
+    """Issue #13: the seed stage tests each shard's grasps in one call, `dexdata metrics` all of
+    them in another; a grasp's label must be the same in both, and so the SRs. Six grasps (the
+    three above and the good one shifted by 1-3 mm) in one batch, reversed, and in two shards."""
+    from dexdata.seed.summary import combine_summaries
+
+    workdir, table = work
+    rows = table.to_pylist()
+    for k, dz in enumerate((0.001, -0.002, 0.003)):
+        extra = dict(rows[0], grasp_id=10 + k)
+        extra["root_pos_world_m"] = [rows[0]["root_pos_world_m"][0], rows[0]["root_pos_world_m"][1] + dz / 2,
+                                     rows[0]["root_pos_world_m"][2] + dz]
+        rows.append(extra)
+    six = pa.Table.from_pylist(rows, schema=table.schema)
+    cols = ["grasp_id", "sim_hold_dirs", "sim_success_all6", "sim_success_any"]
+
+    def labels(t):
+        df, summary = evaluate_grasps(t, workdir, {}, simulate=True)
+        return sorted(tuple(tuple(v) if isinstance(v, list) else v for v in r) for r in df[cols].values.tolist()), summary
+
+    whole, summary = labels(six)
+    assert labels(six.take(list(range(5, -1, -1))))[0] == whole
+    first, s1 = labels(six.slice(0, 3))
+    second, s2 = labels(six.slice(3))
+    assert sorted(first + second) == whole
+    shard_paths = []
+    for i, s in enumerate((s1, s2)):
+        path = workdir / f"shard-{i}.json"
+        path.write_text(json.dumps({"hand": HAND, "metrics": s}))
+        shard_paths.append(path)
+    combined = combine_summaries(shard_paths, workdir / "summary.json")[HAND]
+    for key in ("sr_all6", "sr_any"):
+        assert combined[key] == pytest.approx(summary["hands"][HAND][key], abs=1e-12)
+
+
 def test_no_sim_limit_dataframe_and_parquet_roundtrip(work, tmp_path):
     workdir, table = work
     df, summary = evaluate_grasps(table.to_pandas(), workdir, {}, simulate=False, limit=2)
