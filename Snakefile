@@ -4,10 +4,17 @@ import os
 
 from snakemake.utils import min_version
 
+from dexdata.config import check_config_files
+
 min_version("8.20")
 
+CONFIGFILE = os.path.join(workflow.basedir, "config", "config.yaml")
+# Snakemake's own YAML reader keeps the last of two equal keys and does not say where a syntax
+# error is: dexdata's reads the config file and the --configfile overlays first (file and line).
+check_config_files([CONFIGFILE, *workflow.overwrite_configfiles])
 
-configfile: os.path.join(workflow.basedir, "config", "config.yaml")
+
+configfile: CONFIGFILE
 
 
 report: "report/workflow.rst"
@@ -32,6 +39,11 @@ include: "rules/simulate.smk"
 include: "rules/generate.smk"
 include: "rules/release.smk"
 include: "rules/evaluate.smk"
+
+
+# a failed job's reason (from its log) in Snakemake's output, not only the log's path
+onerror:
+    report_failed_jobs(workflow)
 
 
 rule all:

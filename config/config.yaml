@@ -218,6 +218,12 @@ release:
 hands:
   # Hands whose assets the DAG builds.
   build: [shadow, inspire, ability]
+  # A hand of build whose description is invalid (a joint loop, a missing link or mesh, inverted
+  # limits, a non-finite origin, a negative mass, an inertia that is not positive definite; checked
+  # at `dexdata config check` and at every snakemake start, before any job):
+  # stop = the run stops with the reason; skip = the other hands are built and the invalid one is a
+  # row of assets/hand_rejects.parquet (docs/hands.md).
+  on_invalid: stop
   spheres:
     per_link: 10                # spheres per link (a hand entry may override with spheres_per_link)
     max_per_link: 24            # more are added to a link until coverage is met, up to this many

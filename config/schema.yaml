@@ -542,6 +542,12 @@ properties:
     required: [build, registry]
     properties:
       build: {type: array, items: {type: string}, uniqueItems: true}
+      on_invalid:
+        enum: [stop, skip]
+        default: stop
+        description: >-
+          a hand of build whose description is invalid (checked before any job): stop the run, or
+          skip the hand and record it in assets/hand_rejects.parquet (docs/hands.md)
       spheres:
         type: object
         additionalProperties: false

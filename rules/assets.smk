@@ -197,7 +197,8 @@ rule index_hands:
     input:
         unpack(get_index_hands_input),
     output:
-        work(paths.HANDS_INDEX),
+        index=work(paths.HANDS_INDEX),
+        rejects=work(paths.HAND_REJECTS),
     log:
         log_path("assets", "index_hands", "all"),
     benchmark:
@@ -207,13 +208,15 @@ rule index_hands:
     params:
         hands=HANDS,
         licenses=hand_licenses(),
+        rejected=hand_rejects_rows(),
     shell:
         cli(
             "hands index",
             model_dirs="{input.models}",
             spheres_dirs="{input.spheres}",
             contacts_dirs="{input.contacts}",
-            out="{output}",
+            out="{output.index}",
+            rejects_out="{output.rejects}",
         )
 
 

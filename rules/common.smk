@@ -1,18 +1,21 @@
 # Shared by all stage files: config validation, object enumeration, path, param and input helpers.
 import importlib
 import os
+import sys
 
 from snakemake.io import get_flag_value
 from snakemake.utils import validate
 
 from dexdata import paths
 from dexdata.objects.sources import enumerate_objects
-from dexdata.cli_util import ConfigValue, NotATrigger, config_values
-from dexdata.config import check_config
+from dexdata.cli_util import ConfigValue, NotATrigger, config_values, failed_job_reasons
+from dexdata.config import check_config, hand_rejects
 
 # -- validate, then derive ----------------------------------------------------------------------
-# dexdata's own check first: every problem at once, naming keys and files; then snakemake's
-# validator, which also fills in the schema's defaults.
+# dexdata's own check first: every problem at once, naming keys and files, and every hand of
+# hands.build read and checked as its hand_model job would (an invalid hand stops the run here,
+# before any job, unless hands.on_invalid is skip); then snakemake's validator, which also fills in
+# the schema's defaults.
 config.update(
     check_config(config, base_dir=workflow.basedir, source="snakemake config")
 )
@@ -27,7 +30,25 @@ OBJECTS = {
     o.object_id: o
     for o in enumerate_objects(config["objects"], config["seed"], workflow.basedir)
 }
-HANDS = list(config["hands"]["build"])
+# hands.on_invalid: skip: the hands that cannot be built are left out (their rows: the hand rejects
+# table that index_hands writes)
+HAND_REJECTS = (
+    hand_rejects(config, workflow.basedir)
+    if config["hands"]["on_invalid"] == "skip"
+    else {}
+)
+for _hand, _reject in HAND_REJECTS.items():
+    print(
+        f"dexdata: hand {_hand!r} skipped (hands.on_invalid: skip): {_reject['reason']}",
+        file=sys.stderr,
+    )
+HANDS = [h for h in config["hands"]["build"] if h not in HAND_REJECTS]
+
+
+def report_failed_jobs(workflow):
+    """The Snakefile's onerror handler: each failed job's reason, from its log."""
+    for line in failed_job_reasons(getattr(workflow.scheduler, "failed", ())):
+        print(f"dexdata: failed job {line}", file=sys.stderr)
 
 
 def work(template, **fields):
@@ -205,6 +226,11 @@ def get_index_hands_input(wildcards):
         "spheres": [work(paths.HAND_SPHERES_DIR, hand=h) for h in HANDS],
         "contacts": [work(paths.HAND_CONTACTS_DIR, hand=h) for h in HANDS],
     }
+
+
+def hand_rejects_rows():
+    """hand -> {description, reason} of the hands skipped by hands.on_invalid: skip."""
+    return config_values(HAND_REJECTS)
 
 
 def hand_licenses():

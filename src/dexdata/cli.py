@@ -56,11 +56,23 @@ def _cmd_hands(args: argparse.Namespace) -> int:
 
 
 def _cmd_config_check(args: argparse.Namespace) -> int:
-    from dexdata.config import load_config
+    from dexdata.config import REPO_ROOT, load_config
+    from dexdata.hands.validate import check_hands
 
-    cfg = load_config(*args.files)
+    cfg = load_config(*args.files)  # with hands.on_invalid: stop, an invalid hand raises here
+    checks = check_hands(cfg["hands"], REPO_ROOT)
+    skipped = [name for name, c in checks.items() if c.errors]
+    for name, c in checks.items():
+        for w in c.warnings:
+            print(f"warning: hand {name!r}: {w}", file=sys.stderr)
+        for e in c.errors:
+            print(f"skipped (hands.on_invalid: skip): hand {name!r}: {e}", file=sys.stderr)
+    if skipped and len(skipped) == len(cfg["hands"]["build"]):
+        print("error: hands.on_invalid: skip, but no hand of hands.build can be built", file=sys.stderr)
+        return 1
+    built = len(cfg["hands"]["build"]) - len(skipped)
     print(f"{' + '.join(map(str, args.files)) or 'default config'}: valid ({len(cfg['objects']['sources'])} object source(s), "
-          f"{len(cfg['hands']['build'])} hand(s) to build)")
+          f"{built} hand(s) to build" + (f", {len(skipped)} skipped: {', '.join(skipped)}" if skipped else "") + ")")
     return 0
 
 

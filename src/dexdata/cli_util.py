@@ -39,6 +39,37 @@ def run_main(main: Callable[[list[str] | None], int], argv: list[str] | None = N
         sys.exit(1)
 
 
+def job_error_reason(log_path: str | Path, tail_bytes: int = 65536) -> str | None:
+    """The reason a job failed, from its log: the last ``error: ...`` line :func:`run_main` wrote (a
+    DexdataError), else the last non-empty line (a traceback's exception); None without a log.
+
+    The Snakefile's ``onerror`` handler prints it for every failed job, so Snakemake's output shows
+    why a job failed and not only where its log is."""
+    path = Path(log_path)
+    if not path.is_file():
+        return None
+    with open(path, "rb") as f:
+        f.seek(max(0, path.stat().st_size - tail_bytes))
+        lines = [ln.strip() for ln in f.read().decode("utf-8", "replace").splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ln.startswith("error: ")]
+    if errors:
+        return errors[-1]
+    return lines[-1] if lines else None
+
+
+def failed_job_reasons(jobs) -> list[str]:
+    """``<rule> (<wildcards>): <reason>`` of Snakemake's failed jobs (group jobs unpacked), the
+    reason from each job's log (:func:`job_error_reason`)."""
+    out = []
+    for group in jobs:
+        for job in getattr(group, "jobs", None) or [group]:
+            wildcards = ", ".join(f"{k}={v}" for k, v in dict(getattr(job, "wildcards_dict", {}) or {}).items())
+            reasons = [r for r in (job_error_reason(log) for log in (job.log or [])) if r]
+            where = f"{job.rule.name} ({wildcards})" if wildcards else job.rule.name
+            out.append(f"{where}: {reasons[-1] if reasons else 'no reason in its log ' + ', '.join(map(str, job.log or []))}")
+    return sorted(out)
+
+
 # -- one declaration per command -------------------------------------------------------------------
 # A stage's ``__main__`` declares each command once: option name -> Opt. argparse is built from it
 # (build_parser), the rules' shell lines are generated from it (rules/common.smk: cli()), and

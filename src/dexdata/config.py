@@ -6,9 +6,16 @@ Validation runs in two passes, and every problem found is reported in one error
 1. the JSON Schema in ``config/schema.yaml`` (unknown keys, wrong types, ranges), with each
    message naming the key path, e.g. ``objects.coacd.threshold``;
 2. semantic checks the schema cannot express: paths that must exist, hand names in
-   ``hands.build`` that are not in the registry, procedural family names, duplicate source names.
+   ``hands.build`` that are not in the registry, procedural family names, duplicate source names;
+3. the hands of ``hands.build``, read as the ``hand_model`` job reads them and checked for physics
+   (:mod:`dexdata.hands.validate`): with ``hands.on_invalid: stop`` (the default) an invalid hand is
+   a problem; with ``skip`` it is left out of the run (:func:`hand_rejects`, the Snakefile's ``HANDS``)
+   and recorded in ``assets/hand_rejects.parquet``.
 
-The Snakefile calls :func:`check_config` before any job is scheduled.
+YAML files are read with :class:`UniqueKeyLoader`: a key given twice in one mapping is an error, and
+syntax errors and duplicate keys name the file and the line. The Snakefile calls
+:func:`check_config_files` on the files Snakemake loaded and :func:`check_config` before any job is
+scheduled.
 """
 
 from __future__ import annotations
@@ -19,8 +26,10 @@ from typing import Any
 
 import yaml
 
+from dexdata import paths
 from dexdata.errors import ConfigError
 from dexdata.hands.registry import resolve_description
+from dexdata.hands.validate import check_hands
 from dexdata.objects.procedural import FAMILIES
 from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported for the CLIs)
 
@@ -28,17 +37,74 @@ SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
 
 
-def load_yaml(path: str | Path) -> dict[str, Any]:
+class UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's SafeLoader, but a mapping that repeats a key is an error (SafeLoader keeps the last
+    value). Merge keys (``<<: *anchor``) may still be overridden, as YAML intends."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            first: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    hash(key)
+                except TypeError:
+                    continue  # SafeLoader reports an unhashable key itself
+                line = key_node.start_mark.line + 1
+                if key in first:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {key!r} (first at line {first[key]})", key_node.start_mark)
+                first[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+def yaml_error_message(path: str | Path, error: yaml.YAMLError) -> str:
+    """``<file>:<line>:<column>: <problem>`` of a YAML error (syntax or duplicate key)."""
+    mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
+    problem = getattr(error, "problem", None) or str(error)
+    context = getattr(error, "context", None)
+    if context and "duplicate key" not in problem:
+        problem = f"{problem} ({context})"
+    where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
+    kind = "" if "duplicate key" in problem else "not valid YAML: "
+    return f"{where}: {kind}{problem}"
+
+
+def read_yaml(path: str | Path) -> Any:
+    """A YAML file's content, with :class:`UniqueKeyLoader`; ConfigError naming the file and line of
+    a syntax error or a duplicate key."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: config file not found")
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.load(path.read_text(), Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as e:
-        raise ConfigError(f"{path}: not valid YAML: {e}") from e
+        raise ConfigError(yaml_error_message(path, e)) from None
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """A YAML mapping (a config file, the schema): :func:`read_yaml`, then a mapping at the top."""
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping, got {type(data).__name__}")
     return data
+
+
+def check_config_files(paths: list[str | Path]) -> None:
+    """Read every config file Snakemake loaded (``configfile:``, ``--configfile``) again with
+    :func:`load_yaml`: Snakemake's own loader keeps the last of two equal keys, and does not say
+    where a syntax error is. Raises ConfigError naming the file and line of each problem."""
+    messages = []
+    for path in paths:
+        try:
+            load_yaml(path)
+        except ConfigError as e:
+            messages.append(str(e))
+    if messages:
+        body = "\n".join(f"  - {m}" for m in messages)
+        raise ConfigError(f"invalid config file(s) ({len(messages)} problem(s)):\n{body}")
 
 
 def load_schema(path: str | Path = SCHEMA_PATH) -> dict[str, Any]:
@@ -168,10 +234,41 @@ def check_config(
     messages = _schema_messages(cfg, schema)
     if not messages:
         messages = _semantic_messages(cfg, Path(base_dir))
+    hint = ""
+    if not messages and on_invalid(cfg) == "stop":
+        messages = _hand_messages(cfg, Path(base_dir))
+        if messages:
+            hint = (f"\n(hands.on_invalid: stop; with skip, the other hands are built and the invalid ones "
+                    f"recorded in {paths.HAND_REJECTS})")
     if messages:
         body = "\n".join(f"  - {m}" for m in messages)
-        raise ConfigError(f"{source}: invalid configuration ({len(messages)} problem(s)):\n{body}")
+        raise ConfigError(f"{source}: invalid configuration ({len(messages)} problem(s)):\n{body}{hint}")
     return apply_defaults(cfg, schema)
+
+
+def on_invalid(cfg: dict[str, Any]) -> str:
+    """``hands.on_invalid``: ``stop`` (the default) or ``skip``."""
+    return (cfg.get("hands") or {}).get("on_invalid", "stop")
+
+
+def _hand_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
+    return [f"hands.build: hand {name!r} cannot be built: {e}"
+            for name, check in check_hands(cfg["hands"], base_dir).items() for e in check.errors]
+
+
+def hand_rejects(cfg: dict[str, Any], base_dir: str | Path = REPO_ROOT) -> dict[str, dict[str, str]]:
+    """The hands of ``hands.build`` that cannot be built: hand -> {description, reason} (the rows of
+    ``assets/hand_rejects.parquet``); what ``hands.on_invalid: skip`` leaves out of the run. Raises
+    ConfigError when no hand is left."""
+    hands = cfg["hands"]
+    rejects = {
+        name: {"description": hands["registry"][name]["description"], "reason": "; ".join(check.errors)}
+        for name, check in check_hands(hands, Path(base_dir)).items() if check.errors
+    }
+    if rejects and len(rejects) == len(hands["build"]):
+        body = "\n".join(f"  - hands.build: hand {h!r} cannot be built: {r['reason']}" for h, r in rejects.items())
+        raise ConfigError(f"hands.on_invalid: skip, but no hand of hands.build can be built:\n{body}")
+    return rejects
 
 
 def merge_configs(base: dict[str, Any], overlay: dict[str, Any]) -> dict[str, Any]:

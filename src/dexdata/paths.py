@@ -24,6 +24,7 @@ HAND_MODEL_DIR = HAND_DIR + "/model"  # sim.urdf, sim_floating.urdf, model.json
 HAND_SPHERES_DIR = HAND_DIR + "/spheres"  # spheres.parquet, fit_report.parquet/.md, spheres.png
 HAND_CONTACTS_DIR = HAND_DIR + "/contacts"  # contacts.parquet, contacts.json
 HANDS_INDEX = "assets/hands.parquet"
+HAND_REJECTS = "assets/hand_rejects.parquet"  # hands skipped by hands.on_invalid: skip
 
 # -- seed grasps -------------------------------------------------------------------------------
 SEED_SHARD = "seed/{hand}/{shard}.parquet"  # one hand, one shard of objects

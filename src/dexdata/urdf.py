@@ -284,6 +284,22 @@ def _joint(path: Path, elem, links: set[str]) -> UrdfJoint:
     return UrdfJoint(name, kind, parent, child, o, axis / norm, limit, mimic, damping, friction)
 
 
+def _loop(joints: list[UrdfJoint], start: str) -> str:
+    """``joints 'a' -> 'b' -> 'a' form a loop``: the loop reached from link ``start`` going up its
+    parent joints (each link has at most one parent joint here)."""
+    parent_joint = {j.child: j for j in joints}
+    seen: list[str] = []
+    link = start
+    while link in parent_joint and parent_joint[link].name not in seen:
+        seen.append(parent_joint[link].name)
+        link = parent_joint[link].parent
+    if link not in parent_joint:
+        return "the joints form a loop"
+    cycle = seen[seen.index(parent_joint[link].name):]
+    names = " -> ".join(repr(n) for n in reversed(cycle))
+    return f"joints {names} form a loop (through link {link!r})"
+
+
 def read_urdf(path: str | Path, *, check_meshes: bool = True, read_visuals: bool = False) -> UrdfTree:
     """Parse and check a URDF file (module docstring). ``check_meshes``: resolve every mesh file now
     (and fail if one is missing); ``read_visuals``: also read ``<visual>`` shapes."""
@@ -316,14 +332,15 @@ def read_urdf(path: str | Path, *, check_meshes: bool = True, read_visuals: bool
     roots = [name for name in links if name not in parent_of]
     if len(roots) != 1:
         if not roots:
-            raise DescriptionError(path, "no root link: the joints form a loop")
+            raise DescriptionError(path, f"no root link: {_loop(joints, next(iter(links)))}")
         raise DescriptionError(path, f"several root links {roots}: the link tree is not connected")
     tree = UrdfTree(path=path, name=root.get("name"), links=links, joints=joints, root_link=roots[0])
     ordered = tree.topological_joints()
     reached = {tree.root_link, *(j.child for j in ordered)}
     if len(ordered) != len(joints) or len(reached) != len(links):
         missing = sorted(set(links) - reached)
-        raise DescriptionError(path, f"links {missing} are not reachable from root {tree.root_link!r} (loop)")
+        raise DescriptionError(
+            path, f"links {missing} are not reachable from root {tree.root_link!r}: {_loop(joints, missing[0])}")
     for j in joints:
         if j.mimic is not None and not any(k.name == j.mimic.source for k in joints):
             raise DescriptionError(path, f"joint {j.name!r}: mimic source joint {j.mimic.source!r} does not exist")

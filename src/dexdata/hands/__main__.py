@@ -37,7 +37,10 @@ COMMANDS = {
         "model_dirs": Opt("paths", default=[], rule=True),
         "spheres_dirs": Opt("paths", default=[], rule=True),
         "contacts_dirs": Opt("paths", default=[], rule=True),
+        "rejected": Opt("value", "hand -> {description, reason}: hands skipped by hands.on_invalid: skip",
+                        default={}),
         "out": Opt("path", rule=True),
+        "rejects_out": Opt("path", "the hand rejects table", default=None, rule=True),
     }),
 }
 
@@ -61,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         result = hand_stage.build_hand_contacts(args.model_dir, args.contacts, args.seed, args.out)
     else:
         result = hand_stage.build_hands_index(args.hands, args.licenses, args.model_dirs, args.spheres_dirs,
-                                         args.contacts_dirs, args.out)
+                                         args.contacts_dirs, args.out, args.rejected, args.rejects_out)
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str))
     return 0
 

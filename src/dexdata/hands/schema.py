@@ -1,5 +1,5 @@
-"""Arrow schemas of the hand tables (``assets/hands.parquet`` and each hand's spheres, fit report and
-contact candidates). Helpers: :mod:`dexdata.tables`.
+"""Arrow schemas of the hand tables (``assets/hands.parquet``, ``assets/hand_rejects.parquet`` and each
+hand's spheres, fit report and contact candidates). Helpers: :mod:`dexdata.tables`.
 """
 
 from __future__ import annotations
@@ -21,6 +21,13 @@ HANDS = table_schema("hands", SCHEMA_VERSION, [
     column("min_coverage", pa.float64(), "", "lowest per-link sphere coverage"),
     column("max_overshoot_m", pa.float64(), "m", "largest per-link 95th-percentile sphere overshoot"),
     column("license", pa.string(), "", "licence of the description and meshes"),
+])
+
+HAND_REJECTS = table_schema("hand_rejects", SCHEMA_VERSION, [
+    column("hand", pa.string(), "", "hand name (config key) of a hand in hands.build that was not built"),
+    column("description", pa.string(), "", "the registry entry's description, as configured"),
+    column("stage", pa.string(), "", "validate: the check before any job (dexdata.hands.validate)"),
+    column("reason", pa.string(), "", "every problem found, '; '-separated, each <file>: <element>: <reason>"),
 ])
 
 HAND_SPHERES = table_schema("hand_spheres", SCHEMA_VERSION, [
@@ -47,7 +54,7 @@ HAND_CONTACTS = table_schema("hand_contacts", SCHEMA_VERSION, [
 ])
 
 
-ALL = {"hands": HANDS, "hand_spheres": HAND_SPHERES, "hand_fit_report": HAND_FIT_REPORT, "hand_contacts": HAND_CONTACTS}
+ALL = {"hands": HANDS, "hand_rejects": HAND_REJECTS, "hand_spheres": HAND_SPHERES, "hand_fit_report": HAND_FIT_REPORT, "hand_contacts": HAND_CONTACTS}
 
 
 if __name__ == "__main__":

@@ -5,8 +5,12 @@
   joints become ordinary revolute/prismatic joints whose values are set from software
   (:meth:`HandKinematics.full_joint_values`);
 * locked joints become ``fixed`` joints whose origin includes the locked value;
-* every link gets a valid inertial (mass > 0, positive inertia); massless links get
-  ``DEFAULT_MASS_KG`` and a small sphere-like inertia;
+* every link gets a valid inertial: a link with neither mass nor inertia (a frame, such as a
+  fingertip frame) gets ``DEFAULT_MASS_KG`` and a small sphere-like inertia (``model.json`` lists them
+  as ``massless_links``), principal moments below ``_MIN_INERTIA`` are raised to it; a negative mass,
+  a mass of 0 with an inertia, and a mass with an inertia that is not positive definite (zero
+  included) raise HandDescriptionError naming the link (:mod:`dexdata.hands.validate` reports them
+  before any job);
 * capsules and cylinders: the model (like URDF) has them along local z; SAPIEN's loader rotates
   its x-aligned PhysX shapes by 90 deg about y, so they land on z: origins are written unchanged
   and ``length`` is the straight part (SAPIEN uses length / 2 as the half height);
@@ -52,15 +56,21 @@ def _origin(parent, transform: np.ndarray) -> None:
     etree.SubElement(parent, "origin", xyz=_fmt(transform[:3, 3]), rpy=_fmt(matrix_to_rpy(transform[:3, :3])))
 
 
-def _inertial(parent, mass: float, com, inertia) -> None:
+def _inertial(parent, mass: float, com, inertia, where: tuple[str, str] | None = None) -> None:
+    """``<inertial>`` of a link; ``where``: (description file, link name) for the error of a bad one."""
     ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in inertia)
     tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    if mass <= 0.0:
-        mass = DEFAULT_MASS_KG
-        tensor = np.zeros((3, 3))
+    path, link = where or ("<dummy>", parent.get("name"))
+    if mass < 0.0 or (mass == 0.0 and np.any(tensor)):
+        raise HandDescriptionError(path, f"link {link!r}: mass {mass} kg with inertia {inertia} (not a body)")
     eigs = np.linalg.eigvalsh(tensor)
+    if mass == 0.0:  # a frame: neither mass nor inertia
+        mass = DEFAULT_MASS_KG
+    elif eigs.min() <= 0.0:
+        raise HandDescriptionError(
+            path, f"link {link!r}: inertia is not positive definite (mass {mass} kg, principal moments {eigs})")
     if eigs.min() <= _MIN_INERTIA:
-        # not positive definite (missing or degenerate): a 1 cm sphere of the same mass, plus the tensor
+        # a frame, or a tiny positive moment: a 1 cm sphere of the same mass, plus the tensor
         tensor = tensor + np.eye(3) * max(0.4 * mass * 0.01**2, _MIN_INERTIA)
     el = etree.SubElement(parent, "inertial")
     etree.SubElement(el, "origin", xyz=_fmt(com), rpy="0 0 0")
@@ -79,7 +89,7 @@ def _inertial(parent, mass: float, com, inertia) -> None:
 
 def _dummy_link(robot, name: str) -> None:
     link = etree.SubElement(robot, "link", name=name)
-    _inertial(link, DEFAULT_MASS_KG, (0.0, 0.0, 0.0), (0.0,) * 6)
+    _inertial(link, 0.0, (0.0, 0.0, 0.0), (0.0,) * 6)  # a frame: DEFAULT_MASS_KG
 
 
 def write_sim_urdf(model: HandModel, path: str | Path, floating: bool, mesh_dir: str | Path | None = None) -> Path:
@@ -127,7 +137,7 @@ def write_sim_urdf(model: HandModel, path: str | Path, floating: bool, mesh_dir:
 
     for link in model.links.values():
         el = etree.SubElement(robot, "link", name=link.name)
-        _inertial(el, link.mass_kg, link.com_link, link.inertia_link)
+        _inertial(el, link.mass_kg, link.com_link, link.inertia_link, (model.source_path, link.name))
         for geom in link.geoms:
             col = etree.SubElement(el, "collision")
             _origin(col, np.asarray(geom.origin_link))

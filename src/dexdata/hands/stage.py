@@ -16,6 +16,7 @@ supported hands).
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from dexdata.errors import HandDescriptionError
 from dexdata.hands import schema
 from dexdata.hands.contacts import contact_candidates
 from dexdata.hands.derived import finger_links, link_motion_screws, palm_direction, reference_configuration
@@ -39,14 +41,25 @@ from dexdata.hands.model import movable_joints, resolve_mimic
 from dexdata.hands.report import plot_hand_spheres, write_fit_report_md
 from dexdata.hands.sim_urdf import write_sim_urdf
 from dexdata.hands.spheres import fit_hand_spheres
+from dexdata.hands.validate import massless_links, physical_problems
+
+log = logging.getLogger(__name__)
 
 
 # -- model --------------------------------------------------------------------------------------
 def build_hand_model(name: str, entry: dict[str, Any], base_dir: str | Path, out_dir: str | Path) -> dict[str, Any]:
-    """Parse and check the hand; write ``sim.urdf``, ``sim_floating.urdf`` and ``model.json``."""
+    """Parse and check the hand (:mod:`dexdata.hands.validate`, which the config check also runs);
+    write ``sim.urdf``, ``sim_floating.urdf`` and ``model.json`` (with the check's warnings and the
+    massless frame links that ``sim.urdf`` gives a default mass)."""
     t0 = time.perf_counter()
     spec = spec_from_entry(name, entry, base_dir)
     model = load_hand(spec)
+    errors, warnings = physical_problems(model)
+    if errors:
+        prefix = f"{model.source_path}: "
+        raise HandDescriptionError(model.source_path, "; ".join(e.removeprefix(prefix) for e in errors))
+    for w in warnings:
+        log.warning("hand %s: %s", name, w)
     with atomic_dir(out_dir) as tmp:
         write_sim_urdf(model, tmp / SIM_URDF, floating=False)
         write_sim_urdf(model, tmp / SIM_FLOATING_URDF, floating=True)
@@ -64,6 +77,8 @@ def build_hand_model(name: str, entry: dict[str, Any], base_dir: str | Path, out
                 for j in movable_joints(model)
             ],
             "num_dof": len(model.actuated),
+            "massless_links": massless_links(model),
+            "warnings": warnings,
             "floating_root_joints": ["root_x", "root_y", "root_z", "root_rx", "root_ry", "root_rz"],
             "seconds": round(time.perf_counter() - t0, 3),
         }
@@ -176,8 +191,19 @@ def build_hand_contacts(model_dir: str | Path, contacts_cfg: dict[str, Any], see
 
 # -- index --------------------------------------------------------------------------------------
 def build_hands_index(hands: list[str], licenses: dict[str, str], model_dirs: list[Path],
-                      spheres_dirs: list[Path], contacts_dirs: list[Path], out: str | Path) -> int:
+                      spheres_dirs: list[Path], contacts_dirs: list[Path], out: str | Path,
+                      rejected: dict[str, dict[str, str]] | None = None,
+                      rejects_out: str | Path | None = None) -> int:
+    """``hands.parquet``, one row per built hand; and ``rejects_out`` (when given), one row per hand
+    of ``rejected`` (hand -> {description, reason}: the hands ``hands.on_invalid: skip`` left out)."""
     import pyarrow.parquet as pq
+
+    if rejects_out is not None:
+        rejected = rejected or {}
+        write_parquet(rejects_out, schema.to_table([
+            {"hand": h, "description": str(r.get("description", "")), "stage": "validate",
+             "reason": str(r.get("reason", ""))} for h, r in sorted(rejected.items())
+        ], schema.HAND_REJECTS))
 
     rows = []
     for hand, mdir, sdir, cdir in zip(hands, model_dirs, spheres_dirs, contacts_dirs):
