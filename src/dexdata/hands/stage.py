@@ -198,13 +198,6 @@ def build_hands_index(hands: list[str], licenses: dict[str, str], model_dirs: li
     of ``rejected`` (hand -> {description, reason}: the hands ``hands.on_invalid: skip`` left out)."""
     import pyarrow.parquet as pq
 
-    if rejects_out is not None:
-        rejected = rejected or {}
-        write_parquet(rejects_out, schema.to_table([
-            {"hand": h, "description": str(r.get("description", "")), "stage": "validate",
-             "reason": str(r.get("reason", ""))} for h, r in sorted(rejected.items())
-        ], schema.HAND_REJECTS))
-
     rows = []
     for hand, mdir, sdir, cdir in zip(hands, model_dirs, spheres_dirs, contacts_dirs):
         info = read_json(Path(mdir) / MODEL_JSON)
@@ -220,4 +213,9 @@ def build_hands_index(hands: list[str], licenses: dict[str, str], model_dirs: li
             "license": licenses.get(hand, ""),
         })
     write_parquet(out, schema.to_table(rows, schema.HANDS))
+    if rejects_out is not None:
+        write_parquet(rejects_out, schema.to_table([
+            {"hand": h, "description": str(r.get("description", "")), "stage": "validate",
+             "reason": str(r.get("reason", ""))} for h, r in sorted((rejected or {}).items())
+        ], schema.HAND_REJECTS))
     return len(rows)

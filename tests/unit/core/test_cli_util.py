@@ -32,3 +32,25 @@ def test_parser_from_the_declaration():
         build_parser("p", commands).parse_args(["run", "--scales", "1", "--spec", "{}", "--out", "o"])
     with pytest.raises(ValueError):
         Opt("dict")
+
+
+def test_job_error_reason_reads_the_jobs_log(tmp_path):
+    """What the Snakefile's onerror handler prints for a failed job (issue #13)."""
+    from types import SimpleNamespace
+
+    from dexdata.cli_util import failed_job_reasons, job_error_reason
+
+    dexdata_error = tmp_path / "a.log"
+    dexdata_error.write_text("2026 INFO dexdata: start\nerror: /x/hand.urdf: description: joint 'j1': bad\n\n")
+    traceback = tmp_path / "b.log"
+    traceback.write_text("Traceback (most recent call last):\n  File \"x\", line 1\nKeyError: 'hand'\n")
+    assert job_error_reason(dexdata_error) == "error: /x/hand.urdf: description: joint 'j1': bad"
+    assert job_error_reason(traceback) == "KeyError: 'hand'"
+    assert job_error_reason(tmp_path / "none.log") is None
+    jobs = [SimpleNamespace(rule=SimpleNamespace(name="hand_model"), wildcards_dict={"hand": "toy"},
+                            log=[str(dexdata_error)]),
+            SimpleNamespace(rule=SimpleNamespace(name="index_hands"), wildcards_dict={}, log=[str(tmp_path / "n")])]
+    assert failed_job_reasons(jobs) == [
+        "hand_model (hand=toy): error: /x/hand.urdf: description: joint 'j1': bad",
+        f"index_hands: no reason in its log {tmp_path / 'n'}",
+    ]

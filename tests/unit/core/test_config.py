@@ -105,3 +105,64 @@ def test_partnet_source_must_hold_a_mobility_urdf(default_cfg, repo_root, tmp_pa
     assert "articulation.objects.partnet.0.path" in msg and str(tmp_path / "7128") in msg
     cfg["articulation"]["objects"]["partnet"] = [{"path": str(tmp_path), "jiont": "x"}]
     assert "jiont" in _problems(cfg, repo_root)
+
+
+# -- YAML: duplicate keys and syntax errors name the file and the line (issue #13) ----------------
+DUPLICATE = """seed: 1
+hands:
+  build: [inspire]
+  on_invalid: stop
+  build: [shadow]
+"""
+
+
+def test_load_yaml_rejects_a_duplicate_key_with_file_and_line(tmp_path):
+    p = tmp_path / "dup.yaml"
+    p.write_text(DUPLICATE)
+    with pytest.raises(ConfigError) as e:
+        load_yaml(p)
+    assert str(e.value) == f"{p}:5:3: duplicate key 'build' (first at line 3)"
+    with pytest.raises(ConfigError, match=r"dup\.yaml:5:3: duplicate key 'build'"):
+        load_config(p)
+
+
+def test_duplicate_keys_at_the_top_and_merge_keys(tmp_path):
+    p = tmp_path / "top.yaml"
+    p.write_text("seed: 1\nworkdir: a\nseed: 2\n")
+    with pytest.raises(ConfigError, match=r"top\.yaml:3:1: duplicate key 'seed' \(first at line 1\)"):
+        load_yaml(p)
+    p.write_text("base: &b {x: 1, y: 2}\nother:\n  <<: *b\n  x: 3\n")  # a merge key may be overridden
+    assert load_yaml(p)["other"] == {"x": 3, "y": 2}
+
+
+def test_config_check_cli_names_the_duplicate(tmp_path, capsys):
+    from dexdata import cli
+
+    p = tmp_path / "dup.yaml"
+    p.write_text(DUPLICATE)
+    assert cli.main(["config", "check", str(p)]) == 1
+    assert f"{p}:5:3: duplicate key 'build'" in capsys.readouterr().err
+
+
+def test_yaml_syntax_error_names_file_and_line(tmp_path, capsys):
+    from dexdata import cli
+
+    p = tmp_path / "bad.yaml"
+    p.write_text("seed: 1\nobjects: [unclosed\nhands: {}\n")
+    with pytest.raises(ConfigError) as e:
+        load_yaml(p)
+    assert str(e.value).startswith(f"{p}:3:6: not valid YAML: ")
+    assert cli.main(["config", "check", str(p)]) == 1
+    assert f"{p}:3:6: not valid YAML" in capsys.readouterr().err
+
+
+def test_check_config_files_lists_every_bad_file(tmp_path, repo_root):
+    from dexdata.config import check_config_files
+
+    dup, bad = tmp_path / "dup.yaml", tmp_path / "bad.yaml"
+    dup.write_text(DUPLICATE)
+    bad.write_text("a: [\n")
+    check_config_files([repo_root / "config" / "config.yaml", repo_root / "config" / "ci.yaml"])
+    with pytest.raises(ConfigError) as e:
+        check_config_files([DEFAULT_CONFIG_PATH, dup, bad])
+    assert "2 problem(s)" in str(e.value) and f"{dup}:5:3" in str(e.value) and f"{bad}:2:1" in str(e.value)
