@@ -36,6 +36,8 @@ def _cmd_hands(args: argparse.Namespace) -> int:
     if index_path.is_file():
         for r in pq.read_table(index_path).to_pylist():
             rows[r["hand"]] = r
+    rejects_path = paths.work_path(workdir, paths.HAND_REJECTS)
+    rejected = {r["hand"]: r["reason"] for r in pq.read_table(rejects_path).to_pylist()} if rejects_path.is_file() else {}
     header = f"{'hand':<10} {'format':<6} {'dof':>4} {'joints':>6} {'links':>5} {'spheres':>7} {'contacts':>8}  {'build':<5} licence"
     print(header)
     print("-" * len(header))
@@ -48,7 +50,9 @@ def _cmd_hands(args: argparse.Namespace) -> int:
         joints = str(r["num_joints"]) if r else "-"
         links = str(r["num_links"]) if r else "-"
         print(f"{name:<10} {entry['format']:<6} {dof:>4} {joints:>6} {links:>5} {spheres:>7} {contacts:>8}  "
-              f"{'yes' if name in built else 'no':<5} {entry['license']}")
+              f"{('skip' if name in rejected else 'yes') if name in built else 'no':<5} {entry['license']}")
+    for name, reason in sorted(rejected.items()):
+        print(f"{name}: skipped (hands.on_invalid: skip, {rejects_path}): {reason}")
     if not rows:
         print(f"(sphere and contact counts appear once the assets are built: {index_path} not found;"
               " run `snakemake --cores 2 assets`)")

@@ -27,7 +27,7 @@ HAND_REJECTS = table_schema("hand_rejects", SCHEMA_VERSION, [
     column("hand", pa.string(), "", "hand name (config key) of a hand in hands.build that was not built"),
     column("description", pa.string(), "", "the registry entry's description, as configured"),
     column("stage", pa.string(), "", "validate: the check before any job (dexdata.hands.validate)"),
-    column("reason", pa.string(), "", "every problem found, '; '-separated, each <file>: <element>: <reason>"),
+    column("reason", pa.string(), "", "every problem found, '; '-separated, each 'file: element: reason'"),
 ])
 
 HAND_SPHERES = table_schema("hand_spheres", SCHEMA_VERSION, [

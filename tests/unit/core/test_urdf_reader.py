@@ -105,7 +105,7 @@ def test_consumers_keep_their_joint_rules(tmp_path):
     (("xyz=\"0 0 0.05\"", "xyz=\"0 nan 0.05\""), "joint 'hinge' origin xyz: non-finite value"),
     (("type=\"revolute\"", "type=\"ball\""), "joint 'hinge': unsupported joint type 'ball'"),
     (("</robot>", "<joint name=\"loop\" type=\"fixed\"><parent link=\"lid\"/><child link=\"base\"/></joint></robot>"),
-     "no root link: the joints form a loop"),
+     "no root link: joints 'hinge' -> 'loop' form a loop (through link 'base')"),
     (("<link name=\"lid\">", "<link name=\"base\">"), "link 'base' is defined twice"),
     (("</robot>", "<robot>"), "XML syntax error"),
 ])
