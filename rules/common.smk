@@ -46,8 +46,10 @@ HANDS = [h for h in config["hands"]["build"] if h not in HAND_REJECTS]
 
 
 def report_failed_jobs(workflow):
-    """The Snakefile's onerror handler: each failed job's reason, from its log."""
-    for line in failed_job_reasons(getattr(workflow.scheduler, "failed", ())):
+    """The Snakefile's onerror handler: each failed job's reason, from its log (the failed jobs:
+    Snakemake's scheduler's set; none where a Snakemake version lacks it)."""
+    scheduler = getattr(workflow, "scheduler", None)
+    for line in failed_job_reasons(getattr(scheduler, "failed", None) or ()):
         print(f"dexdata: failed job {line}", file=sys.stderr)
 
 
