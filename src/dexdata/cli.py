@@ -36,6 +36,8 @@ def _cmd_hands(args: argparse.Namespace) -> int:
     if index_path.is_file():
         for r in pq.read_table(index_path).to_pylist():
             rows[r["hand"]] = r
+    rejects_path = paths.work_path(workdir, paths.HAND_REJECTS)
+    rejected = {r["hand"]: r["reason"] for r in pq.read_table(rejects_path).to_pylist()} if rejects_path.is_file() else {}
     header = f"{'hand':<10} {'format':<6} {'dof':>4} {'joints':>6} {'links':>5} {'spheres':>7} {'contacts':>8}  {'build':<5} licence"
     print(header)
     print("-" * len(header))
@@ -48,7 +50,9 @@ def _cmd_hands(args: argparse.Namespace) -> int:
         joints = str(r["num_joints"]) if r else "-"
         links = str(r["num_links"]) if r else "-"
         print(f"{name:<10} {entry['format']:<6} {dof:>4} {joints:>6} {links:>5} {spheres:>7} {contacts:>8}  "
-              f"{'yes' if name in built else 'no':<5} {entry['license']}")
+              f"{('skip' if name in rejected else 'yes') if name in built else 'no':<5} {entry['license']}")
+    for name, reason in sorted(rejected.items()):
+        print(f"{name}: skipped (hands.on_invalid: skip, {rejects_path}): {reason}")
     if not rows:
         print(f"(sphere and contact counts appear once the assets are built: {index_path} not found;"
               " run `snakemake --cores 2 assets`)")
@@ -56,11 +60,23 @@ def _cmd_hands(args: argparse.Namespace) -> int:
 
 
 def _cmd_config_check(args: argparse.Namespace) -> int:
-    from dexdata.config import load_config
+    from dexdata.config import REPO_ROOT, load_config
+    from dexdata.hands.validate import check_hands
 
-    cfg = load_config(*args.files)
+    cfg = load_config(*args.files)  # with hands.on_invalid: stop, an invalid hand raises here
+    checks = check_hands(cfg["hands"], REPO_ROOT)
+    skipped = [name for name, c in checks.items() if c.errors]
+    for name, c in checks.items():
+        for w in c.warnings:
+            print(f"warning: hand {name!r}: {w}", file=sys.stderr)
+        for e in c.errors:
+            print(f"skipped (hands.on_invalid: skip): hand {name!r}: {e}", file=sys.stderr)
+    if skipped and len(skipped) == len(cfg["hands"]["build"]):
+        print("error: hands.on_invalid: skip, but no hand of hands.build can be built", file=sys.stderr)
+        return 1
+    built = len(cfg["hands"]["build"]) - len(skipped)
     print(f"{' + '.join(map(str, args.files)) or 'default config'}: valid ({len(cfg['objects']['sources'])} object source(s), "
-          f"{len(cfg['hands']['build'])} hand(s) to build)")
+          f"{built} hand(s) to build" + (f", {len(skipped)} skipped: {', '.join(skipped)}" if skipped else "") + ")")
     return 0
 
 
