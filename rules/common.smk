@@ -311,7 +311,10 @@ def job_stable_dirs(wildcards):
 def skipped_source_entries():
     """The sources' entries that are not objects (source path -> object id, reason): reject rows."""
     return config_values(
-        {e.source: {"object_id": e.object_id, "reason": e.reason} for e in SOURCES.skipped}
+        {
+            e.source: {"object_id": e.object_id, "reason": e.reason}
+            for e in SOURCES.skipped
+        }
     )
 
 
