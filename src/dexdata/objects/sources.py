@@ -43,6 +43,11 @@ REASON_EMPTY_FOLDER = "empty folder"
 REASON_SEVERAL_MESHES = "several meshes in one sub-folder"
 REASON_NO_DEXGRASPNET_MESH = "no coacd/decomposed.obj"
 
+# files that travel with a mesh (materials, textures, glTF buffers): not objects, and not rejects
+# when a mesh of the folder owns them (same stem, or named in the mesh's or its material's text)
+COMPANION_EXTENSIONS = (".mtl", ".png", ".jpg", ".jpeg", ".tga", ".bmp", ".tif", ".tiff", ".webp", ".bin")
+_TEXT_HEAD_BYTES = 1 << 20  # where mtllib / map_Kd / buffer uris are looked for
+
 
 @dataclass(frozen=True)
 class ObjectSpec:
@@ -56,16 +61,20 @@ class ObjectSpec:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        return {
+        d = {
             "object_id": self.object_id, "source_type": self.source_type, "source": self.source,
             "files": list(self.files), "family": self.family, "seed": self.seed,
         }
+        if self.extra.get("companion_files"):  # material / texture files of the mesh (recorded only)
+            d["companion_files"] = list(self.extra["companion_files"])
+        return d
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> "ObjectSpec":
+        extra = {"companion_files": list(d["companion_files"])} if d.get("companion_files") else {}
         return ObjectSpec(
             object_id=d["object_id"], source_type=d["source_type"], source=d["source"],
-            files=tuple(d.get("files", ())), family=d.get("family"), seed=d.get("seed"),
+            files=tuple(d.get("files", ())), family=d.get("family"), seed=d.get("seed"), extra=extra,
         )
 
 
@@ -130,6 +139,40 @@ def _folder_entry(p: Path, multi_part: bool) -> tuple[list[Path], str | None]:
     return meshes, None
 
 
+def _head_text(path: Path) -> str:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(_TEXT_HEAD_BYTES).decode("utf-8", errors="ignore")
+    except OSError:
+        return ""
+
+
+def _companions(entries: list[tuple[str, Path, list[Path], str | None]]) -> dict[Path, Path]:
+    """Top-level files of a mesh folder that belong to one of its meshes -> that mesh: a
+    material, texture or buffer file with the mesh's stem, named in the mesh's text (``mtllib``,
+    glTF ``uri``), or named in a material file such a mesh owns (``map_Kd``)."""
+    meshes = [e[1] for e in entries if e[3] is None and e[1].is_file()]
+    loose = [e[1] for e in entries if e[3] is not None and e[1].is_file()
+             and e[1].suffix.lower() in COMPANION_EXTENSIONS]
+    owner: dict[Path, Path] = {}
+    for f in loose:
+        same_stem = [m for m in meshes if m.stem == f.stem]
+        if same_stem:
+            owner[f] = same_stem[0]
+    texts = {m: _head_text(m) for m in meshes if m.suffix.lower() in (".obj", ".gltf")}
+    for f in loose:
+        if f not in owner:
+            hit = [m for m, text in texts.items() if f.name in text]
+            if hit:
+                owner[f] = hit[0]
+    for mtl in [f for f, m in owner.items() if f.suffix.lower() == ".mtl"]:
+        text = _head_text(mtl)
+        for f in loose:
+            if f not in owner and f.name in text:
+                owner[f] = owner[mtl]
+    return owner
+
+
 def _mesh_dir(src: dict[str, Any], base_dir: Path) -> Enumeration:
     root = resolve_path(src["path"], base_dir)
     if not root.is_dir():
@@ -146,6 +189,8 @@ def _mesh_dir(src: dict[str, Any], base_dir: Path) -> Enumeration:
             entries.append((p.stem, p, [p], None))
         else:
             entries.append((p.stem, p, [], _unsupported(p)))
+    companions = _companions(entries)
+    entries = [e for e in entries if e[1] not in companions]
     # objects are named by stem (by file name where two share a stem); entries that are not
     # objects by their file name, so they never change an object's id
     stems = [e[0] for e in entries if e[3] is None]
@@ -156,9 +201,10 @@ def _mesh_dir(src: dict[str, Any], base_dir: Path) -> Enumeration:
             continue
         local = stem if stems.count(stem) == 1 else f"{stem}{path.suffix}"
         object_id = f"{src['name']}-{_safe(local)}"
+        owned = sorted(str(c) for c, owner in companions.items() if owner == path)
         specs.append(ObjectSpec(
             object_id=object_id, source_type="mesh_dir", source=str(path),
-            files=tuple(str(f) for f in files),
+            files=tuple(str(f) for f in files), extra={"companion_files": owned} if owned else {},
         ))
     limit = src.get("limit")
     return Enumeration(specs[:limit] if limit else specs, skipped)

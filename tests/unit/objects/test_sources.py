@@ -4,7 +4,7 @@ import pytest
 import trimesh
 
 from dexdata.config import check_config, load_config
-from dexdata.objects.sources import enumerate_objects, enumerate_sources, load_source_mesh, source_problems
+from dexdata.objects.sources import ObjectSpec, enumerate_objects, enumerate_sources, load_source_mesh, source_problems
 from dexdata.errors import AssetError, ConfigError
 
 
@@ -87,6 +87,30 @@ def test_every_entry_is_an_object_or_a_skipped_entry_with_its_reason(messy_dir):
     assert why["hollow"].startswith("empty folder") and "1 other file" in why["hollow"]
     assert why["pair"].startswith("several meshes in one sub-folder") and "a.obj, b.stl" in why["pair"]
     assert all(e.object_id.startswith("m-") for e in found.skipped)
+
+
+def test_material_and_texture_files_belong_to_their_mesh(tmp_path):
+    """An OBJ's .mtl and textures are the mesh's companions (recorded on its spec), not rejects;
+    a loose image nothing names is still an unsupported-format reject."""
+    d = tmp_path / "meshes"
+    d.mkdir()
+    body = trimesh.exchange.obj.export_obj(trimesh.creation.box())
+    (d / "mug.obj").write_text("mtllib mug.mtl\n" + body)
+    (d / "mug.mtl").write_text("newmtl m\nmap_Kd mug_albedo.png\n")
+    (d / "mug_albedo.png").write_bytes(b"\x89PNG")
+    (d / "can.obj").write_text(body)
+    (d / "can.jpg").write_bytes(b"jpg")  # same stem as a mesh
+    (d / "poster.png").write_bytes(b"\x89PNG")  # nobody's
+    found = enumerate_sources(_src(d), 0, "/")
+    specs = {s.object_id: s for s in found.objects}
+    assert sorted(specs) == ["m-can", "m-mug"]
+    assert [os.path.basename(f) for f in specs["m-mug"].extra["companion_files"]] == ["mug.mtl", "mug_albedo.png"]
+    assert [os.path.basename(f) for f in specs["m-can"].extra["companion_files"]] == ["can.jpg"]
+    assert [(os.path.basename(e.source), e.reason.split(":")[0]) for e in found.skipped] == [
+        ("poster.png", "unsupported format '.png'")]
+    back = ObjectSpec.from_dict(specs["m-mug"].as_dict())
+    assert back == specs["m-mug"]
+    assert specs["m-mug"].files == (str(d / "mug.obj"),)  # companions do not rerun the geometry
 
 
 def test_multi_part_sub_folder_is_one_object_when_declared(messy_dir):
