@@ -15,6 +15,7 @@ from typing import Callable, TypeVar
 DEFAULT_BACKEND = "sapien"
 ENGINE_MODULES: dict[str, str] = {  # backends of this package, imported lazily by get_backend
     "sapien": "dexdata.physics.sapien",
+    "mujoco": "dexdata.physics.mujoco",
 }
 _registry: dict[str, type] = {}
 

@@ -1,0 +1,70 @@
+"""The MuJoCo C (CPU) backend: :class:`MujocoBackend`, registered as ``"mujoco"``.
+
+A batch runs its items one after another in this process (a process pool can come later), each
+on a fresh ``MjData`` of a model compiled once per hand and object geometry, so a result depends
+on its item only (:mod:`dexdata.physics.backend`). Articulated objects are not built yet
+(issue #14): :meth:`MujocoBackend.articulation_rollouts` raises NotImplementedError.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF
+from dexdata.physics.cache import file_key, remember
+from dexdata.physics.mujoco.rollout import MujocoRollout
+from dexdata.physics.params import RolloutParams, SimParams, SimTestParams, StableParams
+from dexdata.physics.registry import register_backend
+from dexdata.physics.types import (
+    ArticulationItem,
+    ArticulationObservation,
+    GraspTestItem,
+    LiftItem,
+    RolloutObservation,
+    SettleItem,
+    SettleObservation,
+    SimTestResult,
+)
+
+
+@register_backend("mujoco")
+class MujocoBackend:
+    """MuJoCo (the C engine through the ``mujoco`` package) on the CPU. See
+    :mod:`dexdata.physics.backend` for the contract and docs/simulate.md for the mapping."""
+
+    name = "mujoco"
+
+    def __init__(self) -> None:
+        self._rollouts: dict[tuple, MujocoRollout] = {}
+
+    def rollout_simulator(self, hand_model_dir: str | Path, rollout: RolloutParams, sim: SimParams) -> MujocoRollout:
+        """The rollout core of a hand, made once per hand file version and parameters."""
+        model_dir = Path(hand_model_dir)
+        try:
+            key = (file_key(model_dir / SIM_FLOATING_URDF), file_key(model_dir / MODEL_JSON), rollout, sim)
+        except FileNotFoundError:
+            return MujocoRollout(model_dir, rollout, sim)  # raises, naming the missing file
+        simulator = self._rollouts.get(key)
+        if simulator is None:
+            simulator = remember(self._rollouts, key, MujocoRollout(model_dir, rollout, sim))
+        return simulator
+
+    def lift_rollouts(self, hand_model_dir: str | Path, items: Sequence[LiftItem], rollout: RolloutParams,
+                      sim: SimParams) -> list[RolloutObservation]:
+        simulator = self.rollout_simulator(hand_model_dir, rollout, sim)
+        return [simulator.run(it.targets, it.obj, key_frame=it.key_frame, base_pose_world=it.base_pose_world,
+                              stop_below_rise_m=it.stop_below_rise_m) for it in items]
+
+    def articulation_rollouts(self, hand_model_dir: str | Path, items: Sequence[ArticulationItem],
+                              rollout: RolloutParams, sim: SimParams) -> list[ArticulationObservation]:
+        raise NotImplementedError("the mujoco backend does not build articulated objects yet (issue #14); "
+                                  "use backend='sapien' for the articulation task")
+
+    def grasp_tests(self, hand_model_dir: str | Path, items: Sequence[GraspTestItem], params: SimTestParams,
+                    sim: SimParams) -> list[SimTestResult]:
+        raise NotImplementedError("the mujoco backend's grasp test is not built yet (issue #14)")
+
+    def settle_poses(self, items: Sequence[SettleItem], params: StableParams,
+                     sim: SimParams) -> list[SettleObservation]:
+        raise NotImplementedError("the mujoco backend's settle is not built yet (issue #14)")

@@ -1,0 +1,353 @@
+"""The trajectory rollout core in MuJoCo (C, CPU): :class:`MujocoRollout`, the lift rollouts of the
+``mujoco`` backend.
+
+The same rollout as :class:`dexdata.physics.sapien.TrajectorySimulator` (docs/simulate.md,
+"Rollout"): the floating hand's ``sim_floating.urdf``, the table and the object in one model
+(:mod:`dexdata.physics.mujoco.model`), ``(F, 6 + A)`` drive targets, ``steps_per_frame`` physics
+steps per control frame (each ``mjm.SUBSTEPS`` MuJoCo steps, contacts read after every one), frame 0 the initial state (qpos set to it, zero velocity), mimic joints
+driven from their sources in software. After every step the contacts of ``MjData.contact`` are
+read: MuJoCo's ``mj_step`` detects contacts at the state the step starts from, so after the first
+step they are those of the initial state (the start-penetration check), as in PhysX.
+
+Fresh state per item: a model is compiled once per hand and object geometry (cached; compiling
+costs ~50 ms) and every rollout gets a new ``MjData`` (no warm start, contact or solver state
+carried over), with the base pose written into the model's ``body_pos`` / ``body_quat`` before
+it starts, so a rollout depends on its item only.
+
+MuJoCo warnings are never ignored: a full contact or constraint buffer (``mjWARN_CONTACTFULL``,
+``mjWARN_CNSTRFULL``) or a diverged state (``mjWARN_BADQACC``, ``_BADQPOS``, ``_BADQVEL``) stops the
+rollout and labels it ``unstable`` with the warning in its detail (no contact is dropped silently).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Sequence
+
+import mujoco
+import numpy as np
+import torch
+
+from dexdata.hands.folders import SIM_FLOATING_URDF
+from dexdata.hands.sim_urdf import FLOATING_JOINT_NAMES
+from dexdata.physics.cache import hand_model, remember
+from dexdata.physics.mujoco import model as mjm
+from dexdata.physics.params import RolloutParams, SimParams
+from dexdata.physics.tasks import finger_chains
+from dexdata.physics.types import ROOT_DOF, RolloutObservation, SimObject, base_pose, check_object
+
+_REACH_MARGIN_M = 0.02  # as the SAPIEN rollout: tracking lag and motion between frames
+_DECIDE_SLACK_M = 0.02
+WATCHED_WARNINGS = {  # MuJoCo warnings that end a rollout as unstable
+    mujoco.mjtWarning.mjWARN_CONTACTFULL: "contact buffer full (contacts would be dropped)",
+    mujoco.mjtWarning.mjWARN_CNSTRFULL: "constraint buffer full (contacts would be dropped)",
+    mujoco.mjtWarning.mjWARN_BADQACC: "non-finite acceleration (diverged)",
+    mujoco.mjtWarning.mjWARN_BADQPOS: "bad joint positions (diverged)",
+    mujoco.mjtWarning.mjWARN_BADQVEL: "bad joint velocities (diverged)",
+}
+
+
+def warning_text(data: mujoco.MjData) -> str | None:
+    """The first watched MuJoCo warning raised in ``data`` (None if none)."""
+    for w, text in WATCHED_WARNINGS.items():
+        if data.warning[int(w)].number > 0:
+            return f"mujoco {mujoco.mjtWarning(w).name}: {text}"
+    return None
+
+
+class _Compiled:
+    """A compiled model of the hand, the table and one object geometry, with its lookups."""
+
+    def __init__(self, model: mujoco.MjModel, hand: mjm.UrdfHand, joint_names: Sequence[str]):
+        self.model = model
+        m = model
+        self.base_body = m.body(mjm.base_body_name(hand)).id
+        self.obj_body = m.body(mjm.OBJECT_NAME).id
+        self.obj_qadr = m.jnt_qposadr[m.joint(mjm.OBJECT_NAME + "_free").id]
+        self.obj_dadr = m.jnt_dofadr[m.joint(mjm.OBJECT_NAME + "_free").id]
+        self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in joint_names])
+        self.dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in joint_names])
+        self.act = np.array([m.actuator(n).id for n in joint_names])
+        hand_bodies = [m.body(n).id for n in hand.links]
+        self.body_link = {b: m.body(b).name for b in hand_bodies}
+        # geom -> role: >= 0 a hand link index, -1 the object, -2 the table, -3 anything else
+        self.link_names = list(hand.links)
+        idx = {n: i for i, n in enumerate(self.link_names)}
+        role = np.full(m.ngeom, -3, np.int64)
+        for g in range(m.ngeom):
+            b = int(m.geom_bodyid[g])
+            if b == self.obj_body:
+                role[g] = -1
+            elif b in self.body_link:
+                role[g] = idx[self.body_link[b]]
+        role[m.geom(mjm.TABLE_NAME).id] = -2
+        self.role = role
+
+
+class MujocoRollout:
+    """A floating hand, a table and one object in MuJoCo, a fresh ``MjData`` for every rollout.
+
+    Args:
+        model_dir: the hand's ``hand_model`` folder (``sim_floating.urdf``, ``model.json``).
+        params: rollout constants (drives, friction, mass, thresholds). sim: time step, contact offset.
+    """
+
+    def __init__(self, model_dir: str | Path, params: RolloutParams | None = None, sim: SimParams | None = None):
+        self.params = params or RolloutParams()
+        self.sim = sim or SimParams()
+        model_dir = Path(model_dir)
+        self.urdf = model_dir / SIM_FLOATING_URDF
+        if not self.urdf.is_file():
+            raise FileNotFoundError(f"{self.urdf}: the floating hand's simulation URDF is missing "
+                                    f"(build the hand_model step first)")
+        ratio = 1.0 / (self.params.control_hz * self.sim.timestep_s)
+        self.steps_per_frame = int(round(ratio))
+        if self.steps_per_frame < 1 or abs(ratio - self.steps_per_frame) > 1e-6:
+            raise ValueError(f"control_hz {self.params.control_hz} and timestep_s {self.sim.timestep_s}: a control "
+                             f"frame must be a whole number of physics steps (got {ratio:.4f})")
+        self.spec, self.model, self.kin = hand_model(model_dir, self.urdf)
+        self.hand = mjm.parse_urdf(self.urdf)
+        movable = self.hand.movable_joints
+        names = [j.name for j in movable]
+        if names[:ROOT_DOF] != list(FLOATING_JOINT_NAMES):
+            raise ValueError(f"{self.urdf}: the first movable joints are {names[:ROOT_DOF]}, expected the "
+                             f"floating root joints {list(FLOATING_JOINT_NAMES)}")
+        col = {n: i for i, n in enumerate(self.kin.joint_names)}
+        missing = [n for n in names[ROOT_DOF:] if n not in col]
+        if missing:
+            raise ValueError(f"{self.urdf}: joints {missing} are not movable joints of hand {self.spec.name!r}")
+        self.joint_names = names
+        self._to_full = np.array([col[n] for n in names[ROOT_DOF:]], dtype=np.int64)
+        p = self.params
+        self.drives = ([mjm.Drive(p.root_stiffness_n_per_m, p.root_damping_n_s_per_m, p.root_force_limit_n)] * 3
+                       + [mjm.Drive(p.root_rot_stiffness_nm_per_rad, p.root_rot_damping_nm_s_per_rad,
+                                    p.root_rot_force_limit_nm)] * 3
+                       + [mjm.Drive(p.finger_stiffness, p.finger_damping, p.finger_force_limit)] * (len(names) - 6))
+        self.root_link = next(j.child for j in movable if j.name == FLOATING_JOINT_NAMES[-1])
+        self.finger_of = finger_chains(self.spec, self.model)
+        self.finger_links = set(self.finger_of)
+        self._models: dict[tuple, _Compiled] = {}
+        self.hand_reach_m = self._hand_reach()
+
+    @property
+    def num_actuated(self) -> int:
+        return self.kin.num_actuated
+
+    # -- models ---------------------------------------------------------------------------------
+    def build_spec(self, parts_obj_m: Sequence[np.ndarray] | None) -> mujoco.MjSpec:
+        """The scene's spec: options, table, hand and (unless None) the object."""
+        p = self.params
+        spec = mujoco.MjSpec()
+        mjm.set_options(spec, self.sim)
+        mjm.add_table(spec, p.friction, self.sim)
+        mjm.add_hand(spec, self.hand, self.drives, p.friction, self.sim, p.hand_self_collision)
+        if parts_obj_m is not None:
+            mjm.add_object(spec, parts_obj_m, p.object_mass_kg, p.friction, self.sim)
+        return spec
+
+    def compiled(self, obj: SimObject) -> _Compiled:
+        """The compiled model for ``obj``'s geometry (cached per parts digest)."""
+        key = (mjm.parts_key(obj.parts_obj_m),)
+        c = self._models.get(key)
+        if c is None:
+            model = mjm.compile_spec(self.build_spec(obj.parts_obj_m), f"{self.urdf} with object {obj.name!r}")
+            c = remember(self._models, key, _Compiled(model, self.hand, self.joint_names))
+        return c
+
+    def _hand_reach(self) -> float:
+        """An upper bound [m] on the distance from the root link's origin to any hand geom point in
+        any joint configuration (SAPIEN's ``hand_reach_m``): body offsets down each chain, plus a
+        slide joint's travel, plus each geom's centre offset and bounding radius."""
+        c = mjm.compile_spec(self.build_spec(None), str(self.urdf))
+        m = c
+        root = m.body(self.root_link).id
+        reach = {root: 0.0}
+        bound = 0.0
+        for b in range(m.nbody):
+            if b not in reach:
+                parent = int(m.body_parentid[b])
+                if parent not in reach:
+                    if b and any(m.geom_bodyid[g] == b for g in range(m.ngeom)):
+                        return float("inf")
+                    continue
+                d = reach[parent] + float(np.linalg.norm(m.body_pos[b]))
+                for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                    if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+                        d += float(np.abs(m.jnt_range[j]).max())
+                reach[b] = d
+            for g in range(m.ngeom):
+                if m.geom_bodyid[g] == b:
+                    bound = max(bound, reach[b] + float(np.linalg.norm(m.geom_pos[g]) + m.geom_rbound[g]))
+        return bound
+
+    def joint_targets(self, targets: np.ndarray) -> np.ndarray:
+        """(F, 6 + A) root + actuated targets -> (F, J) values of the model's movable joints."""
+        full = self.kin.full_joint_values(torch.as_tensor(targets[:, ROOT_DOF:], dtype=torch.float64)).numpy()
+        return np.concatenate([targets[:, :ROOT_DOF], full[:, self._to_full]], axis=1)
+
+    def _check_targets(self, targets: np.ndarray) -> np.ndarray:
+        targets = np.asarray(targets, np.float64)
+        if targets.ndim != 2 or targets.shape[1] != ROOT_DOF + self.num_actuated or not len(targets):
+            raise ValueError(f"targets must be (F >= 1, {ROOT_DOF + self.num_actuated}), got {targets.shape}")
+        if not np.all(np.isfinite(targets)):
+            raise ValueError("targets contain non-finite values")
+        return targets
+
+    # -- one rollout ----------------------------------------------------------------------------
+    def _separations(self, c: _Compiled, d: mujoco.MjData, with_table: bool) -> tuple[dict, dict]:
+        """Per hand link, the smallest contact distance [m] to the object and (if asked) the table."""
+        n = d.ncon
+        obj: dict[str, float] = {}
+        table: dict[str, float] = {}
+        if not n:
+            return obj, table
+        geom = d.contact.geom[:n]
+        dist = d.contact.dist[:n]
+        r0, r1 = c.role[geom[:, 0]], c.role[geom[:, 1]]
+        names = c.link_names
+        for a, b, s in zip(r0.tolist(), r1.tolist(), dist.tolist()):
+            if a < 0:
+                a, b = b, a
+            if a < 0 or b >= 0:
+                continue
+            into = obj if b == -1 else table if (b == -2 and with_table) else None
+            if into is not None:
+                link = names[a]
+                into[link] = min(s, into.get(link, math.inf))
+        return obj, table
+
+    def run(self, targets: np.ndarray, obj: SimObject, key_frame: int | None = None,
+            base_pose_world: np.ndarray | None = None, stop_below_rise_m: float | None = None) -> RolloutObservation:
+        """Drive the hand through ``targets`` (F, 6 + A) with ``obj`` at its start pose (the SAPIEN
+        rollout's contract, :meth:`dexdata.physics.sapien.TrajectorySimulator.run`)."""
+        t0 = time.perf_counter()
+        base = base_pose(base_pose_world)
+        check_object(obj)
+        targets = self._check_targets(targets)
+        q = self.joint_targets(targets)
+        c = self.compiled(obj)
+        m = c.model
+        m.body_pos[c.base_body], m.body_quat[c.base_body] = mjm.pose_to_pos_quat(base)
+        d = mujoco.MjData(m)
+        pos, quat = mjm.pose_to_pos_quat(obj.pose_world)
+        d.qpos[c.obj_qadr:c.obj_qadr + 7] = np.concatenate([pos, quat])
+        d.qpos[c.qadr] = q[0]
+        d.ctrl[c.act] = q[0]
+        mujoco.mj_forward(m, d)
+        p = self.params
+        touch = p.touch_distance_m
+        com0 = d.xipos[c.obj_body].copy()
+        n_frames = len(q)
+        root_body = m.body(self.root_link).id
+        if stop_below_rise_m is not None and n_frames > 1 and np.isfinite(self.hand_reach_m):
+            root_z = targets[:, :3] @ base[2, :3] + base[2, 3]
+            root_z_later = np.append(np.minimum.accumulate(root_z[::-1])[::-1][1:], np.inf)
+            com_obj = m.body_ipos[c.obj_body]
+            radius = max(float(np.linalg.norm(np.asarray(v, np.float64) - com_obj, axis=1).max())
+                         for v in obj.parts_obj_m)
+            check = root_z_later - self.hand_reach_m - _REACH_MARGIN_M > 0.0
+        else:
+            check = np.zeros(n_frames, bool)
+        touched: set[str] = set()
+        start_pen, start_links = 0.0, []
+        key_com, max_speed, unstable, stopped = None, 0.0, None, None
+        steps = frames_run = 0
+        last_obj: dict[str, float] = {}
+        for f in range(n_frames):
+            d.ctrl[c.act] = q[f]
+            for sub in range(self.steps_per_frame * mjm.SUBSTEPS):
+                mujoco.mj_step(m, d)
+                if sub % mjm.SUBSTEPS == 0:
+                    steps += 1  # SimParams time steps begun
+                warn = warning_text(d)
+                if warn is not None:
+                    unstable = f"frame {f}: {warn}"
+                    break
+                first = steps == 1 and sub == 0  # contacts of the initial state
+                last_obj, table = self._separations(c, d, first)
+                touched.update(n for n, s in last_obj.items() if s <= touch)
+                if first:
+                    depth: dict[str, float] = {}
+                    for sep in (last_obj, table):
+                        for n, s in sep.items():
+                            depth[n] = max(depth.get(n, -np.inf), -s)
+                    start_pen = float(max([0.0, *depth.values()]))
+                    start_links = sorted(n for n, v in depth.items() if v > p.start_penetration_tol_m)
+                    if start_links:
+                        break
+            frames_run = f + 1
+            if start_links or unstable is not None:
+                break
+            unstable, speed = self._instability(c, d)
+            max_speed = max(max_speed, speed) if math.isfinite(speed) else max_speed
+            if unstable is not None:
+                unstable = f"frame {f}: {unstable}"
+                break
+            if f == key_frame:
+                key_com = d.xipos[c.obj_body].copy()
+            if check[f] and not any(s <= touch for s in last_obj.values()):
+                stopped = self._lift_decided(c, d, root_body, f, n_frames, float(com0[2]), float(stop_below_rise_m),
+                                             float(root_z_later[f]), radius)
+                if stopped is not None:
+                    stopped = f"frame {f}: {stopped}"
+                    break
+        final = sorted(n for n, s in last_obj.items() if s <= touch)
+        quat = d.xquat[c.obj_body].astype(np.float64).copy()
+        return RolloutObservation(
+            start_com_world_m=com0, final_com_world_m=d.xipos[c.obj_body].copy(),
+            final_object_pos_world_m=d.xpos[c.obj_body].copy(),
+            final_object_quat_wxyz=quat if quat[0] >= 0 else -quat,
+            key_frame_com_world_m=key_com, start_penetration_m=start_pen,
+            start_penetrating_links=start_links, touched_links=sorted(touched), final_contact_links=final,
+            max_object_speed_m_s=float(max_speed), unstable=unstable, frames_run=frames_run, steps_run=steps,
+            sim_seconds=steps * self.sim.timestep_s, wall_seconds=time.perf_counter() - t0, stopped_early=stopped,
+        )
+
+    @staticmethod
+    def _velocity(c: _Compiled, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """(linear velocity of the centre of mass, angular velocity), world frame."""
+        res = np.zeros(6)
+        mujoco.mj_objectVelocity(c.model, d, mujoco.mjtObj.mjOBJ_BODY, c.obj_body, res, 0)
+        return res[3:], res[:3]
+
+    def _instability(self, c: _Compiled, d: mujoco.MjData) -> tuple[str | None, float]:
+        v, _ = self._velocity(c, d)
+        speed = math.sqrt(float(v @ v))
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and math.isfinite(speed)):
+            return "non-finite hand or object state", speed
+        if speed > self.params.max_object_speed_m_s:
+            return f"object speed {speed:.1f} m/s > {self.params.max_object_speed_m_s:g} m/s", speed
+        return None, speed
+
+    def _lift_decided(self, c: _Compiled, d: mujoco.MjData, root_body: int, f: int, frames: int, com0_z: float,
+                      rise_m: float, root_z_later: float, object_radius_m: float) -> str | None:
+        """The SAPIEN rollout's early-stop rule (``TrajectorySimulator._lift_decided``, docs/simulate.md
+        "Rollout"), on MuJoCo's state."""
+        m = c.model
+        g = float(np.linalg.norm(m.opt.gravity))
+        hand_low = min(float(d.xpos[root_body][2]), root_z_later) - self.hand_reach_m - _REACH_MARGIN_M
+        com = d.xipos[c.obj_body].astype(np.float64)
+        v, w = self._velocity(c, d)
+        w_body = d.ximat[c.obj_body].reshape(3, 3).T @ w
+        inertia = m.body_inertia[c.obj_body]
+        ke_per_kg = 0.5 * float(v @ v) + 0.5 * float(inertia @ (w_body * w_body)) / float(m.body_mass[c.obj_body])
+        if not (np.all(np.isfinite(com)) and np.isfinite(ke_per_kg) and g > 0):
+            return None
+        com_max_z = com[2] + ke_per_kg / g
+        if com_max_z + _DECIDE_SLACK_M >= com0_z + rise_m:
+            return None
+        if hand_low <= com_max_z + object_radius_m + _DECIDE_SLACK_M:
+            return None
+        v2 = 2.0 * ke_per_kg + 2.0 * g * max(com[2], 0.0)
+        v_max = self.params.max_object_speed_m_s
+        if v2 >= v_max * v_max:
+            return None
+        t_left = (frames - 1 - f) * self.steps_per_frame * self.sim.timestep_s
+        t_fall = (v_max - math.sqrt(v2)) / g
+        half_xy = np.asarray(mjm.TABLE_HALF_SIZE_M[:2])
+        if t_left >= t_fall and np.any(np.abs(com[:2]) + object_radius_m + np.sqrt(v2) * t_left >= half_xy):
+            return None
+        return (f"decided: the object cannot rise {rise_m:g} m and the hand cannot reach it "
+                f"(frames {f + 1}-{frames - 1} not run)")
