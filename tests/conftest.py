@@ -21,6 +21,23 @@ def repo_root() -> Path:
     return REPO_ROOT
 
 
+NOT_BUILT = {"mujoco": {"grasp_tests": "issue #14: the mujoco grasp test is not built yet",
+                        "articulation_rollouts": "issue #14: the mujoco backend builds no articulated objects yet"}}
+
+
+@pytest.fixture
+def skip_unbuilt():
+    """``skip_unbuilt(backend, call)``: skip a backend-parametrised test whose backend raises
+    NotImplementedError for ``call`` (listed in NOT_BUILT, so a built call cannot hide behind a skip)."""
+
+    def skip(backend: str, call: str) -> None:
+        reason = NOT_BUILT.get(backend, {}).get(call)
+        if reason:
+            pytest.skip(f"{backend}: {reason}")
+
+    return skip
+
+
 @pytest.fixture(params=available_backends())
 def backend(request) -> str:
     """Every registered physics backend's name (dexdata.physics): a task test that takes it runs

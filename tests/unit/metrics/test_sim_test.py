@@ -106,8 +106,9 @@ def _same(a, b) -> bool:
             and a.settle_translation_m == b.settle_translation_m)
 
 
-def test_backend_grasp_tests_keep_the_items_order(grasp, backend):
+def test_backend_grasp_tests_keep_the_items_order(grasp, backend, skip_unbuilt):
     """The protocol's grasp test: one result per item, in order."""
+    skip_unbuilt(backend, "grasp_tests")
     model_dir, q, center = grasp
     root = _rotated_root()
     key = ("sphere", SPHERE_RADIUS_M)
@@ -118,11 +119,12 @@ def test_backend_grasp_tests_keep_the_items_order(grasp, backend):
     assert [r.holds.tolist() for r in results] == [[True] * 6, [False] * 6]
 
 
-def test_a_grasp_label_depends_on_that_grasp_only(grasp, backend):
+def test_a_grasp_label_depends_on_that_grasp_only(grasp, backend, skip_unbuilt):
     """Issue #13: the same grasp gives the same result, field for field, alone, after other grasps
     (of another object, one that slips, one that holds), in reversed order and in another call
     (another shard). A scene reused across grasps fails this: PhysX keeps contact state that a
     teleport does not clear."""
+    skip_unbuilt(backend, "grasp_tests")
     model_dir, q, center = grasp
     root = _rotated_root()
     small = ("sphere", 0.025)

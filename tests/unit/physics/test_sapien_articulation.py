@@ -360,7 +360,8 @@ def test_object_urdf_parsed_once_rolls_out_as_a_fresh_parse(simulator, hand, fol
     assert _fields(parsed) == _fields(cached) == _fields(rollout_articulation(simulator, pull, moved))
 
 
-def test_simulate_articulation_batch_and_table(hand, folders, backend):
+def test_simulate_articulation_batch_and_table(hand, folders, backend, skip_unbuilt):
+    skip_unbuilt(backend, "articulation_rollouts")
     drawer, lid = placed(folders, DRAWER), placed(folders, LID)
     release = scripted_opening(hand, drawer, DRAWER, release=True)
     trajectories = [scripted_opening(hand, drawer, DRAWER), {"frames": release.frames, "key_frame": release.key_frame},
@@ -386,7 +387,8 @@ def test_simulate_articulation_batch_and_table(hand, folders, backend):
     assert _fields(shared[0]) == _fields(results[0])
 
 
-def test_articulation_rollouts_keep_order_and_a_batch_of_one_is_the_same_rollout(hand, folders, backend):
+def test_articulation_rollouts_keep_order_and_a_batch_of_one_is_the_same_rollout(hand, folders, backend, skip_unbuilt):
+    skip_unbuilt(backend, "articulation_rollouts")
     drawer, lid = placed(folders, DRAWER), placed(folders, LID)
     trajs = [scripted_opening(hand, lid, LID), scripted_opening(hand, drawer, DRAWER, release=True)]
     info, params, rollout, sim = floating_hand(hand.model_dir), ArticulationParams(), RolloutParams(), SimParams()

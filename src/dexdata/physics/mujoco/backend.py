@@ -3,7 +3,8 @@
 A batch runs its items one after another in this process (a process pool can come later), each
 on a fresh ``MjData`` of a model compiled once per hand and object geometry, so a result depends
 on its item only (:mod:`dexdata.physics.backend`). Articulated objects are not built yet
-(issue #14): :meth:`MujocoBackend.articulation_rollouts` raises NotImplementedError.
+(issue #14): :meth:`MujocoBackend.articulation_rollouts` and :meth:`MujocoBackend.grasp_tests`
+raise NotImplementedError. Settles: :func:`dexdata.physics.mujoco.trials.settle`.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import Sequence
 from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF
 from dexdata.physics.cache import file_key, remember
 from dexdata.physics.mujoco.rollout import MujocoRollout
+from dexdata.physics.mujoco.trials import settle
 from dexdata.physics.params import RolloutParams, SimParams, SimTestParams, StableParams
 from dexdata.physics.registry import register_backend
 from dexdata.physics.types import (
@@ -67,4 +69,4 @@ class MujocoBackend:
 
     def settle_poses(self, items: Sequence[SettleItem], params: StableParams,
                      sim: SimParams) -> list[SettleObservation]:
-        raise NotImplementedError("the mujoco backend's settle is not built yet (issue #14)")
+        return [SettleObservation(*settle(it.parts_obj_m, it.transform_table, params, sim)) for it in items]
