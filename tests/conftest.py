@@ -21,8 +21,7 @@ def repo_root() -> Path:
     return REPO_ROOT
 
 
-NOT_BUILT = {"mujoco": {"grasp_tests": "issue #14: the mujoco grasp test is not built yet",
-                        "articulation_rollouts": "issue #14: the mujoco backend builds no articulated objects yet"}}
+NOT_BUILT = {"mujoco": {"articulation_rollouts": "issue #14: the mujoco backend builds no articulated objects yet"}}
 
 
 @pytest.fixture

@@ -3,8 +3,8 @@
 A batch runs its items one after another in this process (a process pool can come later), each
 on a fresh ``MjData`` of a model compiled once per hand and object geometry, so a result depends
 on its item only (:mod:`dexdata.physics.backend`). Articulated objects are not built yet
-(issue #14): :meth:`MujocoBackend.articulation_rollouts` and :meth:`MujocoBackend.grasp_tests`
-raise NotImplementedError. Settles: :func:`dexdata.physics.mujoco.trials.settle`.
+(issue #14): :meth:`MujocoBackend.articulation_rollouts` raises NotImplementedError. Settles and
+grasp tests: :mod:`dexdata.physics.mujoco.trials`.
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF
+from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF, SIM_URDF
 from dexdata.physics.cache import file_key, remember
 from dexdata.physics.mujoco.rollout import MujocoRollout
-from dexdata.physics.mujoco.trials import settle
+from dexdata.physics.mujoco.trials import MujocoGraspTest, settle
 from dexdata.physics.params import RolloutParams, SimParams, SimTestParams, StableParams
 from dexdata.physics.registry import register_backend
 from dexdata.physics.types import (
@@ -65,7 +65,20 @@ class MujocoBackend:
 
     def grasp_tests(self, hand_model_dir: str | Path, items: Sequence[GraspTestItem], params: SimTestParams,
                     sim: SimParams) -> list[SimTestResult]:
-        raise NotImplementedError("the mujoco backend's grasp test is not built yet (issue #14)")
+        simulator = self.grasp_simulator(hand_model_dir, params, sim)
+        return [simulator.test(it.root_world, it.q_actuated, it.object_world, it.parts_obj_m) for it in items]
+
+    def grasp_simulator(self, hand_model_dir: str | Path, params: SimTestParams, sim: SimParams) -> MujocoGraspTest:
+        """The grasp test of a hand, made once per hand file version and parameters."""
+        model_dir = Path(hand_model_dir)
+        try:
+            key = ("grasp", file_key(model_dir / SIM_URDF), file_key(model_dir / MODEL_JSON), params, sim)
+        except FileNotFoundError:
+            return MujocoGraspTest(model_dir, params, sim)  # raises, naming the missing file
+        simulator = self._rollouts.get(key)
+        if simulator is None:
+            simulator = remember(self._rollouts, key, MujocoGraspTest(model_dir, params, sim))
+        return simulator
 
     def settle_poses(self, items: Sequence[SettleItem], params: StableParams,
                      sim: SimParams) -> list[SettleObservation]:

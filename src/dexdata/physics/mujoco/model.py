@@ -292,6 +292,9 @@ def set_options(spec: mujoco.MjSpec, sim: SimParams) -> None:
     opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     spec.compiler.autolimits = True
     spec.compiler.degree = False  # joint ranges in radians (as the URDF)
+    # some hand URDFs (allegro) have principal moments that break A + B >= C; PhysX takes them,
+    # MuJoCo refuses them unless it balances them (raises the moments to the nearest valid ones)
+    spec.compiler.balanceinertia = True
 
 
 def _contact(geom, friction: float, sim: SimParams, contype: int, conaffinity: int) -> None:

@@ -1,17 +1,24 @@
-"""Object-only trials of the mujoco backend: :func:`settle` (a stable-pose candidate dropped on the
-table). The 6-direction grasp test is not built yet (issue #14)."""
+"""The mujoco backend's trials: :func:`settle` (a stable-pose candidate dropped on the table) and
+:class:`MujocoGraspTest` (the 6-direction grasp test)."""
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
 from typing import Sequence
 
 import mujoco
 import numpy as np
+import torch
+
+from dexdata.hands.folders import SIM_URDF
+from dexdata.physics.cache import hand_model, remember
 
 from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.rollout import warning_text
-from dexdata.physics.params import SimParams, StableParams
-from dexdata.physics.tasks import rotation_angle_deg
+from dexdata.physics.params import SimParams, SimTestParams, StableParams
+from dexdata.physics.tasks import rotation_angle_deg, squeeze_targets
+from dexdata.physics.types import GRAVITY_DIRECTIONS, SimTestResult
 
 
 def settle(parts_obj_m: Sequence[np.ndarray], transform_table: np.ndarray, params: StableParams,
@@ -40,3 +47,100 @@ def settle(parts_obj_m: Sequence[np.ndarray], transform_table: np.ndarray, param
     travel = com1 - com0
     travel[2] += params.table_margin_m  # the initial drop is not motion of a stable pose
     return float(np.linalg.norm(travel)), rotation_angle_deg(q0, q1)
+
+
+class MujocoGraspTest:
+    """The six-direction test of one hand's grasps in MuJoCo (SAPIEN's ``GraspSimulator``: the
+    fixed-base ``sim.urdf``, squeeze targets from :func:`dexdata.physics.tasks.squeeze_targets`,
+    drives ``SimTestParams`` stiffness / damping / force limit, the object gravity-free, a settle
+    of ``settle_time_s``, then each direction's constant acceleration on the object's centre of
+    mass for ``test_time_s``; no table).
+
+    Every trial (the settle, each direction) runs on a fresh ``MjData`` started from the grasp or
+    the settled state (joint positions, object pose, zero velocities), on a model compiled once per
+    object geometry, so a label depends on its grasp only.
+    """
+
+    def __init__(self, model_dir: str | Path, params: SimTestParams | None = None, sim: SimParams | None = None):
+        self.params = params or SimTestParams()
+        self.sim = sim or SimParams()
+        self.urdf = Path(model_dir) / SIM_URDF
+        if not self.urdf.is_file():
+            raise FileNotFoundError(f"{self.urdf}: the hand's simulation URDF is missing (build the hand assets first)")
+        self.spec, self.model, self.kin = hand_model(Path(model_dir), self.urdf)
+        self.hand = mjm.parse_urdf(self.urdf)
+        names = [j.name for j in self.hand.movable_joints]
+        col = {n: i for i, n in enumerate(self.kin.joint_names)}
+        missing = [n for n in names if n not in col]
+        if missing:
+            raise ValueError(f"hand {self.spec.name!r}: sim.urdf joints {missing} are not movable joints of the model")
+        self.joint_names = names
+        self._to_full = np.array([col[n] for n in names], dtype=np.int64)
+        p = self.params
+        self.drives = [mjm.Drive(p.stiffness, p.damping, p.force_limit)] * len(names)
+        self._models: dict[str, tuple] = {}
+
+    def _compiled(self, parts_obj_m: Sequence[np.ndarray]):
+        key = mjm.parts_key(parts_obj_m)
+        hit = self._models.get(key)
+        if hit is None:
+            spec = mujoco.MjSpec()
+            mjm.set_options(spec, self.sim)
+            mjm.add_hand(spec, self.hand, self.drives, self.params.friction, self.sim)
+            body = mjm.add_object(spec, parts_obj_m, self.params.object_mass_kg, self.params.friction, self.sim)
+            body.gravcomp = 1.0  # gravity off on the object: the test's acceleration replaces it
+            m = mjm.compile_spec(spec, f"{self.urdf} with a grasped object")
+            ids = (m.body(mjm.base_body_name(self.hand)).id, m.body(mjm.OBJECT_NAME).id,
+                   int(m.jnt_qposadr[m.joint(mjm.OBJECT_NAME + "_free").id]),
+                   np.array([m.jnt_qposadr[m.joint(n).id] for n in self.joint_names], np.int64),
+                   np.array([m.actuator(n).id for n in self.joint_names], np.int64))
+            hit = remember(self._models, key, (m, ids))
+        return hit
+
+    def test(self, root_world: np.ndarray, q_actuated: np.ndarray, object_world: np.ndarray,
+             parts_obj_m: Sequence[np.ndarray]) -> SimTestResult:
+        """The six-direction test of one grasp (arguments as SAPIEN's ``GraspSimulator.test``)."""
+        t0 = time.perf_counter()
+        p = self.params
+        q_actuated = np.asarray(q_actuated, np.float64).reshape(-1)
+        if q_actuated.shape[0] != self.kin.num_actuated:
+            raise ValueError(f"hand {self.spec.name!r}: expected {self.kin.num_actuated} joint values, "
+                             f"got {q_actuated.shape[0]}")
+        if not len(parts_obj_m):
+            raise ValueError("the object has no convex parts")
+        full_q = self.kin.full_joint_values(torch.as_tensor(q_actuated[None]))[0].numpy()
+        full_t = self.kin.full_joint_values(torch.as_tensor(squeeze_targets(self.kin, q_actuated, p)[None]))[0].numpy()
+        qpos0, targets = full_q[self._to_full], full_t[self._to_full]
+        m, (base, obj, oq, qadr, act) = self._compiled(parts_obj_m)
+        m.body_pos[base], m.body_quat[base] = mjm.pose_to_pos_quat(np.asarray(root_world, np.float64))
+        pos, quat = mjm.pose_to_pos_quat(np.asarray(object_world, np.float64))
+
+        def trial(hand_q, obj_qpos, acc, seconds):
+            d = mujoco.MjData(m)
+            d.qpos[qadr] = hand_q
+            d.qpos[oq:oq + 7] = obj_qpos
+            d.ctrl[act] = targets
+            mujoco.mj_forward(m, d)
+            com0 = d.xipos[obj].copy()
+            if acc is not None:
+                d.xfrc_applied[obj, :3] = p.object_mass_kg * acc  # at the centre of mass
+            for _ in range(int(round(seconds / self.sim.timestep_s)) * mjm.SUBSTEPS):
+                mujoco.mj_step(m, d)
+            ok = warning_text(d) is None and np.all(np.isfinite(d.qpos))
+            return d, com0, ok
+
+        d, com0, ok = trial(qpos0, np.concatenate([pos, quat]), None, p.settle_time_s)
+        settle_travel = float(np.linalg.norm(d.xipos[obj] - com0)) if ok else float("inf")
+        hand_s, obj_s = d.qpos[qadr].copy(), d.qpos[oq:oq + 7].copy()
+        holds = np.zeros(6, dtype=bool)
+        travel = np.full(6, np.inf)
+        for k, direction in enumerate(GRAVITY_DIRECTIONS):
+            if not ok:
+                break  # a diverged settle holds nowhere
+            dk, _, ok_k = trial(hand_s, obj_s, p.acceleration_m_s2 * direction, p.test_time_s)
+            com = dk.xipos[obj]
+            dist = float(np.linalg.norm(com - com0)) if ok_k and np.all(np.isfinite(com)) else float("inf")
+            travel[k] = dist
+            holds[k] = dist < p.max_translation_m
+        return SimTestResult(holds=holds, translation_m=travel, settle_translation_m=settle_travel,
+                             seconds=time.perf_counter() - t0)
