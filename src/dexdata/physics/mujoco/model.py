@@ -51,7 +51,7 @@ from dexdata.physics.params import SimParams
 
 TORSIONAL_FRICTION_M = 0.01  # condim 4 torsional friction coefficient [m] (a contact patch of ~1 cm)
 ROLLING_FRICTION = 0.0
-CONTACT_SOLREF = (0.02, 1.0)  # time constant [s], damping ratio (MuJoCo's default)
+CONTACT_SOLREF = (0.02, 2.0)  # time constant [s] (MuJoCo's default), damping ratio 2: overdamped (restitution 0)
 CONTACT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)  # impedance (MuJoCo's default)
 HAND_CONTYPE, HAND_CONAFFINITY = 1, 0  # hand geoms: collide with the object and table, not each other
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 1  # object and table
