@@ -52,7 +52,8 @@ def settle(parts_obj_m: Sequence[np.ndarray], transform_table: np.ndarray, param
 class MujocoGraspTest:
     """The six-direction test of one hand's grasps in MuJoCo (SAPIEN's ``GraspSimulator``: the
     fixed-base ``sim.urdf``, squeeze targets from :func:`dexdata.physics.tasks.squeeze_targets`,
-    drives ``SimTestParams`` stiffness / damping / force limit, the object gravity-free, a settle
+    drives ``SimTestParams`` stiffness / damping / force limit, hand self-collision on (as SAPIEN's,
+    parent-child pairs filtered), the object gravity-free, a settle
     of ``settle_time_s``, then each direction's constant acceleration on the object's centre of
     mass for ``test_time_s``; no table).
 
@@ -86,7 +87,9 @@ class MujocoGraspTest:
         if hit is None:
             spec = mujoco.MjSpec()
             mjm.set_options(spec, self.sim)
-            mjm.add_hand(spec, self.hand, self.drives, self.params.friction, self.sim)
+            # self-collision on, as SAPIEN's test hand (a URDF without SRDF: only parent-child
+            # pairs are filtered, as MuJoCo filters them)
+            mjm.add_hand(spec, self.hand, self.drives, self.params.friction, self.sim, self_collision=True)
             body = mjm.add_object(spec, parts_obj_m, self.params.object_mass_kg, self.params.friction, self.sim)
             body.gravcomp = 1.0  # gravity off on the object: the test's acceleration replaces it
             m = mjm.compile_spec(spec, f"{self.urdf} with a grasped object")
