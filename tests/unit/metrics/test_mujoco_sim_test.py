@@ -57,3 +57,15 @@ def test_bad_inputs_are_errors(grasp, simulator, tmp_path):
         simulator.test(np.eye(4), np.zeros(3), np.eye(4), sphere_parts())
     with pytest.raises(FileNotFoundError, match="sim.urdf"):
         MujocoGraspTest(tmp_path / "nope")
+
+
+def test_self_collision_skips_parent_child_pairs_and_a_smaller_sphere_holds(grasp, simulator):
+    """The test hand self-collides as SAPIEN's (URDF without SRDF: every pair but parent-child).
+    MuJoCo's own parent filter skips the fixed base (welded to the world), so the builder excludes
+    each parent-child pair; without that, the base's contacts with its children made the 2.5 cm
+    sphere's grasp diverge (SAPIEN: holds in all six directions)."""
+    _, q, center = grasp
+    m, _ = simulator._compiled(sphere_parts(0.025))
+    assert m.nexclude == len(simulator.hand.joints)
+    res = simulator.test(np.eye(4), q, translation(center + np.array([0.0, 0.004, 0.0])), sphere_parts(0.025))
+    assert res.holds.tolist() == [True] * 6, res.translation_m

@@ -439,6 +439,11 @@ def add_hand(spec: mujoco.MjSpec, hand: UrdfHand, drives: Sequence[Drive], frict
             build(child, j.child)
 
     build(base, hand.root)
+    if self_collision:
+        # PhysX never collides a link with its parent; MuJoCo's parent filter skips a body welded
+        # to the world (the fixed base), so every parent-child pair is excluded explicitly
+        for j in hand.joints:
+            spec.add_exclude(bodyname1=prefix + j.parent, bodyname2=prefix + j.child)
     return base
 
 
