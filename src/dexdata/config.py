@@ -35,6 +35,8 @@ from dexdata.objects.sources import source_problems
 from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported for the CLIs)
 
 SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
+# backends whose articulation_rollouts are not built yet (the check before any job names them)
+ARTICULATION_UNBUILT = {"mujoco": "does not simulate articulated objects yet (issue #14)"}
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
 
 
@@ -172,6 +174,13 @@ def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
         p = resolve_path(src["path"], base_dir)
         if not (p / "mobility.urdf").is_file():
             messages.append(f"articulation.objects.partnet.{i}.path: no mobility.urdf in {p}")
+    # a backend without the articulation task cannot run a config that has articulated objects
+    backend = (cfg.get("simulate") or {}).get("backend", "sapien")
+    n_art = int(arti.get("count", 0) or 0) + len(arti.get("partnet") or [])
+    if backend in ARTICULATION_UNBUILT and n_art:
+        messages.append(f"simulate.backend: {backend!r} {ARTICULATION_UNBUILT[backend]}; this config has {n_art} "
+                        f"articulated object(s) (articulation.objects): set articulation.objects.count: 0 and no "
+                        f"partnet entries, or use backend 'sapien'")
     scales = set(cfg.get("objects", {}).get("scales", []))
     for s in cfg.get("grasp", {}).get("scales", []):
         if s not in scales:

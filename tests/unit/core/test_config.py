@@ -77,6 +77,17 @@ def test_unknown_family(default_cfg, repo_root):
     assert "unknown family 'teapot'" in _problems(cfg, repo_root)
 
 
+def test_a_backend_without_the_articulation_task_is_stopped_before_any_job(default_cfg, repo_root):
+    """The mujoco backend builds no articulated objects yet: a config that has some and picks it
+    is a config error, not a failed simulate_articulation job halfway through the DAG."""
+    cfg = copy.deepcopy(default_cfg)
+    cfg.setdefault("simulate", {})["backend"] = "mujoco"
+    msg = _problems(cfg, repo_root)
+    assert "simulate.backend: 'mujoco' does not simulate articulated objects yet" in msg
+    cfg.setdefault("articulation", {}).setdefault("objects", {})["count"] = 0
+    assert check_config(cfg, base_dir=repo_root)["simulate"]["backend"] == "mujoco"
+
+
 def test_defaults_filled(default_cfg, repo_root):
     cfg = copy.deepcopy(default_cfg)
     del cfg["objects"]["coacd"]
