@@ -67,6 +67,8 @@ def main() -> None:
     p.add_argument("--load", type=Path, nargs="*", default=[],
                    help="Python files to run first (each may register a backend with register_backend)")
     p.add_argument("--repeat", type=int, default=1, help="timed rounds (the median round is reported)")
+    p.add_argument("--tasks", nargs="+", default=["lift", "articulation"], choices=["lift", "articulation"],
+                   help="the tasks to run (e.g. lift only for a backend without articulated objects)")
     args = p.parse_args()
     from dexdata.config import load_config
 
@@ -77,6 +79,7 @@ def main() -> None:
         sys.exit(f"no trajectories under {work}: run `snakemake --cores 2 simulate` first")
     for path in args.load:
         runpy.run_path(str(path), run_name=f"dexdata_benchmark_{path.stem}")
+    todo = [j for j in todo if j[1] in args.tasks]
     unknown = [b for b in args.backends if b not in available_backends()]
     if unknown:
         sys.exit(f"unknown physics backends {unknown}; known: {', '.join(available_backends())}")
@@ -139,6 +142,32 @@ def main() -> None:
             print(row)
     print(f"\n{args.repeat} timed round(s): rollouts / seconds over all of them (slowest-fastest round); rates "
           f"include reading the objects and building the simulator")
+    for version in versions[1:]:
+        print(f"\nsuccess agreement, {version} vs {reference} (confusion: {reference} yes/no x {version} yes/no)")
+        print(f"| hand | task | rollouts | agreement | Cohen's kappa | yes/yes | yes/no | no/yes | no/no | "
+              f"{reference} success | {version} success |")
+        print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for task in args.tasks:
+            for hands in [[h] for h in args.hands] + ([args.hands] if len(args.hands) > 1 else []):
+                pairs = [(a[0], b[0]) for k in labels if k[0] == version and k[1] in hands and k[2] == task
+                         for a, b in zip(labels[(reference, *k[1:])], labels[k])]
+                if pairs:
+                    print(f"| {hands[0] if len(hands) == 1 else 'all'} | {task} | {agreement_row(pairs)} |")
+
+
+def agreement_row(pairs: list[tuple[bool, bool]]) -> str:
+    """Counts, agreement and Cohen's kappa of (reference, other) success pairs."""
+    n = len(pairs)
+    yy = sum(a and b for a, b in pairs)
+    yn = sum(a and not b for a, b in pairs)
+    ny = sum(b and not a for a, b in pairs)
+    nn = n - yy - yn - ny
+    agree = (yy + nn) / n
+    p_ref, p_other = (yy + yn) / n, (yy + ny) / n
+    chance = p_ref * p_other + (1 - p_ref) * (1 - p_other)
+    kappa = (agree - chance) / (1 - chance) if chance < 1 else float("nan")
+    return (f"{n} | {100 * agree:.1f}% | {kappa:.2f} | {yy} | {yn} | {ny} | {nn} | {100 * p_ref:.1f}% | "
+            f"{100 * p_other:.1f}%")
 
 
 if __name__ == "__main__":
