@@ -10,7 +10,7 @@ import trimesh
 mujoco = pytest.importorskip("mujoco")
 
 from dexdata.physics import RolloutParams, SimParams  # noqa: E402
-from dexdata.physics.mujoco import MujocoRollout  # noqa: E402
+from dexdata.physics.mujoco import MujocoBackend, MujocoParams, MujocoRollout  # noqa: E402
 from dexdata.physics.mujoco import model as mjm  # noqa: E402
 
 pytestmark = pytest.mark.physics
@@ -41,6 +41,26 @@ def test_hand_object_and_table_compile_with_the_urdfs_shapes(rollout):
     assert m.body_gravcomp[m.body(mjm.OBJECT_NAME).id] == 0.0
     top = m.geom(mjm.TABLE_NAME)
     assert top.pos[2] + top.size[2] == pytest.approx(0.0)  # table top at z = 0
+
+
+def test_mujoco_params_reach_every_geom_and_the_options(rollout, hand_assets):
+    m = mjm.compile_spec(rollout.build_spec(_box_parts()), "test")  # the defaults
+    d = MujocoParams()
+    assert np.all(m.geom_condim == d.condim) and np.all(m.geom_margin == d.margin_m)
+    assert np.allclose(m.geom_solref, d.solref) and np.allclose(m.geom_solimp, d.solimp)
+    assert np.allclose(m.geom_friction[:, 1:], [d.torsional_friction_m, d.rolling_friction])
+    assert m.opt.impratio == d.impratio and mjm.SUBSTEPS == d.substeps
+    mp = MujocoParams(solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001, 0.5, 2.0), condim=6,
+                      torsional_friction_m=0.03, rolling_friction=0.001, margin_m=0.0005, substeps=5, impratio=10.0)
+    other = MujocoBackend(mujoco=mp).rollout_simulator(hand_assets("inspire") / "model", RolloutParams(), SimParams())
+    assert other.mj == mp
+    m = mjm.compile_spec(other.build_spec(_box_parts()), "test")
+    assert np.all(m.geom_condim == 6) and np.allclose(m.geom_margin, 0.0005)
+    assert np.allclose(m.geom_solref, mp.solref) and np.allclose(m.geom_solimp, mp.solimp)
+    assert np.allclose(m.geom_friction[:, 1:], [0.03, 0.001])
+    assert m.opt.impratio == 10.0 and m.opt.timestep == pytest.approx(SimParams().timestep_s / 5)
+    with pytest.raises(ValueError, match="condim"):
+        MujocoParams(condim=5)
 
 
 def test_actuator_gains_are_the_rollout_drives(rollout):

@@ -14,6 +14,7 @@ from typing import Sequence
 
 from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF, SIM_URDF
 from dexdata.physics.cache import file_key, remember
+from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.mujoco.trials import MujocoGraspTest, settle
 from dexdata.physics.params import RolloutParams, SimParams, SimTestParams, StableParams
@@ -33,11 +34,17 @@ from dexdata.physics.types import (
 @register_backend("mujoco")
 class MujocoBackend:
     """MuJoCo (the C engine through the ``mujoco`` package) on the CPU. See
-    :mod:`dexdata.physics.backend` for the contract and docs/simulate.md for the mapping."""
+    :mod:`dexdata.physics.backend` for the contract and docs/simulate.md for the mapping.
+
+    Args:
+        mujoco: MuJoCo's contact and stepping constants for every model of this backend
+            (:class:`MujocoParams`; the defaults if None), e.g. for a calibration against SAPIEN.
+    """
 
     name = "mujoco"
 
-    def __init__(self) -> None:
+    def __init__(self, mujoco: MujocoParams | None = None) -> None:
+        self.mujoco = mujoco or DEFAULT_MUJOCO
         self._rollouts: dict[tuple, MujocoRollout] = {}
 
     def rollout_simulator(self, hand_model_dir: str | Path, rollout: RolloutParams, sim: SimParams) -> MujocoRollout:
@@ -46,10 +53,10 @@ class MujocoBackend:
         try:
             key = (file_key(model_dir / SIM_FLOATING_URDF), file_key(model_dir / MODEL_JSON), rollout, sim)
         except FileNotFoundError:
-            return MujocoRollout(model_dir, rollout, sim)  # raises, naming the missing file
+            return MujocoRollout(model_dir, rollout, sim, self.mujoco)  # raises, naming the missing file
         simulator = self._rollouts.get(key)
         if simulator is None:
-            simulator = remember(self._rollouts, key, MujocoRollout(model_dir, rollout, sim))
+            simulator = remember(self._rollouts, key, MujocoRollout(model_dir, rollout, sim, self.mujoco))
         return simulator
 
     def lift_rollouts(self, hand_model_dir: str | Path, items: Sequence[LiftItem], rollout: RolloutParams,
@@ -74,12 +81,13 @@ class MujocoBackend:
         try:
             key = ("grasp", file_key(model_dir / SIM_URDF), file_key(model_dir / MODEL_JSON), params, sim)
         except FileNotFoundError:
-            return MujocoGraspTest(model_dir, params, sim)  # raises, naming the missing file
+            return MujocoGraspTest(model_dir, params, sim, self.mujoco)  # raises, naming the missing file
         simulator = self._rollouts.get(key)
         if simulator is None:
-            simulator = remember(self._rollouts, key, MujocoGraspTest(model_dir, params, sim))
+            simulator = remember(self._rollouts, key, MujocoGraspTest(model_dir, params, sim, self.mujoco))
         return simulator
 
     def settle_poses(self, items: Sequence[SettleItem], params: StableParams,
                      sim: SimParams) -> list[SettleObservation]:
-        return [SettleObservation(*settle(it.parts_obj_m, it.transform_table, params, sim)) for it in items]
+        return [SettleObservation(*settle(it.parts_obj_m, it.transform_table, params, sim, self.mujoco))
+                for it in items]

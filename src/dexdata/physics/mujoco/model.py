@@ -47,16 +47,19 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.params import SimParams
 
-TORSIONAL_FRICTION_M = 0.01  # condim 4 torsional friction coefficient [m] (a contact patch of ~1 cm)
-ROLLING_FRICTION = 0.0
-CONTACT_SOLREF = (0.02, 2.0)  # time constant [s] (MuJoCo's default), damping ratio 2: overdamped (restitution 0)
-CONTACT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)  # impedance (MuJoCo's default)
+# the contact and stepping constants are fields of MujocoParams (defaults below, overridable per
+# backend); these names are the defaults, kept for readers of the module
+TORSIONAL_FRICTION_M = DEFAULT_MUJOCO.torsional_friction_m  # condim 4 torsional friction [m] (a ~1 cm patch)
+ROLLING_FRICTION = DEFAULT_MUJOCO.rolling_friction
+CONTACT_SOLREF = DEFAULT_MUJOCO.solref  # time constant [s] (MuJoCo's default), damping ratio 2: overdamped
+CONTACT_SOLIMP = DEFAULT_MUJOCO.solimp  # impedance (MuJoCo's default)
 HAND_CONTYPE, HAND_CONAFFINITY = 1, 0  # hand geoms: collide with the object and table, not each other
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 1  # object and table
 TABLE_HALF_SIZE_M = (1.0, 1.0, 0.05)
-SUBSTEPS = 4  # MuJoCo steps per SimParams time step (docs/simulate.md: 100 Hz loses the scripted grasp)
+SUBSTEPS = DEFAULT_MUJOCO.substeps  # MuJoCo steps per SimParams time step (docs/simulate.md: 100 Hz loses the scripted grasp)
 TABLE_NAME = "table"
 OBJECT_NAME = "dexdata_object"
 _MOVABLE = ("revolute", "prismatic", "continuous")
@@ -279,14 +282,16 @@ class Drive:
     force_limit: float
 
 
-def set_options(spec: mujoco.MjSpec, sim: SimParams) -> None:
-    """Global options: the time step, integrator, solver, friction cone, gravity -z."""
+def set_options(spec: mujoco.MjSpec, sim: SimParams, mj: MujocoParams = DEFAULT_MUJOCO) -> None:
+    """Global options: the time step (``sim.timestep_s`` / ``mj.substeps``), integrator, solver,
+    friction cone, gravity -z."""
     opt = spec.option
-    opt.timestep = float(sim.timestep_s) / SUBSTEPS
+    opt.timestep = float(sim.timestep_s) / mj.substeps
     opt.gravity = [0.0, 0.0, -9.81]
     opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    opt.impratio = float(mj.impratio)
     # multi-point convex-convex contacts are on by default (mjDSBL_MULTICCD not set); no automatic
     # reset on a diverged state, so that the rollout sees it (non-finite state, BADQACC warning)
     opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
@@ -297,22 +302,23 @@ def set_options(spec: mujoco.MjSpec, sim: SimParams) -> None:
     spec.compiler.balanceinertia = True
 
 
-def _contact(geom, friction: float, sim: SimParams, contype: int, conaffinity: int) -> None:
-    geom.friction = [float(friction), TORSIONAL_FRICTION_M, ROLLING_FRICTION]
-    geom.condim = 4
-    geom.margin = 0.0  # see the module docstring: a margin would push from that far away
+def _contact(geom, friction: float, sim: SimParams, contype: int, conaffinity: int,
+             mj: MujocoParams = DEFAULT_MUJOCO) -> None:
+    geom.friction = [float(friction), mj.torsional_friction_m, mj.rolling_friction]
+    geom.condim = mj.condim
+    geom.margin = mj.margin_m  # 0 by default, see the module docstring: a margin pushes from that far away
     geom.gap = 0.0
     geom.contype, geom.conaffinity = contype, conaffinity
-    geom.solref = list(CONTACT_SOLREF)
-    geom.solimp = list(CONTACT_SOLIMP)
+    geom.solref = list(mj.solref)
+    geom.solimp = list(mj.solimp)
 
 
-def add_table(spec: mujoco.MjSpec, friction: float, sim: SimParams) -> None:
+def add_table(spec: mujoco.MjSpec, friction: float, sim: SimParams, mj: MujocoParams = DEFAULT_MUJOCO) -> None:
     """A static box whose top face is the plane z = 0 (geom named :data:`TABLE_NAME`)."""
     hx, hy, hz = TABLE_HALF_SIZE_M
     g = spec.worldbody.add_geom(name=TABLE_NAME, type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz],
                                 pos=[0.0, 0.0, -hz])
-    _contact(g, friction, sim, WORLD_CONTYPE, WORLD_CONAFFINITY)
+    _contact(g, friction, sim, WORLD_CONTYPE, WORLD_CONAFFINITY, mj)
 
 
 def parts_key(parts_obj_m: Sequence[np.ndarray]) -> str:
@@ -350,7 +356,7 @@ def uniform_inertia(parts_obj_m: Sequence[np.ndarray], mass_kg: float) -> tuple[
 
 
 def add_object(spec: mujoco.MjSpec, parts_obj_m: Sequence[np.ndarray], mass_kg: float, friction: float,
-               sim: SimParams, name: str = OBJECT_NAME, free: bool = True):
+               sim: SimParams, name: str = OBJECT_NAME, free: bool = True, mj: MujocoParams = DEFAULT_MUJOCO):
     """A body of convex mesh parts (object frame = body frame) with a free joint; explicit mass
     and inertia (:func:`uniform_inertia`). Returns the body spec."""
     com, inertia = uniform_inertia(parts_obj_m, mass_kg)
@@ -366,12 +372,12 @@ def add_object(spec: mujoco.MjSpec, parts_obj_m: Sequence[np.ndarray], mass_kg: 
         spec.add_mesh(name=mesh_name, uservert=_hull_vertices(np.asarray(v, np.float64)).ravel().tolist())
         g = body.add_geom(name=mesh_name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name)
         g.mass = 0.0  # explicit inertial: the geoms add no mass (MuJoCo would otherwise need volume)
-        _contact(g, friction, sim, WORLD_CONTYPE, WORLD_CONAFFINITY)
+        _contact(g, friction, sim, WORLD_CONTYPE, WORLD_CONAFFINITY, mj)
     return body
 
 
 def add_hand(spec: mujoco.MjSpec, hand: UrdfHand, drives: Sequence[Drive], friction: float, sim: SimParams,
-             self_collision: bool = False, prefix: str = ""):
+             self_collision: bool = False, prefix: str = "", mj: MujocoParams = DEFAULT_MUJOCO):
     """The URDF's links as bodies under a fixed base body (its pose: the model's
     ``body_pos`` / ``body_quat`` of :func:`base_body_name`), joints, collision geoms and one
     position actuator per movable joint (``drives`` in :attr:`UrdfHand.movable_joints` order).
@@ -411,7 +417,7 @@ def add_hand(spec: mujoco.MjSpec, hand: UrdfHand, drives: Sequence[Drive], frict
                 size = list(g.size) + [0.0] * (3 - len(g.size))
                 geom = body.add_geom(name=name, type=kind, size=size, pos=g.pos, quat=g.quat_wxyz)
             geom.mass = 0.0
-            _contact(geom, friction, sim, HAND_CONTYPE, conaff)
+            _contact(geom, friction, sim, HAND_CONTYPE, conaff, mj)
 
     base = spec.worldbody.add_body(name=base_body_name(hand, prefix))
     fill(base, hand.links[hand.root])

@@ -4,7 +4,7 @@
 The same rollout as :class:`dexdata.physics.sapien.TrajectorySimulator` (docs/simulate.md,
 "Rollout"): the floating hand's ``sim_floating.urdf``, the table and the object in one model
 (:mod:`dexdata.physics.mujoco.model`), ``(F, 6 + A)`` drive targets, ``steps_per_frame`` physics
-steps per control frame (each ``mjm.SUBSTEPS`` MuJoCo steps, contacts read after every one), frame 0 the initial state (qpos set to it, zero velocity), mimic joints
+steps per control frame (each ``MujocoParams.substeps`` MuJoCo steps, contacts read after every one), frame 0 the initial state (qpos set to it, zero velocity), mimic joints
 driven from their sources in software. After every step the contacts of ``MjData.contact`` are
 read: MuJoCo's ``mj_step`` detects contacts at the state the step starts from, so after the first
 step they are those of the initial state (the start-penetration check), as in PhysX.
@@ -34,6 +34,7 @@ from dexdata.hands.folders import SIM_FLOATING_URDF
 from dexdata.hands.sim_urdf import FLOATING_JOINT_NAMES
 from dexdata.physics.cache import hand_model, remember
 from dexdata.physics.mujoco import model as mjm
+from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.params import RolloutParams, SimParams
 from dexdata.physics.tasks import finger_chains
 from dexdata.physics.types import ROOT_DOF, RolloutObservation, SimObject, base_pose, check_object
@@ -92,11 +93,14 @@ class MujocoRollout:
     Args:
         model_dir: the hand's ``hand_model`` folder (``sim_floating.urdf``, ``model.json``).
         params: rollout constants (drives, friction, mass, thresholds). sim: time step, contact offset.
+        mujoco: MuJoCo's contact and stepping constants (:class:`MujocoParams`, defaults if None).
     """
 
-    def __init__(self, model_dir: str | Path, params: RolloutParams | None = None, sim: SimParams | None = None):
+    def __init__(self, model_dir: str | Path, params: RolloutParams | None = None, sim: SimParams | None = None,
+                 mujoco: MujocoParams | None = None):
         self.params = params or RolloutParams()
         self.sim = sim or SimParams()
+        self.mj = mujoco or DEFAULT_MUJOCO
         model_dir = Path(model_dir)
         self.urdf = model_dir / SIM_FLOATING_URDF
         if not self.urdf.is_file():
@@ -140,11 +144,11 @@ class MujocoRollout:
         """The scene's spec: options, table, hand and (unless None) the object."""
         p = self.params
         spec = mujoco.MjSpec()
-        mjm.set_options(spec, self.sim)
-        mjm.add_table(spec, p.friction, self.sim)
-        mjm.add_hand(spec, self.hand, self.drives, p.friction, self.sim, p.hand_self_collision)
+        mjm.set_options(spec, self.sim, self.mj)
+        mjm.add_table(spec, p.friction, self.sim, self.mj)
+        mjm.add_hand(spec, self.hand, self.drives, p.friction, self.sim, p.hand_self_collision, mj=self.mj)
         if parts_obj_m is not None:
-            mjm.add_object(spec, parts_obj_m, p.object_mass_kg, p.friction, self.sim)
+            mjm.add_object(spec, parts_obj_m, p.object_mass_kg, p.friction, self.sim, mj=self.mj)
         return spec
 
     def compiled(self, obj: SimObject) -> _Compiled:
@@ -255,11 +259,12 @@ class MujocoRollout:
         key_com, max_speed, unstable, stopped = None, 0.0, None, None
         steps = frames_run = 0
         last_obj: dict[str, float] = {}
+        substeps = self.mj.substeps
         for f in range(n_frames):
             d.ctrl[c.act] = q[f]
-            for sub in range(self.steps_per_frame * mjm.SUBSTEPS):
+            for sub in range(self.steps_per_frame * substeps):
                 mujoco.mj_step(m, d)
-                if sub % mjm.SUBSTEPS == 0:
+                if sub % substeps == 0:
                     steps += 1  # SimParams time steps begun
                 warn = warning_text(d)
                 if warn is not None:

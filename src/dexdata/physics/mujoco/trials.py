@@ -15,6 +15,7 @@ from dexdata.hands.folders import SIM_URDF
 from dexdata.physics.cache import hand_model, remember
 
 from dexdata.physics.mujoco import model as mjm
+from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.mujoco.rollout import warning_text
 from dexdata.physics.params import SimParams, SimTestParams, StableParams
 from dexdata.physics.tasks import rotation_angle_deg, squeeze_targets
@@ -22,14 +23,14 @@ from dexdata.physics.types import GRAVITY_DIRECTIONS, SimTestResult
 
 
 def settle(parts_obj_m: Sequence[np.ndarray], transform_table: np.ndarray, params: StableParams,
-           sim: SimParams) -> tuple[float, float]:
+           sim: SimParams, mj: MujocoParams = DEFAULT_MUJOCO) -> tuple[float, float]:
     """Drop the object in the given pose on the table (SAPIEN's ``settle``: ``table_margin_m``
     above it, ``settle_time_s``, friction ``static_friction``; MuJoCo has one coefficient);
     (centre-of-mass travel [m], rotation [deg]), inf for a diverged state or a MuJoCo warning."""
     spec = mujoco.MjSpec()
-    mjm.set_options(spec, sim)
-    mjm.add_table(spec, params.static_friction, sim)
-    mjm.add_object(spec, parts_obj_m, params.object_mass_kg, params.static_friction, sim)
+    mjm.set_options(spec, sim, mj)
+    mjm.add_table(spec, params.static_friction, sim, mj)
+    mjm.add_object(spec, parts_obj_m, params.object_mass_kg, params.static_friction, sim, mj=mj)
     m = mjm.compile_spec(spec, "settle object")
     d = mujoco.MjData(m)
     start = np.asarray(transform_table, np.float64).copy()
@@ -39,7 +40,7 @@ def settle(parts_obj_m: Sequence[np.ndarray], transform_table: np.ndarray, param
     mujoco.mj_forward(m, d)
     body = m.body(mjm.OBJECT_NAME).id
     com0, q0 = d.xipos[body].copy(), d.xquat[body].copy()
-    for _ in range(int(round(params.settle_time_s / sim.timestep_s)) * mjm.SUBSTEPS):
+    for _ in range(int(round(params.settle_time_s / sim.timestep_s)) * mj.substeps):
         mujoco.mj_step(m, d)
     com1, q1 = d.xipos[body].copy(), d.xquat[body].copy()
     if warning_text(d) is not None or not (np.all(np.isfinite(com1)) and np.all(np.isfinite(q1))):
@@ -62,9 +63,11 @@ class MujocoGraspTest:
     object geometry, so a label depends on its grasp only.
     """
 
-    def __init__(self, model_dir: str | Path, params: SimTestParams | None = None, sim: SimParams | None = None):
+    def __init__(self, model_dir: str | Path, params: SimTestParams | None = None, sim: SimParams | None = None,
+                 mujoco: MujocoParams | None = None):
         self.params = params or SimTestParams()
         self.sim = sim or SimParams()
+        self.mj = mujoco or DEFAULT_MUJOCO
         self.urdf = Path(model_dir) / SIM_URDF
         if not self.urdf.is_file():
             raise FileNotFoundError(f"{self.urdf}: the hand's simulation URDF is missing (build the hand assets first)")
@@ -86,11 +89,12 @@ class MujocoGraspTest:
         hit = self._models.get(key)
         if hit is None:
             spec = mujoco.MjSpec()
-            mjm.set_options(spec, self.sim)
+            mjm.set_options(spec, self.sim, self.mj)
             # self-collision on, as SAPIEN's test hand (a URDF without SRDF: only parent-child
             # pairs are filtered, as MuJoCo filters them)
-            mjm.add_hand(spec, self.hand, self.drives, self.params.friction, self.sim, self_collision=True)
-            body = mjm.add_object(spec, parts_obj_m, self.params.object_mass_kg, self.params.friction, self.sim)
+            mjm.add_hand(spec, self.hand, self.drives, self.params.friction, self.sim, self_collision=True, mj=self.mj)
+            body = mjm.add_object(spec, parts_obj_m, self.params.object_mass_kg, self.params.friction, self.sim,
+                                  mj=self.mj)
             body.gravcomp = 1.0  # gravity off on the object: the test's acceleration replaces it
             m = mjm.compile_spec(spec, f"{self.urdf} with a grasped object")
             ids = (m.body(mjm.base_body_name(self.hand)).id, m.body(mjm.OBJECT_NAME).id,
@@ -127,7 +131,7 @@ class MujocoGraspTest:
             com0 = d.xipos[obj].copy()
             if acc is not None:
                 d.xfrc_applied[obj, :3] = p.object_mass_kg * acc  # at the centre of mass
-            for _ in range(int(round(seconds / self.sim.timestep_s)) * mjm.SUBSTEPS):
+            for _ in range(int(round(seconds / self.sim.timestep_s)) * self.mj.substeps):
                 mujoco.mj_step(m, d)
             ok = warning_text(d) is None and np.all(np.isfinite(d.qpos))
             return d, com0, ok
