@@ -14,10 +14,10 @@ one :class:`mujoco.MjSpec` (the one place that maps dexdata's scene onto MuJoCo)
   inertia of the uniform-density union of the parts' convex hulls rescaled to that mass (SAPIEN's
   ``add_convex_object``), set explicitly.
 * **Table** (:func:`add_table`): a static box whose top face is z = 0.
-* **Options** (:func:`set_options`): ``SimParams.timestep_s`` / :data:`SUBSTEPS` (400 Hz: at
-  100 Hz the light finger links, driven by stiff PD drives, sink millimetres into the object in one
-  step and the soft contacts squirt it out of the scripted grasp; 200 Hz also failed it, 500 Hz and
-  400 Hz hold it), the implicit-in-velocity integrator
+* **Options** (:func:`set_options`): ``SimParams.timestep_s`` / ``MujocoParams.substeps`` (1600 Hz,
+  the first calibration against SAPIEN; at 100 Hz the light finger links, driven by stiff PD
+  drives, sink millimetres into the object in one step and the soft contacts squirt it out of the
+  scripted grasp; 200 Hz also failed it, 400 Hz holds it), the implicit-in-velocity integrator
   (the drives' damping is integrated implicitly, as PhysX integrates its drives), elliptic friction
   cones, the Newton solver, multi-point convex contacts (MuJoCo's default), no automatic reset.
 
@@ -30,8 +30,9 @@ only penetrating pairs push, and are reported): MuJoCo 3.17 adds the two geoms' 
 ``gap`` did not make the margin band inactive (tested: a cylinder with margin = gap = 1 mm rests
 1.9 mm above the table), so ``SimParams.contact_offset_m`` is not mapped; a MuJoCo contact is a
 penetration of ~0.1 mm at rest, so every resting or pressing contact is within ``touch_distance_m``
-(a link hovering 0.3 mm away is a touch in PhysX, not here). solref / solimp: MuJoCo's defaults (time constant
-0.02 s = 2 time steps, the stiffest MuJoCo recommends at 100 Hz).
+(a link hovering 0.3 mm away is a touch in PhysX, not here). solref: a time constant of 2 MuJoCo
+steps (the stiffest MuJoCo allows), damping ratio 2; solimp: MuJoCo's default. Every one of these
+constants is a field of :class:`~dexdata.physics.mujoco.params.MujocoParams`.
 """
 
 from __future__ import annotations
@@ -292,6 +293,7 @@ def set_options(spec: mujoco.MjSpec, sim: SimParams, mj: MujocoParams = DEFAULT_
     opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     opt.impratio = float(mj.impratio)
+    opt.noslip_iterations = int(mj.noslip_iterations)
     # multi-point convex-convex contacts are on by default (mjDSBL_MULTICCD not set); no automatic
     # reset on a diverged state, so that the rollout sees it (non-finite state, BADQACC warning)
     opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)

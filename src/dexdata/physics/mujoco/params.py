@@ -27,16 +27,21 @@ class MujocoParams:
         substeps: MuJoCo steps per ``SimParams`` time step.
         impratio: MuJoCo's ``option.impratio``, the ratio of frictional to normal constraint
             impedance (elliptic cones; > 1 makes friction harder, less slip under the same normal force).
+        noslip_iterations: MuJoCo's ``option.noslip_iterations``: iterations of the no-slip
+            post-solve that removes the soft friction constraints' creep (0: off, MuJoCo's default).
     """
 
-    solref: tuple[float, float] = (0.02, 2.0)
+    # 16 substeps (1600 Hz) and a time constant of 2 of them: the first calibration against SAPIEN
+    # (docs/simulate.md, "Calibration, first pass"; before: 4 substeps, 0.02 s)
+    solref: tuple[float, float] = (0.00125, 2.0)
     solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
     condim: int = 4
     torsional_friction_m: float = 0.01
     rolling_friction: float = 0.0
     margin_m: float = 0.0
-    substeps: int = 4
+    substeps: int = 16
     impratio: float = 1.0
+    noslip_iterations: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "solref", tuple(float(v) for v in self.solref))
@@ -53,6 +58,8 @@ class MujocoParams:
             raise ValueError("MujocoParams: friction coefficients and margin_m must be >= 0")
         if not self.impratio >= 1:
             raise ValueError(f"MujocoParams.impratio must be >= 1, got {self.impratio}")
+        if not (isinstance(self.noslip_iterations, int) and self.noslip_iterations >= 0):
+            raise ValueError(f"MujocoParams.noslip_iterations must be an integer >= 0, got {self.noslip_iterations!r}")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise ValueError(f"MujocoParams.substeps must be an integer >= 1, got {self.substeps!r}")
 
