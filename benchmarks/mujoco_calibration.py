@@ -65,6 +65,7 @@ GRID: dict[str, dict] = {
     "substeps8,solref0.005": {"substeps": 8, "solref": (0.005, 2.0)},
     "substeps8,solref0.0025": {"substeps": 8, "solref": (0.0025, 2.0)},
     "substeps16,solref0.00125": {"substeps": 16, "solref": (0.00125, 2.0)},
+    "substeps32,solref0.000625": {"substeps": 32, "solref": (0.000625, 2.0)},  # after the choice: the trend
     # diagnostics, MuJoCo only (RolloutParams overrides; SAPIEN keeps the config's): a stiffer
     # finger drive and a higher friction coefficient, to see whether MuJoCo's grip lacks force or grip
     "finger_kp x2": {"rollout": {"finger_stiffness": 10.0}},
