@@ -4,12 +4,12 @@
     python benchmarks/mjwarp_step.py --hand-dir ... --device cuda --worlds 256 1024 4096 8192 16384
 
 The model is the one the ``mujoco`` backend builds (:mod:`dexdata.physics.mujoco.model`: the hand's
-``sim_floating.urdf``, a CoACD-like convex cylinder of 3 cm radius resting on the table, 400 Hz
-MuJoCo steps), moved to MuJoCo Warp with ``put_model`` / ``put_data``; every world starts from the
+``sim_floating.urdf``, a CoACD-like convex cylinder of 3 cm radius resting on the table,
+``MujocoParams.substeps`` MuJoCo steps per dexdata step), moved to MuJoCo Warp with ``put_model`` / ``put_data``; every world starts from the
 same state, with the hand 10 cm above the object and its fingers driven through a closing sweep, so
 the contacts are the object's on the table and the fingers' on the object where they reach it. It
 measures the step rate only (no per-frame reads): world-steps per second and the equivalent lift
-rollouts per second (a lift is 308 dexdata steps = 1,232 MuJoCo steps), and checks every world's
+rollouts per second (a lift is 308 dexdata steps), and checks every world's
 overflow flags (contact or constraint buffers too small invalidate the number). An upper bound of
 what the ``mjwarp`` backend (issue #14) can reach, not the backend itself. Prints the machine.
 """
