@@ -22,6 +22,7 @@ import torch
 from dexdata.hands.derived import closing_direction
 from dexdata.physics.params import ArticulationParams, LiftParams, SimTestParams, StableParams
 from dexdata.physics.types import (
+    ROOT_DOF,
     ArticulationObservation,
     ArticulationResult,
     LiftResult,
@@ -187,6 +188,31 @@ def squeeze_targets(kin, q_actuated: np.ndarray, params: SimTestParams) -> np.nd
                            for n in kin.actuated_names], dtype=kin.dtype)
     target = q + amount * closing_direction(kin).to(kin.dtype)
     return torch.minimum(torch.maximum(target, lo), hi).numpy().astype(np.float64)
+
+
+def grasp_test_joints(kin, hand_name: str, q_actuated: np.ndarray, params: SimTestParams,
+                      parts_obj_m) -> tuple[np.ndarray, np.ndarray]:
+    """Every backend's grasp-test input check and joint values: ``(full_q, full_targets)``, the
+    grasp's and the squeezed drive targets over all movable joints (mimic joints from their
+    sources), in ``kin.joint_names`` order. ValueError for a wrong joint count or no object parts."""
+    q_actuated = np.asarray(q_actuated, np.float64).reshape(-1)
+    if q_actuated.shape[0] != kin.num_actuated:
+        raise ValueError(f"hand {hand_name!r}: expected {kin.num_actuated} joint values, got {q_actuated.shape[0]}")
+    if not len(parts_obj_m):
+        raise ValueError("the object has no convex parts")
+    full_q = kin.full_joint_values(torch.as_tensor(q_actuated[None]))[0].numpy()
+    full_t = kin.full_joint_values(torch.as_tensor(squeeze_targets(kin, q_actuated, params)[None]))[0].numpy()
+    return full_q, full_t
+
+
+def check_rollout_targets(targets: np.ndarray, num_actuated: int) -> np.ndarray:
+    """A trajectory's (F >= 1, 6 + A) finite drive targets as float64, or ValueError."""
+    targets = np.asarray(targets, np.float64)
+    if targets.ndim != 2 or targets.shape[1] != ROOT_DOF + num_actuated or not len(targets):
+        raise ValueError(f"targets must be (F >= 1, {ROOT_DOF + num_actuated}), got {targets.shape}")
+    if not np.all(np.isfinite(targets)):
+        raise ValueError("targets contain non-finite values")
+    return targets
 
 
 def finger_chains(spec, model) -> dict[str, str]:

@@ -36,7 +36,7 @@ from dexdata.physics.cache import hand_model, remember
 from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.params import RolloutParams, SimParams
-from dexdata.physics.tasks import finger_chains
+from dexdata.physics.tasks import check_rollout_targets, finger_chains
 from dexdata.physics.types import ROOT_DOF, RolloutObservation, SimObject, base_pose, check_object
 
 _REACH_MARGIN_M = 0.02  # as the SAPIEN rollout: tracking lag and motion between frames
@@ -192,12 +192,7 @@ class MujocoRollout:
         return np.concatenate([targets[:, :ROOT_DOF], full[:, self._to_full]], axis=1)
 
     def _check_targets(self, targets: np.ndarray) -> np.ndarray:
-        targets = np.asarray(targets, np.float64)
-        if targets.ndim != 2 or targets.shape[1] != ROOT_DOF + self.num_actuated or not len(targets):
-            raise ValueError(f"targets must be (F >= 1, {ROOT_DOF + self.num_actuated}), got {targets.shape}")
-        if not np.all(np.isfinite(targets)):
-            raise ValueError("targets contain non-finite values")
-        return targets
+        return check_rollout_targets(targets, self.num_actuated)
 
     # -- one rollout ----------------------------------------------------------------------------
     def _separations(self, c: _Compiled, d: mujoco.MjData, with_table: bool) -> tuple[dict, dict]:

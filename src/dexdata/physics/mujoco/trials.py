@@ -9,7 +9,6 @@ from typing import Sequence
 
 import mujoco
 import numpy as np
-import torch
 
 from dexdata.hands.folders import SIM_URDF
 from dexdata.physics.cache import hand_model, remember
@@ -18,7 +17,7 @@ from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.mujoco.rollout import warning_text
 from dexdata.physics.params import SimParams, SimTestParams, StableParams
-from dexdata.physics.tasks import rotation_angle_deg, squeeze_targets
+from dexdata.physics.tasks import grasp_test_joints, rotation_angle_deg
 from dexdata.physics.types import GRAVITY_DIRECTIONS, SimTestResult
 
 
@@ -109,14 +108,7 @@ class MujocoGraspTest:
         """The six-direction test of one grasp (arguments as SAPIEN's ``GraspSimulator.test``)."""
         t0 = time.perf_counter()
         p = self.params
-        q_actuated = np.asarray(q_actuated, np.float64).reshape(-1)
-        if q_actuated.shape[0] != self.kin.num_actuated:
-            raise ValueError(f"hand {self.spec.name!r}: expected {self.kin.num_actuated} joint values, "
-                             f"got {q_actuated.shape[0]}")
-        if not len(parts_obj_m):
-            raise ValueError("the object has no convex parts")
-        full_q = self.kin.full_joint_values(torch.as_tensor(q_actuated[None]))[0].numpy()
-        full_t = self.kin.full_joint_values(torch.as_tensor(squeeze_targets(self.kin, q_actuated, p)[None]))[0].numpy()
+        full_q, full_t = grasp_test_joints(self.kin, self.spec.name, q_actuated, p, parts_obj_m)
         qpos0, targets = full_q[self._to_full], full_t[self._to_full]
         m, (base, obj, oq, qadr, act) = self._compiled(parts_obj_m)
         m.body_pos[base], m.body_quat[base] = mjm.pose_to_pos_quat(np.asarray(root_world, np.float64))

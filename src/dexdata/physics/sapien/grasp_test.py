@@ -53,7 +53,7 @@ from dexdata.hands.folders import SIM_URDF, load_model_dir
 from dexdata.hands.kinematics import HandKinematics
 from dexdata.physics.params import SimParams, SimTestParams
 from dexdata.physics.sapien.scene import add_convex_object, build_urdf, make_scene, pose_from_matrix
-from dexdata.physics.tasks import squeeze_targets
+from dexdata.physics.tasks import grasp_test_joints
 from dexdata.physics.types import GRAVITY_DIRECTIONS, SimTestResult
 
 
@@ -138,15 +138,8 @@ class GraspSimulator:
         """
         t0 = time.perf_counter()
         p = self.params
-        q_actuated = np.asarray(q_actuated, np.float64).reshape(-1)
-        if q_actuated.shape[0] != self.kin.num_actuated:
-            raise ValueError(f"hand {self.spec.name!r}: expected {self.kin.num_actuated} joint values, "
-                             f"got {q_actuated.shape[0]}")
-        if not len(parts_obj_m):
-            raise ValueError("the object has no convex parts")
+        full_q, full_t = grasp_test_joints(self.kin, self.spec.name, q_actuated, p, parts_obj_m)
         root_world = np.asarray(root_world, np.float64)
-        full_q = self.kin.full_joint_values(torch.as_tensor(q_actuated[None]))[0].numpy()
-        full_t = self.kin.full_joint_values(torch.as_tensor(squeeze_targets(self.kin, q_actuated, p)[None]))[0].numpy()
         qpos0 = full_q[self._sapien_to_full]
         targets = full_t[self._sapien_to_full]
         scene, robot, body = self._world(root_world, targets, qpos0, parts_obj_m,

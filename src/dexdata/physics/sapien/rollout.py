@@ -53,7 +53,7 @@ from dexdata.physics.sapien.scene import (
     pose_from_matrix,
     shape_extent,
 )
-from dexdata.physics.tasks import articulation_result, finger_chains, lift_result
+from dexdata.physics.tasks import articulation_result, check_rollout_targets, finger_chains, lift_result
 from dexdata.physics.types import (
     ROOT_DOF,
     ArticulatedSimObject,
@@ -373,12 +373,7 @@ class TrajectorySimulator:
 
     # -- rollout --------------------------------------------------------------------------------
     def _check_targets(self, targets: np.ndarray) -> np.ndarray:
-        targets = np.asarray(targets, np.float64)
-        if targets.ndim != 2 or targets.shape[1] != ROOT_DOF + self.num_actuated or not len(targets):
-            raise ValueError(f"targets must be (F >= 1, {ROOT_DOF + self.num_actuated}), got {targets.shape}")
-        if not np.all(np.isfinite(targets)):
-            raise ValueError("targets contain non-finite values")
-        return targets
+        return check_rollout_targets(targets, self.num_actuated)
 
     def run(self, targets: np.ndarray, obj: "SimObject | ArticulatedSimObject",
             key_frame: int | None = None, base_pose_world: np.ndarray | None = None,
