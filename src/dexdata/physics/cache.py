@@ -36,6 +36,17 @@ def remember(cache: dict, key: tuple, value):
     return value
 
 
+def per_file_version(cache: dict, files: tuple, params: tuple, make):
+    """``make()`` once per version of ``files`` (:func:`file_key`) and ``params``, kept in ``cache``;
+    a missing file: ``make()`` itself, which raises naming it (a backend's per-hand simulators)."""
+    try:
+        key = (*(file_key(Path(f)) for f in files), *params)
+    except FileNotFoundError:
+        return make()
+    hit = cache.get(key)
+    return hit if hit is not None else remember(cache, key, make())
+
+
 def convex_parts(coacd_dir: Path) -> list[np.ndarray]:
     """``dexdata.objects.folders.load_convex_parts`` of a folder, read once per version of its part files."""
     files = sorted(coacd_dir.glob("part_*.obj"))

@@ -14,6 +14,7 @@ What turns a trajectory into a backend's drive targets, and a backend's observat
 
 from __future__ import annotations
 
+import math
 from typing import Iterable, Mapping
 
 import numpy as np
@@ -188,6 +189,38 @@ def squeeze_targets(kin, q_actuated: np.ndarray, params: SimTestParams) -> np.nd
                            for n in kin.actuated_names], dtype=kin.dtype)
     target = q + amount * closing_direction(kin).to(kin.dtype)
     return torch.minimum(torch.maximum(target, lo), hi).numpy().astype(np.float64)
+
+
+# -- the lift rollout's early stop (docs/simulate.md "Rollout"; both backends' state, one rule) ---
+REACH_MARGIN_M = 0.02  # hand root tracking lag and motion between control frames, early-stop reach bound
+DECIDE_SLACK_M = 0.02  # clearance of every early-stop height comparison
+
+
+def lift_decided(com: np.ndarray, v: np.ndarray, w_body: np.ndarray, inertia: np.ndarray, mass, g: float,
+                 hand_low: float, time_left_s: float, com0_z: float, rise_m: float, object_radius_m: float,
+                 table_half_xy: np.ndarray, max_speed: float, f: int, frames: int) -> str | None:
+    """Why the rest of a rigid-object lift cannot change its verdict after frame ``f``, or None
+    (the rule of ``TrajectorySimulator._lift_decided``): the object's centre of mass ``com``
+    (world, m), its velocity ``v`` (world) and angular velocity ``w_body`` (its principal frame),
+    principal ``inertia`` and ``mass``, gravity ``g``, the hand's lowest reachable point
+    ``hand_low``, and the ``time_left_s`` of the frames not yet run."""
+    ke_per_kg = 0.5 * float(v @ v) + 0.5 * float(inertia @ (w_body * w_body)) / mass
+    if not (np.all(np.isfinite(com)) and np.isfinite(ke_per_kg) and g > 0):
+        return None
+    com_max_z = com[2] + ke_per_kg / g
+    if com_max_z + DECIDE_SLACK_M >= com0_z + rise_m:
+        return None
+    if hand_low <= com_max_z + object_radius_m + DECIDE_SLACK_M:
+        return None
+    v2 = 2.0 * ke_per_kg + 2.0 * g * max(com[2], 0.0)  # speed squared with every joule above z = 0
+    if v2 >= max_speed * max_speed:
+        return None
+    t_fall = (max_speed - math.sqrt(v2)) / g  # the shortest fall off the table that reaches max_speed
+    if time_left_s >= t_fall and np.any(np.abs(com[:2]) + object_radius_m + np.sqrt(v2) * time_left_s
+                                        >= table_half_xy):
+        return None
+    return (f"decided: the object cannot rise {rise_m:g} m and the hand cannot reach it "
+            f"(frames {f + 1}-{frames - 1} not run)")
 
 
 def grasp_test_joints(kin, hand_name: str, q_actuated: np.ndarray, params: SimTestParams,

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Sequence
 
 from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF, SIM_URDF
-from dexdata.physics.cache import file_key, remember
+from dexdata.physics.cache import per_file_version
 from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.mujoco.trials import MujocoGraspTest, settle
@@ -50,14 +50,8 @@ class MujocoBackend:
     def rollout_simulator(self, hand_model_dir: str | Path, rollout: RolloutParams, sim: SimParams) -> MujocoRollout:
         """The rollout core of a hand, made once per hand file version and parameters."""
         model_dir = Path(hand_model_dir)
-        try:
-            key = (file_key(model_dir / SIM_FLOATING_URDF), file_key(model_dir / MODEL_JSON), rollout, sim)
-        except FileNotFoundError:
-            return MujocoRollout(model_dir, rollout, sim, self.mujoco)  # raises, naming the missing file
-        simulator = self._rollouts.get(key)
-        if simulator is None:
-            simulator = remember(self._rollouts, key, MujocoRollout(model_dir, rollout, sim, self.mujoco))
-        return simulator
+        return per_file_version(self._rollouts, (model_dir / SIM_FLOATING_URDF, model_dir / MODEL_JSON),
+                                ("rollout", rollout, sim), lambda: MujocoRollout(model_dir, rollout, sim, self.mujoco))
 
     def lift_rollouts(self, hand_model_dir: str | Path, items: Sequence[LiftItem], rollout: RolloutParams,
                       sim: SimParams) -> list[RolloutObservation]:
@@ -78,14 +72,8 @@ class MujocoBackend:
     def grasp_simulator(self, hand_model_dir: str | Path, params: SimTestParams, sim: SimParams) -> MujocoGraspTest:
         """The grasp test of a hand, made once per hand file version and parameters."""
         model_dir = Path(hand_model_dir)
-        try:
-            key = ("grasp", file_key(model_dir / SIM_URDF), file_key(model_dir / MODEL_JSON), params, sim)
-        except FileNotFoundError:
-            return MujocoGraspTest(model_dir, params, sim, self.mujoco)  # raises, naming the missing file
-        simulator = self._rollouts.get(key)
-        if simulator is None:
-            simulator = remember(self._rollouts, key, MujocoGraspTest(model_dir, params, sim, self.mujoco))
-        return simulator
+        return per_file_version(self._rollouts, (model_dir / SIM_URDF, model_dir / MODEL_JSON),
+                                ("grasp", params, sim), lambda: MujocoGraspTest(model_dir, params, sim, self.mujoco))
 
     def settle_poses(self, items: Sequence[SettleItem], params: StableParams,
                      sim: SimParams) -> list[SettleObservation]:

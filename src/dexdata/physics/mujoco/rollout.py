@@ -36,11 +36,9 @@ from dexdata.physics.cache import hand_model, remember
 from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.params import RolloutParams, SimParams
-from dexdata.physics.tasks import check_rollout_targets, finger_chains
+from dexdata.physics.tasks import REACH_MARGIN_M, check_rollout_targets, finger_chains, lift_decided
 from dexdata.physics.types import ROOT_DOF, RolloutObservation, SimObject, base_pose, check_object
 
-_REACH_MARGIN_M = 0.02  # as the SAPIEN rollout: tracking lag and motion between frames
-_DECIDE_SLACK_M = 0.02
 WATCHED_WARNINGS = {  # MuJoCo warnings that end a rollout as unstable
     mujoco.mjtWarning.mjWARN_CONTACTFULL: "contact buffer full (contacts would be dropped)",
     mujoco.mjtWarning.mjWARN_CNSTRFULL: "constraint buffer full (contacts would be dropped)",
@@ -246,7 +244,7 @@ class MujocoRollout:
             com_obj = m.body_ipos[c.obj_body]
             radius = max(float(np.linalg.norm(np.asarray(v, np.float64) - com_obj, axis=1).max())
                          for v in obj.parts_obj_m)
-            check = root_z_later - self.hand_reach_m - _REACH_MARGIN_M > 0.0
+            check = root_z_later - self.hand_reach_m - REACH_MARGIN_M > 0.0
         else:
             check = np.zeros(n_frames, bool)
         touched: set[str] = set()
@@ -327,27 +325,11 @@ class MujocoRollout:
         "Rollout"), on MuJoCo's state."""
         m = c.model
         g = float(np.linalg.norm(m.opt.gravity))
-        hand_low = min(float(d.xpos[root_body][2]), root_z_later) - self.hand_reach_m - _REACH_MARGIN_M
+        hand_low = min(float(d.xpos[root_body][2]), root_z_later) - self.hand_reach_m - REACH_MARGIN_M
         com = d.xipos[c.obj_body].astype(np.float64)
         v, w = self._velocity(c, d)
         w_body = d.ximat[c.obj_body].reshape(3, 3).T @ w
-        inertia = m.body_inertia[c.obj_body]
-        ke_per_kg = 0.5 * float(v @ v) + 0.5 * float(inertia @ (w_body * w_body)) / float(m.body_mass[c.obj_body])
-        if not (np.all(np.isfinite(com)) and np.isfinite(ke_per_kg) and g > 0):
-            return None
-        com_max_z = com[2] + ke_per_kg / g
-        if com_max_z + _DECIDE_SLACK_M >= com0_z + rise_m:
-            return None
-        if hand_low <= com_max_z + object_radius_m + _DECIDE_SLACK_M:
-            return None
-        v2 = 2.0 * ke_per_kg + 2.0 * g * max(com[2], 0.0)
-        v_max = self.params.max_object_speed_m_s
-        if v2 >= v_max * v_max:
-            return None
-        t_left = (frames - 1 - f) * self.steps_per_frame * self.sim.timestep_s
-        t_fall = (v_max - math.sqrt(v2)) / g
-        half_xy = np.asarray(mjm.TABLE_HALF_SIZE_M[:2])
-        if t_left >= t_fall and np.any(np.abs(com[:2]) + object_radius_m + np.sqrt(v2) * t_left >= half_xy):
-            return None
-        return (f"decided: the object cannot rise {rise_m:g} m and the hand cannot reach it "
-                f"(frames {f + 1}-{frames - 1} not run)")
+        time_left_s = (frames - 1 - f) * self.steps_per_frame * self.sim.timestep_s
+        return lift_decided(com, v, w_body, m.body_inertia[c.obj_body], float(m.body_mass[c.obj_body]), g, hand_low,
+                            time_left_s, com0_z, rise_m, object_radius_m, np.asarray(mjm.TABLE_HALF_SIZE_M[:2]),
+                            self.params.max_object_speed_m_s, f, frames)

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Sequence
 
 from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF
-from dexdata.physics.cache import file_key, remember
+from dexdata.physics.cache import per_file_version
 from dexdata.physics.params import RolloutParams, SimParams, SimTestParams, StableParams
 from dexdata.physics.registry import register_backend
 from dexdata.physics.sapien.grasp_test import GraspSimulator
@@ -46,14 +46,8 @@ class SapienBackend:
                              sim: SimParams) -> TrajectorySimulator:
         """The rollout simulator of a hand, made once per hand file version and parameters."""
         model_dir = Path(hand_model_dir)
-        try:
-            key = (file_key(model_dir / SIM_FLOATING_URDF), file_key(model_dir / MODEL_JSON), rollout, sim)
-        except FileNotFoundError:
-            return TrajectorySimulator(model_dir, rollout, sim)  # raises, naming the missing file
-        simulator = self._simulators.get(key)
-        if simulator is None:
-            simulator = remember(self._simulators, key, TrajectorySimulator(model_dir, rollout, sim))
-        return simulator
+        return per_file_version(self._simulators, (model_dir / SIM_FLOATING_URDF, model_dir / MODEL_JSON),
+                                (rollout, sim), lambda: TrajectorySimulator(model_dir, rollout, sim))
 
     def lift_rollouts(self, hand_model_dir: str | Path, items: Sequence[LiftItem], rollout: RolloutParams,
                       sim: SimParams) -> list[RolloutObservation]:

@@ -53,7 +53,14 @@ from dexdata.physics.sapien.scene import (
     pose_from_matrix,
     shape_extent,
 )
-from dexdata.physics.tasks import articulation_result, check_rollout_targets, finger_chains, lift_result
+from dexdata.physics.tasks import (
+    REACH_MARGIN_M,
+    articulation_result,
+    check_rollout_targets,
+    finger_chains,
+    lift_decided,
+    lift_result,
+)
 from dexdata.physics.types import (
     ROOT_DOF,
     ArticulatedSimObject,
@@ -73,8 +80,6 @@ OBJECT_LINK_PREFIX = OBJECT_ENTITY + "/"  # entity names of an articulated objec
 TABLE_ENTITY = "table"
 SELF_COLLISION_BIT = 1 << 31  # collision group 2 bit shared by every hand shape: no hand-hand pairs
 
-_REACH_MARGIN_M = 0.02  # hand root tracking lag and motion between control frames, early-stop reach bound
-_DECIDE_SLACK_M = 0.02  # clearance of every early-stop height comparison
 
 
 
@@ -277,7 +282,7 @@ class TrajectorySimulator:
 
         * the hand cannot touch the object again: its lowest point, bounded by the root's height
           (now, and the lowest root target of the frames left, ``root_z_later``) minus
-          :attr:`hand_reach_m` and ``_REACH_MARGIN_M`` (tracking lag, motion between targets), stays
+          :attr:`hand_reach_m` and ``REACH_MARGIN_M`` (tracking lag, motion between targets), stays
           above the highest the object's top can get: the centre of mass with all its kinetic
           energy turned into height, plus the object's radius about it (``object_radius_m``);
         * that centre-of-mass height is below ``com0_z + rise_m`` (the caller's verdict needs the
@@ -286,36 +291,21 @@ class TrajectorySimulator:
           it stays below ``max_object_speed_m_s``, and it cannot leave the table early enough to
           fall to that speed before the end (straight down from its bound speed, ``t_fall``).
 
-        ``_DECIDE_SLACK_M`` keeps every comparison clear of the solver's small energy errors
+        ``DECIDE_SLACK_M`` keeps every comparison clear of the solver's small energy errors
         (penetration recovery). Then the last step has no touch, no later step can have one, the
         centre of mass ends below the needed rise and the object's state stays finite (and so does
         the hand's, driven in free space): the verdict of the full rollout is the verdict now."""
         g = float(np.linalg.norm(self.scene.physx_system.config.gravity))
-        hand_low = min(float(self._root_link.entity_pose.p[2]), root_z_later) - self.hand_reach_m - _REACH_MARGIN_M
+        hand_low = min(float(self._root_link.entity_pose.p[2]), root_z_later) - self.hand_reach_m - REACH_MARGIN_M
         body = self.object
         pose = body.entity_pose * body.cmass_local_pose
         com = np.asarray(pose.p, np.float64)
         v = np.asarray(body.linear_velocity, np.float64)
         w_body = pose.to_transformation_matrix()[:3, :3].T @ np.asarray(body.angular_velocity, np.float64)
         inertia = np.asarray(body.inertia, np.float64)  # principal moments, cmass frame
-        ke_per_kg = 0.5 * float(v @ v) + 0.5 * float(inertia @ (w_body * w_body)) / body.mass
-        if not (np.all(np.isfinite(com)) and np.isfinite(ke_per_kg) and g > 0):
-            return None
-        com_max_z = com[2] + ke_per_kg / g
-        if com_max_z + _DECIDE_SLACK_M >= com0_z + rise_m:
-            return None
-        if hand_low <= com_max_z + object_radius_m + _DECIDE_SLACK_M:
-            return None
-        v2 = 2.0 * ke_per_kg + 2.0 * g * max(com[2], 0.0)  # speed squared with every joule above z = 0
-        v_max = self.params.max_object_speed_m_s
-        if v2 >= v_max * v_max:
-            return None
-        t_left = (frames - 1 - f) * self.steps_per_frame * self.sim.timestep_s
-        t_fall = (v_max - math.sqrt(v2)) / g  # the shortest fall off the table that reaches v_max
-        if t_left >= t_fall and np.any(np.abs(com[:2]) + object_radius_m + np.sqrt(v2) * t_left >= self._table_half_xy):
-            return None
-        return (f"decided: the object cannot rise {rise_m:g} m and the hand cannot reach it "
-                f"(frames {f + 1}-{frames - 1} not run)")
+        time_left_s = (frames - 1 - f) * self.steps_per_frame * self.sim.timestep_s
+        return lift_decided(com, v, w_body, inertia, body.mass, g, hand_low, time_left_s, com0_z, rise_m,
+                            object_radius_m, self._table_half_xy, self.params.max_object_speed_m_s, f, frames)
 
     # -- contacts -------------------------------------------------------------------------------
     def _hand_separations(self, with_table: bool = True, known: Mapping[str, set[str]] | None = None,
@@ -408,7 +398,7 @@ class TrajectorySimulator:
             radius = max(float(np.linalg.norm(np.asarray(v, np.float64) - com_obj, axis=1).max())
                          for v in obj.parts_obj_m)
             # a hand that cannot clear the table top cannot clear the object either: no check needed
-            check = root_z_later - self.hand_reach_m - _REACH_MARGIN_M > 0.0
+            check = root_z_later - self.hand_reach_m - REACH_MARGIN_M > 0.0
         else:
             check = np.zeros(n_frames, bool)
         stopped = None
