@@ -21,7 +21,7 @@ def repo_root() -> Path:
     return REPO_ROOT
 
 
-NOT_BUILT = {"mujoco": {"articulation_rollouts": "issue #14: the mujoco backend builds no articulated objects yet"}}
+NOT_BUILT: dict[str, dict[str, str]] = {}
 
 
 @pytest.fixture

@@ -35,8 +35,8 @@ from dexdata.objects.sources import source_problems
 from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported for the CLIs)
 
 SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
-# backends whose articulation_rollouts are not built yet (the check before any job names them)
-ARTICULATION_UNBUILT = {"mujoco": "does not simulate articulated objects yet (issue #14)"}
+# backends whose articulation_rollouts are not built (name -> why; the check before any job names them)
+ARTICULATION_UNBUILT: dict[str, str] = {}
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
 
 

@@ -77,13 +77,18 @@ def test_unknown_family(default_cfg, repo_root):
     assert "unknown family 'teapot'" in _problems(cfg, repo_root)
 
 
-def test_a_backend_without_the_articulation_task_is_stopped_before_any_job(default_cfg, repo_root):
-    """The mujoco backend builds no articulated objects yet: a config that has some and picks it
-    is a config error, not a failed simulate_articulation job halfway through the DAG."""
+def test_a_backend_without_the_articulation_task_is_stopped_before_any_job(default_cfg, repo_root, monkeypatch):
+    """A backend whose articulation task is not built (config.ARTICULATION_UNBUILT) and a config
+    with articulated objects is a config error, not a failed simulate_articulation job halfway
+    through the DAG; mujoco builds the task (issue #14), so it passes."""
+    import dexdata.config as config_module
+
     cfg = copy.deepcopy(default_cfg)
     cfg.setdefault("simulate", {})["backend"] = "mujoco"
+    assert check_config(cfg, base_dir=repo_root)["simulate"]["backend"] == "mujoco"
+    monkeypatch.setitem(config_module.ARTICULATION_UNBUILT, "mujoco", "does not simulate articulated objects")
     msg = _problems(cfg, repo_root)
-    assert "simulate.backend: 'mujoco' does not simulate articulated objects yet" in msg
+    assert "simulate.backend: 'mujoco' does not simulate articulated objects" in msg
     cfg.setdefault("articulation", {}).setdefault("objects", {})["count"] = 0
     assert check_config(cfg, base_dir=repo_root)["simulate"]["backend"] == "mujoco"
 

@@ -2,9 +2,8 @@
 
 A batch runs its items one after another in this process (a process pool can come later), each
 on a fresh ``MjData`` of a model compiled once per hand and object geometry, so a result depends
-on its item only (:mod:`dexdata.physics.backend`). Articulated objects are not built yet
-(issue #14): :meth:`MujocoBackend.articulation_rollouts` raises NotImplementedError. Settles and
-grasp tests: :mod:`dexdata.physics.mujoco.trials`.
+on its item only (:mod:`dexdata.physics.backend`). Articulated objects:
+:mod:`dexdata.physics.mujoco.articulated`. Settles and grasp tests: :mod:`dexdata.physics.mujoco.trials`.
 """
 
 from __future__ import annotations
@@ -61,8 +60,9 @@ class MujocoBackend:
 
     def articulation_rollouts(self, hand_model_dir: str | Path, items: Sequence[ArticulationItem],
                               rollout: RolloutParams, sim: SimParams) -> list[ArticulationObservation]:
-        raise NotImplementedError("the mujoco backend does not build articulated objects yet (issue #14); "
-                                  "use backend='sapien' for the articulation task")
+        simulator = self.rollout_simulator(hand_model_dir, rollout, sim)
+        return [simulator.run_articulated(it.targets, it.obj, key_frame=it.key_frame,
+                                          base_pose_world=it.base_pose_world) for it in items]
 
     def grasp_tests(self, hand_model_dir: str | Path, items: Sequence[GraspTestItem], params: SimTestParams,
                     sim: SimParams) -> list[SimTestResult]:

@@ -32,12 +32,22 @@ import torch
 
 from dexdata.hands.folders import SIM_FLOATING_URDF
 from dexdata.hands.sim_urdf import FLOATING_JOINT_NAMES
-from dexdata.physics.cache import hand_model, remember
+from dexdata.physics.cache import file_key, hand_model, remember
 from dexdata.physics.mujoco import model as mjm
+from dexdata.physics.mujoco.articulated import ARTICULATED_PREFIX, add_articulated, link_body_name
 from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.params import RolloutParams, SimParams
 from dexdata.physics.tasks import REACH_MARGIN_M, check_rollout_targets, finger_chains, lift_decided
-from dexdata.physics.types import ROOT_DOF, RolloutObservation, SimObject, base_pose, check_object
+from dexdata.physics.types import (
+    ROOT_DOF,
+    ArticulatedSimObject,
+    ArticulationObservation,
+    RolloutObservation,
+    SimObject,
+    base_pose,
+    check_articulated_object,
+    check_object,
+)
 
 WATCHED_WARNINGS = {  # MuJoCo warnings that end a rollout as unstable
     mujoco.mjtWarning.mjWARN_CONTACTFULL: "contact buffer full (contacts would be dropped)",
@@ -81,6 +91,43 @@ class _Compiled:
                 role[g] = -1
             elif b in self.body_link:
                 role[g] = idx[self.body_link[b]]
+        role[m.geom(mjm.TABLE_NAME).id] = -2
+        self.role = role
+
+
+class _CompiledArticulated:
+    """A compiled model of the hand, the table and one articulated object, with its lookups.
+
+    Geom roles: >= 0 a hand link index, -1 the moving (interactable) link, -4 another object link,
+    -2 the table, -3 anything else."""
+
+    def __init__(self, model: mujoco.MjModel, hand: mjm.UrdfHand, joint_names: Sequence[str], obj: mjm.UrdfHand,
+                 meta: dict):
+        self.model = m = model
+        self.base_body = m.body(mjm.base_body_name(hand)).id
+        self.root_body = m.body(link_body_name(obj.root)).id
+        self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in joint_names])
+        self.act = np.array([m.actuator(n).id for n in joint_names])
+        inter = meta["interactable"]
+        self.joint_qadr = int(m.jnt_qposadr[m.joint(ARTICULATED_PREFIX + inter["joint"]).id])
+        self.initial = [(int(m.jnt_qposadr[m.joint(ARTICULATED_PREFIX + j["name"]).id]), float(j["initial"]))
+                        for j in meta["joints"]]
+        self.moving_body = m.body(link_body_name(inter["link"])).id
+        self.object_bodies = [m.body(link_body_name(n)).id for n in obj.links]
+        self.object_body_names = {m.body(link_body_name(n)).id: n for n in obj.links}
+        self.link_names = list(hand.links)
+        idx = {n: i for i, n in enumerate(self.link_names)}
+        hand_body = {m.body(n).id: n for n in hand.links}
+        role = np.full(m.ngeom, -3, np.int64)
+        obj_set = set(self.object_bodies)
+        for g in range(m.ngeom):
+            b = int(m.geom_bodyid[g])
+            if b == self.moving_body:
+                role[g] = -1
+            elif b in obj_set:
+                role[g] = -4
+            elif b in hand_body:
+                role[g] = idx[hand_body[b]]
         role[m.geom(mjm.TABLE_NAME).id] = -2
         self.role = role
 
@@ -156,6 +203,19 @@ class MujocoRollout:
         if c is None:
             model = mjm.compile_spec(self.build_spec(obj.parts_obj_m), f"{self.urdf} with object {obj.name!r}")
             c = remember(self._models, key, _Compiled(model, self.hand, self.joint_names))
+        return c
+
+    def compiled_articulated(self, obj: ArticulatedSimObject, meta: dict) -> _CompiledArticulated:
+        """The compiled model for ``obj``'s folder (cached per version of its URDF and
+        ``articulation.json``); the root's pose is written into the model per rollout."""
+        folder = Path(obj.folder)
+        key = ("articulated", file_key(folder / meta["urdf"]), file_key(folder / "articulation.json"))
+        c = self._models.get(key)
+        if c is None:
+            spec = self.build_spec(None)
+            urdf = add_articulated(spec, folder, meta, self.params.friction, self.sim, self.mj)
+            model = mjm.compile_spec(spec, f"{self.urdf} with articulated object {folder}")
+            c = remember(self._models, key, _CompiledArticulated(model, self.hand, self.joint_names, urdf, meta))
         return c
 
     def _hand_reach(self) -> float:
@@ -302,6 +362,126 @@ class MujocoRollout:
             max_object_speed_m_s=float(max_speed), unstable=unstable, frames_run=frames_run, steps_run=steps,
             sim_seconds=steps * self.sim.timestep_s, wall_seconds=time.perf_counter() - t0, stopped_early=stopped,
         )
+
+    def _art_separations(self, c: _CompiledArticulated, d: mujoco.MjData, with_table: bool) -> tuple[dict, dict, dict]:
+        """Per hand link, the smallest contact distance [m] to the moving link, to the other object
+        links and (if asked) to the table."""
+        moving: dict[str, float] = {}
+        other: dict[str, float] = {}
+        table: dict[str, float] = {}
+        n = d.ncon
+        if not n:
+            return moving, other, table
+        geom = d.contact.geom[:n]
+        r0, r1 = c.role[geom[:, 0]], c.role[geom[:, 1]]
+        names = c.link_names
+        into_of = {-1: moving, -4: other, -2: table if with_table else None}
+        for a, b, s in zip(r0.tolist(), r1.tolist(), d.contact.dist[:n].tolist()):
+            if a < 0:
+                a, b = b, a
+            if a < 0 or b >= 0:
+                continue
+            into = into_of.get(b)
+            if into is not None:
+                link = names[a]
+                into[link] = min(s, into.get(link, math.inf))
+        return moving, other, table
+
+    def run_articulated(self, targets: np.ndarray, obj: ArticulatedSimObject, key_frame: int | None = None,
+                        base_pose_world: np.ndarray | None = None) -> ArticulationObservation:
+        """Drive the hand through ``targets`` (F, 6 + A) with the articulated object ``obj`` (root
+        fixed at its pose, the interactable joint at its start value, every other joint at its
+        ``initial``): SAPIEN's :meth:`~dexdata.physics.sapien.TrajectorySimulator.run_articulated`."""
+        t0 = time.perf_counter()
+        base = base_pose(base_pose_world)
+        meta = check_articulated_object(obj)
+        inter = meta["interactable"]
+        targets = self._check_targets(targets)
+        q = self.joint_targets(targets)
+        c = self.compiled_articulated(obj, meta)
+        m = c.model
+        m.body_pos[c.base_body], m.body_quat[c.base_body] = mjm.pose_to_pos_quat(base)
+        m.body_pos[c.root_body], m.body_quat[c.root_body] = mjm.pose_to_pos_quat(obj.pose_world)
+        d = mujoco.MjData(m)
+        for adr, value in c.initial:
+            d.qpos[adr] = value
+        if obj.joint_value is not None:
+            d.qpos[c.joint_qadr] = float(obj.joint_value)
+        d.qpos[c.qadr] = q[0]
+        d.ctrl[c.act] = q[0]
+        mujoco.mj_forward(m, d)
+        p = self.params
+        touch = p.touch_distance_m
+        values = [float(d.qpos[c.joint_qadr])]
+        touched: set[str] = set()
+        other: set[str] = set()
+        start_pen, start_links = 0.0, []
+        key_value, max_speed, unstable = None, 0.0, None
+        steps = frames_run = 0
+        last_moving: dict[str, float] = {}
+        substeps = self.mj.substeps
+        for f in range(len(q)):
+            d.ctrl[c.act] = q[f]
+            for sub in range(self.steps_per_frame * substeps):
+                mujoco.mj_step(m, d)
+                if sub % substeps == 0:
+                    steps += 1
+                warn = warning_text(d)
+                if warn is not None:
+                    unstable = f"frame {f}: {warn}"
+                    break
+                first = steps == 1 and sub == 0
+                last_moving, other_sep, table = self._art_separations(c, d, first)
+                touched.update(n for n, s in last_moving.items() if s <= touch)
+                other.update(n for n, s in other_sep.items() if s <= touch)
+                if first:
+                    depth: dict[str, float] = {}
+                    for sep in (last_moving, other_sep, table):
+                        for n, s in sep.items():
+                            depth[n] = max(depth.get(n, -np.inf), -s)
+                    start_pen = float(max([0.0, *depth.values()]))
+                    start_links = sorted(n for n, v in depth.items() if v > p.start_penetration_tol_m)
+                    if start_links:
+                        break
+            frames_run = f + 1
+            if start_links or unstable is not None:
+                break
+            values.append(float(d.qpos[c.joint_qadr]))
+            unstable, speed = self._articulation_instability(c, d)
+            max_speed = max(max_speed, speed) if math.isfinite(speed) else max_speed
+            if unstable is not None:
+                unstable = f"frame {f}: {unstable}"
+                break
+            if f == key_frame:
+                key_value = values[-1]
+        final = sorted(n for n, s in last_moving.items() if s <= touch)
+        return ArticulationObservation(
+            object_name=obj.label, moving_link=str(inter["link"]), joint_name=str(inter["joint"]),
+            joint_type=str(inter["type"]), opening_sign=int(inter["opening_sign"]), closed=float(inter["closed"]),
+            open_target=float(inter["open_target"]), lower=float(inter["lower"]), upper=float(inter["upper"]),
+            joint_values=np.asarray(values, np.float64), key_frame_joint_value=key_value,
+            start_penetration_m=start_pen, start_penetrating_links=start_links, touched_links=sorted(touched),
+            final_contact_links=final, touched_other_links=sorted(other),
+            max_link_speed_m_s=float(max_speed), unstable=unstable, frames_run=frames_run, steps_run=steps,
+            sim_seconds=steps * self.sim.timestep_s, wall_seconds=time.perf_counter() - t0,
+        )
+
+    def _articulation_instability(self, c: _CompiledArticulated, d: mujoco.MjData) -> tuple[str | None, float]:
+        """(why the state is exploded or None, the fastest object link's centre-of-mass speed [m/s])."""
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return "non-finite hand or object state", float("nan")
+        res = np.zeros(6)
+        name, speed = None, 0.0
+        for b in c.object_bodies:
+            mujoco.mj_objectVelocity(c.model, d, mujoco.mjtObj.mjOBJ_BODY, b, res, 0)
+            s = math.sqrt(float(res[3:] @ res[3:]))
+            if not math.isfinite(s):
+                return "non-finite hand or object state", s
+            if name is None or s > speed:
+                name, speed = c.object_body_names[b], s
+        if speed > self.params.max_object_speed_m_s:
+            return f"object link {name!r} speed {speed:.1f} m/s > {self.params.max_object_speed_m_s:g} m/s", speed
+        return None, speed
 
     @staticmethod
     def _velocity(c: _Compiled, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
