@@ -45,8 +45,9 @@ def available_backends() -> tuple[str, ...]:
     return tuple(sorted(set(ENGINE_MODULES) | set(_registry)))
 
 
-def get_backend(name: str = DEFAULT_BACKEND):
-    """A new instance of the backend registered as ``name`` (its engine imported on first use).
+def get_backend(name: str = DEFAULT_BACKEND, **options):
+    """A new instance of the backend registered as ``name`` (its engine imported on first use),
+    made with ``options`` (the class's keyword arguments, e.g. ``workers`` of the mujoco backend).
 
     Raises:
         ValueError: ``name`` is not a known backend (the message lists the known ones).
@@ -58,4 +59,4 @@ def get_backend(name: str = DEFAULT_BACKEND):
         importlib.import_module(module)
         if name not in _registry:
             raise ValueError(f"physics backend {name!r}: importing {module} registered no backend of that name")
-    return _registry[name]()
+    return _registry[name](**options)

@@ -124,3 +124,25 @@ def test_settle_poses_keep_order_and_a_batch_of_one_is_the_same_settle(backend):
     assert batch[1].translation_m < 1e-3 and batch[1].rotation_deg < 0.5  # flat rests
     assert batch[0].rotation_deg > StableParams().max_rotation_deg or batch[0].translation_m > 0.01  # edge falls
     assert physics_backend.settle_poses(items[1:], StableParams(), SimParams()) == batch[1:]
+
+
+def test_a_mujoco_batch_fanned_over_processes_is_the_same_batch():
+    """``MujocoBackend(workers=2)``: the batch runs in two spawned processes (contiguous chunks,
+    the generic path of all four calls), and every result equals the one-process batch's, in item
+    order."""
+    pytest.importorskip("mujoco")
+    from dexdata.physics.mujoco.backend import MIN_ITEMS_PER_WORKER
+
+    box = trimesh.creation.box((0.08, 0.05, 0.03))
+    items = []
+    for i in range(2 * MIN_ITEMS_PER_WORKER):  # flat boxes and boxes on an edge, tilted more and more
+        pose = np.eye(4)
+        pose[:3, :3] = trimesh.transformations.rotation_matrix(np.radians(5 * i), [1, 0, 0])[:3, :3]
+        pose[2, 3] = -trimesh.transform_points(box.vertices, pose)[:, 2].min()
+        items.append(SettleItem([box.vertices], pose))
+    one = get_backend("mujoco").settle_poses(items, StableParams(), SimParams())
+    two = get_backend("mujoco", workers=2)._fan_out("settle_poses", items, StableParams(), SimParams())
+    assert two is not None and two == one and len(set(one)) > 1  # fanned out; the tilts settle differently
+    assert get_backend("mujoco", workers=2)._fan_out("settle_poses", items[:7], StableParams(), SimParams()) is None
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        get_backend("mujoco", workers=0)
