@@ -7,7 +7,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import coacd
 import numpy as np
 import trimesh
 
@@ -42,6 +41,8 @@ def convex_decompose(mesh: trimesh.Trimesh, params: CoacdParams = CoacdParams(),
     Returns:
         (parts, method) with method ``coacd`` or ``convex_hull``.
     """
+    import coacd  # here: reading an object (dexdata.physics on a GPU box) needs no CoACD
+
     coacd.set_log_level("error")
     try:
         result = coacd.run_coacd(
