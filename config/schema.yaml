@@ -270,7 +270,7 @@ properties:
       backend:
         enum: [mujoco, sapien]
         default: sapien
-        description: the physics backend of every simulation (dexdata.physics.available_backends(): sapien, mujoco)
+        description: the physics backend of every simulation (dexdata.physics.available_backends(), e.g. sapien or mujoco)
       preview_count: {type: integer, minimum: 1, default: 3}
       rollout:
         type: object

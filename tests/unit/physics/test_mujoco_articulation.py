@@ -89,3 +89,20 @@ def test_start_joint_value_and_determinism(simulator, hand, folders):
     rollout_articulation(simulator, scripted_opening(hand, placed(folders, LID), LID), placed(folders, LID))
     again = rollout_articulation(MujocoRollout(hand.model_dir), pull, obj)
     assert _fields(first) == _fields(again)
+
+
+def test_a_malformed_object_urdf_names_the_file(simulator, hand, folders, tmp_path):
+    import shutil
+
+    from dexdata.physics.mujoco.model import UrdfError
+
+    broken = tmp_path / "drawer-broken"
+    shutil.copytree(folders["drawer"], broken)
+    (broken / "mobility.urdf").write_text("<robot><link name='carcass'>")  # truncated XML
+    obj = placed({"drawer": broken}, DRAWER)
+    with pytest.raises(UrdfError, match=r"mobility\.urdf: not valid XML"):
+        rollout_articulation(simulator, scripted_opening(hand, obj, DRAWER), obj)
+    shutil.rmtree(broken / "meshes" / "drawer")
+    shutil.copy(folders["drawer"] / "mobility.urdf", broken / "mobility.urdf")
+    with pytest.raises((UrdfError, FileNotFoundError), match=r"convex_000\.obj"):
+        rollout_articulation(simulator, scripted_opening(hand, obj, DRAWER), obj)
