@@ -39,5 +39,6 @@ def test_a_mujoco_build_publishes_a_verified_release_with_demonstrations(tmp_pat
     assert manifest["config"]["simulate"]["backend"] == "mujoco"
     # the lift filter's table: every trajectory labelled, by MuJoCo's rollouts (MuJoCo-specific
     # detail: its steps are SimParams steps, its failure reasons the task's)
-    results = pq.read_table(next((work / "simulate" / "inspire").glob("shard-*.parquet")))
-    assert results.num_rows > 0 and set(results.column("failure_reason").to_pylist()) <= set(FAILURE_REASONS)
+    reasons = [r for f in sorted((work / "simulate" / "inspire").glob("shard-*.parquet"))
+               for r in pq.read_table(f).column("failure_reason").to_pylist()]
+    assert reasons and set(reasons) <= set(FAILURE_REASONS) and "ok" in reasons
