@@ -148,6 +148,8 @@ articulation:
 simulate:
   # The simulate stage: every trajectory replayed in physics and labelled (docs/simulate.md).
   backend: sapien             # physics backend (dexdata.physics): sapien = SAPIEN 3 PhysX CPU
+  require: []                 # cross-engine labels, e.g. [sapien, mujoco]: each labels every trajectory and all must say
+                              # success (docs/simulate.md "Cross-engine labels"); empty: backend alone decides
   preview_count: 3            # trajectories per hand in simulate/preview/<hand>.png
   lift:
     hold_time_s: 0.5          # the last frame is held this long before the verdict

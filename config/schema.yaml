@@ -271,6 +271,14 @@ properties:
         enum: [mujoco, sapien]
         default: sapien
         description: the physics backend of every simulation (dexdata.physics.available_backends(), mujoco lift rollouts only so far, issue #14)
+      require:
+        type: array
+        default: []
+        items: {enum: [mujoco, sapien]}
+        description: >-
+          cross-engine labels (docs/simulate.md): every lift and articulation trajectory is also labelled by these
+          engines (names of dexdata.physics.available_backends(), backend first, each once), and a trajectory
+          succeeds only when every engine listed here says success; empty: backend alone decides
       preview_count: {type: integer, minimum: 1, default: 3}
       rollout:
         type: object

@@ -103,6 +103,7 @@ rule simulate_articulation:
         rollout=config["simulate"]["rollout"],
         sim=config["objects"]["sim"],
         backend=config["simulate"]["backend"],
+        require=config["simulate"]["require"],
     shell:
         cli(
             "sim articulation",

@@ -11,6 +11,7 @@ import dexdata.resources as job_costs
 from dexdata.objects.sources import enumerate_sources
 from dexdata.cli_util import ConfigValue, NotATrigger, config_values, failed_job_reasons
 from dexdata.config import check_config, hand_rejects
+from dexdata.physics.registry import engines_of
 
 # -- validate, then derive ----------------------------------------------------------------------
 # dexdata's own check first: every problem at once, naming keys and files, and every hand of
@@ -148,6 +149,11 @@ def _read_or(read, path, bound):
         return bound
 
 
+# every lift and articulation trajectory is rolled out once per engine (simulate.backend first, then
+# simulate.require's others): the simulate jobs' cost grows with them
+SIM_ENGINES = engines_of(config["simulate"]["backend"], config["simulate"]["require"])
+
+
 def _job_units(step, wildcards, input):
     """[(cost model name, units)] of one job of a modelled step."""
     objects = config["objects"]
@@ -174,21 +180,17 @@ def _job_units(step, wildcards, input):
         rows = _read_or(
             job_costs.parquet_rows, input.trajectories, _seed_starts(wildcards.shard)
         )
-        return [(step, rows)]
+        return [(step, job_costs.engine_rollouts(rows, SIM_ENGINES))]
     if step == "simulate_articulation":
         bound = len(ARTICULATED) * config["articulation"]["grasps_per_object"]
-        return [
-            (
-                "simulate_lift",
-                _read_or(job_costs.parquet_rows, input.trajectories, bound),
-            )
-        ]
+        rows = _read_or(job_costs.parquet_rows, input.trajectories, bound)
+        return [("simulate_lift", job_costs.engine_rollouts(rows, SIM_ENGINES))]
     if step == "plan_generated":
         rows = _read_or(job_costs.parquet_rows, input.proposals, _round_bound())
         return [("plan_trajectories", rows)]
     if step == "simulate_generated":
         rows = _read_or(job_costs.parquet_rows, input.trajectories, _round_bound())
-        return [("simulate_lift", rows)]
+        return [("simulate_lift", job_costs.engine_rollouts(rows, SIM_ENGINES))]
     if step == "propose":
         gen = config["generate"]
         rows = _read_or(job_costs.parquet_rows, input.dataset, _round_bound())

@@ -183,6 +183,7 @@ rule simulate_generated:
         lift=config["simulate"]["lift"],
         sim=config["objects"]["sim"],
         backend=config["simulate"]["backend"],
+        require=config["simulate"]["require"],
     shell:
         cli(
             "sim simulate",

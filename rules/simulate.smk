@@ -23,6 +23,7 @@ rule simulate_lift:
         lift=config["simulate"]["lift"],
         sim=config["objects"]["sim"],
         backend=config["simulate"]["backend"],
+        require=config["simulate"]["require"],
     shell:
         cli(
             "sim simulate",

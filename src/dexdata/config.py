@@ -35,7 +35,8 @@ from dexdata.objects.sources import source_problems
 from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported for the CLIs)
 
 SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
-# backends whose articulation_rollouts are not built yet (the check before any job names them)
+# backends whose articulation_rollouts are not built yet: the one list the check before any job reads
+# (articulation_engine_problems, for simulate.backend and simulate.require); remove an entry once built
 ARTICULATION_UNBUILT = {"mujoco": "does not simulate articulated objects yet (issue #14)"}
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
 
@@ -174,13 +175,7 @@ def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
         p = resolve_path(src["path"], base_dir)
         if not (p / "mobility.urdf").is_file():
             messages.append(f"articulation.objects.partnet.{i}.path: no mobility.urdf in {p}")
-    # a backend without the articulation task cannot run a config that has articulated objects
-    backend = (cfg.get("simulate") or {}).get("backend", "sapien")
-    n_art = int(arti.get("count", 0) or 0) + len(arti.get("partnet") or [])
-    if backend in ARTICULATION_UNBUILT and n_art:
-        messages.append(f"simulate.backend: {backend!r} {ARTICULATION_UNBUILT[backend]}; this config has {n_art} "
-                        f"articulated object(s) (articulation.objects): set articulation.objects.count: 0 and no "
-                        f"partnet entries, or use backend 'sapien'")
+    messages += articulation_engine_problems(cfg)
     scales = set(cfg.get("objects", {}).get("scales", []))
     for s in cfg.get("grasp", {}).get("scales", []):
         if s not in scales:
@@ -202,6 +197,28 @@ def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
             continue
         if not Path(path).is_file():
             messages.append(f"hands.registry.{name}.description: file not found: {path}")
+    return messages
+
+
+def articulation_engine_problems(cfg: dict[str, Any]) -> list[str]:
+    """A config with articulated objects cannot name an engine without the articulation task
+    (:data:`ARTICULATION_UNBUILT`) in ``simulate.backend`` or ``simulate.require``: every engine
+    labels every articulation trajectory. One message per key and engine."""
+    sim = cfg.get("simulate") or {}
+    arti = (cfg.get("articulation") or {}).get("objects") or {}
+    n_art = int(arti.get("count", 0) or 0) + len(arti.get("partnet") or [])
+    if not n_art:
+        return []
+    fix = (f"this config has {n_art} articulated object(s) (articulation.objects): set articulation.objects.count: "
+           f"0 and no partnet entries, or")
+    messages = []
+    backend = sim.get("backend", "sapien")
+    if backend in ARTICULATION_UNBUILT:
+        messages.append(f"simulate.backend: {backend!r} {ARTICULATION_UNBUILT[backend]}; {fix} use backend 'sapien'")
+    for name in dict.fromkeys(sim.get("require") or []):
+        if name in ARTICULATION_UNBUILT:
+            messages.append(f"simulate.require: {name!r} {ARTICULATION_UNBUILT[name]}; {fix} remove {name!r} from "
+                            f"simulate.require")
     return messages
 
 

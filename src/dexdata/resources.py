@@ -5,7 +5,9 @@ memory, so a job whose input is large must say so: a CoACD job on a scanned obje
 faces runs minutes where a procedural shape takes seconds. Each heavy rule's cost is linear in one
 measure of its input (its *units*): input megabytes for ``prepare_object``, prepared faces for
 ``decompose_object``, optimisation start-steps for ``seed_grasps``, rows for the planning and
-simulation jobs, Adam steps for ``train_dexsimple``. The constants (:data:`COSTS`) are measured
+simulation jobs (times the engines' relative rollout cost, :func:`engine_rollouts`: a job rolls
+every row out once per engine of ``simulate.backend`` and ``simulate.require``), Adam steps for
+``train_dexsimple``. The constants (:data:`COSTS`) are measured
 on the 2-core AMD EPYC machine (``benchmarks/job_cost.py``: scan-like meshes through the asset
 jobs, and the Snakemake benchmark files of a default run, fitted per rule; docs/benchmarks.md).
 
@@ -64,6 +66,23 @@ COSTS: dict[str, dict[str, Cost]] = {
     "propose": {"cpu": Cost("proposals", fixed_s=40.0, per_unit_s=0.1, fixed_mb=900.0)},
     "train_dexsimple": {"cpu": Cost("Adam steps", fixed_s=60.0, per_unit_s=1.2, fixed_mb=1000.0)},
 }
+
+
+# Rollout time of each physics engine relative to SAPIEN's, whose rollouts the simulate_lift model
+# measured: benchmarks/sim_filter.py on the 61 lifts of a default run, loaded 2-core AMD EPYC, SAPIEN
+# 12.6 and MuJoCo (1600 Hz, its calibrated default) 1.9 rollouts/s (docs/simulate.md, "Calibration").
+# An engine not listed counts as the costliest one listed.
+ENGINE_ROLLOUT_COST = {"sapien": 1.0, "mujoco": 6.6}
+
+
+def engine_rollouts(rows: float, engines: Sequence[str]) -> float:
+    """SAPIEN-equivalent rollouts of a simulate job: each row is rolled out once per engine
+    (``simulate.backend`` and ``simulate.require``, :func:`dexdata.physics.engines_of`), each
+    engine at its :data:`ENGINE_ROLLOUT_COST`."""
+    if not engines:
+        raise ValueError("a simulate job runs at least one engine")
+    worst = max(ENGINE_ROLLOUT_COST.values())
+    return float(rows) * sum(ENGINE_ROLLOUT_COST.get(e, worst) for e in dict.fromkeys(engines))
 
 
 def cost_of(rule: str, device: str = "cpu") -> Cost:

@@ -5,6 +5,10 @@ optimisation or of the post-optimisation), then where the row came from, its tra
 planned (:mod:`dexdata.motion.schema`) and what the simulator measured (:mod:`dexdata.sim`).
 Rows of round r-1 are carried into round r unchanged (``round`` says where each row was made), so
 every round's dataset contains the previous one.
+
+With cross-engine labels (config ``simulate.require``) the lift engine label columns of
+:mod:`dexdata.sim.schema` follow (``engine_labels=True``): schema version 1.1; without them the
+layout is 1.0's, unchanged.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import json
 import pyarrow as pa
 
 from dexdata.grasp.schema import GRASP_FIELDS
+from dexdata.sim.schema import ENGINE_FIELDS, ENGINE_LABELS_VERSION, LIFT_ENGINE_COLUMNS
 from dexdata.tables import QUAT, column, validate_table  # noqa: F401 (re-exported)
 
 SCHEMA_VERSION = "1.0"
@@ -38,14 +43,17 @@ def outcome_fields() -> list[pa.Field]:
     ]
 
 
-def dataset_schema(hand: str, joint_names: list[str], frame_names: list[str], num_frames: int) -> pa.Schema:
+def dataset_schema(hand: str, joint_names: list[str], frame_names: list[str], num_frames: int,
+                   engine_labels: bool = False) -> pa.Schema:
+    """The round dataset's schema; ``engine_labels``: with the lift engine label columns (1.1)."""
     frame = pa.list_(pa.float32(), len(frame_names))
     fields = GRASP_FIELDS + SOURCE_FIELDS + [
         column("frames", pa.list_(frame, num_frames), "m | rad",
            "joint targets per frame: root x, y, z (m), root a, b, c (rad, base frame), actuated joints"),
-    ] + outcome_fields()
+    ] + outcome_fields() + ([ENGINE_FIELDS[c] for c in LIFT_ENGINE_COLUMNS] if engine_labels else [])
     return pa.schema(fields, metadata={
-        "dexdata.schema": "demonstrations", "dexdata.schema_version": SCHEMA_VERSION,
+        "dexdata.schema": "demonstrations",
+        "dexdata.schema_version": ENGINE_LABELS_VERSION if engine_labels else SCHEMA_VERSION,
         "dexdata.joint_names": json.dumps({hand: joint_names}, sort_keys=True),
         "dexdata.frame_names": json.dumps({hand: frame_names}, sort_keys=True),
         "dexdata.task": "lift",

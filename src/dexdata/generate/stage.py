@@ -48,6 +48,7 @@ from dexdata.model.pose import PoseCodec
 from dexdata.model.train import config_hash, load_checkpoint, save_checkpoint, save_untrained, train_dexsimple, TrainParams, write_curves
 from dexdata.objects.items import shard_items
 from dexdata.seeding import derive_seed, make_rng
+from dexdata.sim.schema import LIFT_ENGINE_COLUMNS
 
 log = logging.getLogger(__name__)
 
@@ -92,8 +93,9 @@ def _object_dirs(object_dirs: Sequence[str | Path]) -> dict[str, Path]:
 
 def _dataset_table(hand: HandJoints, grasps: list[dict], trajectories: dict[tuple, dict],
                    results: dict[tuple, dict], point_index: list[int], round_index: int, source: str,
-                   frame_names: list[str], num_frames: int) -> pa.Table:
-    schema = gen_schema.dataset_schema(hand.name, list(hand.joint_names), frame_names, num_frames)
+                   frame_names: list[str], num_frames: int, engine_labels: bool = False) -> pa.Table:
+    schema = gen_schema.dataset_schema(hand.name, list(hand.joint_names), frame_names, num_frames, engine_labels)
+    engine_cols = LIFT_ENGINE_COLUMNS if engine_labels else ()
     cols: dict[str, list] = {f.name: [] for f in schema}
     for g, p in zip(grasps, point_index):
         k = _key(g)
@@ -108,6 +110,8 @@ def _dataset_table(hand: HandJoints, grasps: list[dict], trajectories: dict[tupl
             cols[c].append(t[c])
         cols["lift_height_m"].append(float(r["lift_height_m"]))
         cols["num_contact_fingers"].append(int(r["num_contact_fingers"]))
+        for c in engine_cols:
+            cols[c].append(r[c])
     cols["demo_id"] = gen_schema.demo_ids(cols)
     table = pa.Table.from_pydict(cols, schema=schema)
     errors = gen_schema.validate_table(table, schema)
@@ -132,6 +136,15 @@ def _associated(hand_dir: Path, grasps: pa.Table, object_dirs: Sequence[str | Pa
         return []
     assoc = associate_grasps(grasps, list(object_dirs), HandHeading.load(hand_dir), where=where)
     return [int(i) for i in assoc.column("point_index").to_pylist()]
+
+
+def _engine_labels(sim_tables: list[pa.Table], where: str) -> bool:
+    """Whether the simulate tables carry the engine label columns (``simulate.require``): all or none."""
+    has = {all(c in t.schema.names for c in LIFT_ENGINE_COLUMNS) for t in sim_tables}
+    if len(has) > 1:
+        raise ValueError(f"{where}: some simulate tables have the engine label columns (simulate.require) and "
+                         "some do not (tables of two configs)")
+    return has == {True}
 
 
 def _successful(grasps: pa.Table, traj_tables: list[pa.Table], sim_tables: list[pa.Table]):
@@ -160,7 +173,8 @@ def seed_dataset(hand_dir: str | Path, seed_paths: Sequence[str | Path], traj_pa
     frame_names, num_frames = _frame_layout(trajs, hand.name)
     ok = pa.Table.from_pylist(rows, schema=grasps.schema) if rows else grasps.schema.empty_table()
     points = _associated(hand_dir, ok, object_dirs, "seed successes")
-    table = _dataset_table(hand, rows, trajectories, results, points, 0, "seed", frame_names, num_frames)
+    table = _dataset_table(hand, rows, trajectories, results, points, 0, "seed", frame_names, num_frames,
+                           _engine_labels(sims, str(out_path)))
     write_parquet(out_path, table)
     summary = {"hand": hand.name, "round": 0, "size": table.num_rows, "new": table.num_rows,
                "seed_grasps": grasps.num_rows, "rollouts": sum(t.num_rows for t in sims),
@@ -390,7 +404,7 @@ def merge_round(hand_dir: str | Path, previous_path: str | Path, proposals_path:
                                       schema=grasp_schema.grasp_schema({hand.name: list(hand.joint_names)}))
     points = _associated(hand_dir, kept_table, object_dirs, f"round {round_index} successes")
     new = _dataset_table(hand, kept, trajectories, results, points, round_index, "generated", frame_names,
-                         num_frames)
+                         num_frames, _engine_labels(sims, str(out_path)))
     table = pa.concat_tables([previous.cast(new.schema), new])
     dup = [k for k, c in Counter(table.column("demo_id").to_pylist()).items() if c > 1]
     if dup:

@@ -13,7 +13,14 @@ sub-package per engine: :mod:`dexdata.physics.sapien` (SAPIEN 3 PhysX CPU), impo
 """
 
 from dexdata.physics.backend import PhysicsBackend
-from dexdata.physics.batch import FloatingHand, floating_hand, simulate_articulation, simulate_lift
+from dexdata.physics.batch import (
+    FloatingHand,
+    floating_hand,
+    simulate_articulation,
+    simulate_articulation_engines,
+    simulate_lift,
+    simulate_lift_engines,
+)
 from dexdata.physics.params import (
     ArticulationParams,
     LiftParams,
@@ -22,7 +29,14 @@ from dexdata.physics.params import (
     SimTestParams,
     StableParams,
 )
-from dexdata.physics.registry import DEFAULT_BACKEND, available_backends, get_backend, register_backend
+from dexdata.physics.registry import (
+    DEFAULT_BACKEND,
+    available_backends,
+    deciding_engines,
+    engines_of,
+    get_backend,
+    register_backend,
+)
 from dexdata.physics.types import (
     ARTICULATION_FAILURE_REASONS,
     DIRECTION_NAMES,
@@ -51,5 +65,6 @@ __all__ = [
     "ArticulationResult", "FloatingHand", "GraspTestItem", "LiftItem", "LiftParams", "LiftResult", "PhysicsBackend",
     "PoseCheck", "RolloutObservation", "RolloutParams", "SettleItem", "SettleObservation", "SimObject",
     "SimParams", "SimTestParams", "SimTestResult", "StableParams", "Trajectory", "available_backends",
-    "floating_hand", "get_backend", "register_backend", "simulate_articulation", "simulate_lift",
+    "deciding_engines", "engines_of", "floating_hand", "get_backend", "register_backend", "simulate_articulation",
+    "simulate_articulation_engines", "simulate_lift", "simulate_lift_engines",
 ]

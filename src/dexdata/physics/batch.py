@@ -137,3 +137,30 @@ def simulate_articulation(hand_model_dir: str | Path, trajectories: Sequence[Tra
         check_articulated_object(o)
     observations = get_backend(backend).articulation_rollouts(hand_model_dir, items, rollout, sim)
     return [articulation_result(obs, t, params, hand.finger_of) for obs, t in zip(observations, trajs)]
+
+
+def simulate_lift_engines(hand_model_dir: str | Path, trajectories: Sequence[Trajectory | Mapping[str, Any]],
+                          objects: SimObject | Sequence[SimObject], params: LiftParams | None = None,
+                          rollout: RolloutParams | None = None, sim: SimParams | None = None,
+                          engines: Sequence[str] = (DEFAULT_BACKEND,)) -> dict[str, list[LiftResult]]:
+    """:func:`simulate_lift` on every engine of ``engines`` (:func:`dexdata.physics.engines_of`),
+    one batch each, in that order: engine -> results in input order. A rollout depends on its item
+    alone (the backend contract), so each engine's labels are those it gives alone."""
+    if not engines:
+        raise ValueError("simulate_lift_engines: no engines given")
+    return {e: simulate_lift(hand_model_dir, trajectories, objects, params, rollout, sim, backend=e)
+            for e in dict.fromkeys(engines)}
+
+
+def simulate_articulation_engines(hand_model_dir: str | Path,
+                                  trajectories: Sequence[Trajectory | Mapping[str, Any]],
+                                  objects: ArticulatedSimObject | Sequence[ArticulatedSimObject],
+                                  params: ArticulationParams | None = None, rollout: RolloutParams | None = None,
+                                  sim: SimParams | None = None,
+                                  engines: Sequence[str] = (DEFAULT_BACKEND,)) -> dict[str, list[ArticulationResult]]:
+    """:func:`simulate_articulation` on every engine of ``engines``, in that order (as
+    :func:`simulate_lift_engines`)."""
+    if not engines:
+        raise ValueError("simulate_articulation_engines: no engines given")
+    return {e: simulate_articulation(hand_model_dir, trajectories, objects, params, rollout, sim, backend=e)
+            for e in dict.fromkeys(engines)}

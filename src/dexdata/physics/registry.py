@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib
 import warnings
-from typing import Callable, TypeVar
+from typing import Callable, Sequence, TypeVar
 
 DEFAULT_BACKEND = "sapien"
 ENGINE_MODULES: dict[str, str] = {  # backends of this package, imported lazily by get_backend
@@ -59,3 +59,16 @@ def get_backend(name: str = DEFAULT_BACKEND):
         if name not in _registry:
             raise ValueError(f"physics backend {name!r}: importing {module} registered no backend of that name")
     return _registry[name]()
+
+
+def engines_of(backend: str = DEFAULT_BACKEND, require: Sequence[str] = ()) -> tuple[str, ...]:
+    """The engines that label every lift and articulation trajectory (config ``simulate.backend``,
+    ``simulate.require``): ``backend``, the primary, first, then the others of ``require`` in their
+    order, each once."""
+    return tuple(dict.fromkeys([backend, *require]))
+
+
+def deciding_engines(backend: str = DEFAULT_BACKEND, require: Sequence[str] = ()) -> tuple[str, ...]:
+    """The engines whose verdicts decide a trajectory's ``success`` (all must say success): every
+    engine of ``require`` (each once), or the primary ``backend`` alone when ``require`` is empty."""
+    return tuple(dict.fromkeys(require)) or (backend,)

@@ -15,7 +15,7 @@ What turns a trajectory into a backend's drive targets, and a backend's observat
 from __future__ import annotations
 
 import math
-from typing import Iterable, Mapping
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -93,6 +93,8 @@ def lift_result(obs: RolloutObservation, traj: Trajectory, params: LiftParams,
         start_penetration_m=obs.start_penetration_m, key_frame_object_shift_m=shift,
         max_object_speed_m_s=obs.max_object_speed_m_s, num_frames=int(len(traj.frames)),
         key_frame=int(traj.key_frame), sim_seconds=obs.sim_seconds, wall_seconds=obs.wall_seconds, detail=detail,
+        object_displacement_world_m=np.asarray(obs.final_com_world_m, np.float64)
+        - np.asarray(obs.start_com_world_m, np.float64),
     )
 
 
@@ -177,6 +179,21 @@ def articulation_result(obs: ArticulationObservation, traj: Trajectory, params: 
         sim_seconds=obs.sim_seconds, wall_seconds=obs.wall_seconds, detail=detail,
     )
 
+
+
+# -- several engines ------------------------------------------------------------------------------
+def combined_success(success_by_engine: Mapping[str, Sequence[bool]], deciding: Sequence[str]) -> list[bool]:
+    """Per trajectory: every engine of ``deciding`` (:func:`dexdata.physics.deciding_engines`) says
+    success (``success_by_engine``: engine -> one verdict per trajectory, in the same order)."""
+    missing = [e for e in deciding if e not in success_by_engine]
+    if missing or not deciding:
+        raise ValueError(f"deciding engines {list(deciding)}: no verdicts of {missing} "
+                         f"(labelled by {sorted(success_by_engine)})")
+    counts = {len(v) for v in success_by_engine.values()}
+    if len(counts) != 1:
+        raise ValueError(f"engines labelled different numbers of trajectories: "
+                         f"{ {e: len(v) for e, v in success_by_engine.items()} }")
+    return [all(bool(success_by_engine[e][i]) for e in deciding) for i in range(counts.pop())]
 
 
 # -- grasp test and stable poses -----------------------------------------------------------------

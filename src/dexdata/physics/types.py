@@ -367,6 +367,8 @@ class LiftResult:
     sim_seconds: float
     wall_seconds: float
     detail: str = ""
+    # (3,) centre of mass at the end minus at the start, world frame (its z: lift_height_m); None: not given
+    object_displacement_world_m: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,10 @@ One row per demonstration that the simulator accepted. Frames follow :mod:`dexda
 (root x, y, z in m, root a, b, c in rad about the trajectory's base frame, then the actuated joints;
 names in the file metadata ``dexdata.frame_names``); the key pose is in the world frame of the
 scene (table top z = 0; an articulated object's base at the origin).
+
+With cross-engine labels (config ``simulate.require``) every row also holds each engine's verdict
+and object displacement (:data:`ENGINE_FIELDS`, from :mod:`dexdata.sim.schema`; one list entry per
+engine, the primary first): format version 1.1. Without them the files are format 1.0, unchanged.
 """
 
 from __future__ import annotations
@@ -12,9 +16,12 @@ import json
 
 import pyarrow as pa
 
+from dexdata.sim.schema import ENGINE_COLUMNS
+from dexdata.sim.schema import ENGINE_FIELDS as _SIM_ENGINE_FIELDS
 from dexdata.tables import QUAT, VEC3, column
 
-FORMAT_VERSION = "1.0"
+FORMAT_VERSION = "1.0"  # the release without engine labels
+ENGINE_LABELS_FORMAT_VERSION = "1.1"  # 1.0's columns, then ENGINE_FIELDS (simulate.require)
 
 BASE_FIELDS = [
     column("demo_id", pa.string(), "", "unique id: <task>/<hand>/<object>/<scale>/<pose>/<grasp_id>"),
@@ -46,14 +53,25 @@ BASE_FIELDS = [
 ]
 
 
-def release_schema(hand: str, joint_names: list[str], frame_names: list[str], num_frames: int) -> pa.Schema:
+# every engine's label and displacement, both tasks' quantities (NaN where one does not apply)
+ENGINE_FIELDS = [_SIM_ENGINE_FIELDS[c] for c in ENGINE_COLUMNS]
+
+
+def format_version(engine_labels: bool) -> str:
+    """The release format of files with (1.1) or without (1.0) the engine label columns."""
+    return ENGINE_LABELS_FORMAT_VERSION if engine_labels else FORMAT_VERSION
+
+
+def release_schema(hand: str, joint_names: list[str], frame_names: list[str], num_frames: int,
+                   engine_labels: bool = False) -> pa.Schema:
+    """One task and hand's data file schema; ``engine_labels``: with :data:`ENGINE_FIELDS` last."""
     frame = pa.list_(pa.float32(), len(frame_names))
     fields = BASE_FIELDS[:11] + [
         column("trajectory", pa.list_(frame, num_frames), "m | rad",
            "N_frames x N_DOF joint targets: root x, y, z, a, b, c, then the actuated joints"),
-    ] + BASE_FIELDS[11:]
+    ] + BASE_FIELDS[11:] + (ENGINE_FIELDS if engine_labels else [])
     return pa.schema(fields, metadata={
-        "dexdata.schema": "release", "dexdata.format_version": FORMAT_VERSION,
+        "dexdata.schema": "release", "dexdata.format_version": format_version(engine_labels),
         "dexdata.joint_names": json.dumps({hand: joint_names}, sort_keys=True),
         "dexdata.frame_names": json.dumps({hand: frame_names}, sort_keys=True),
     })

@@ -22,7 +22,9 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from dexdata.assets.index import split_of
@@ -34,6 +36,7 @@ from dexdata.params import REPO_ROOT
 from dexdata.release import schema as rel_schema
 from dexdata.release.croissant import croissant_metadata
 from dexdata.release.report import previous_release, write_report
+from dexdata.sim.schema import ARTICULATION_ENGINE_COLUMNS, LIFT_ENGINE_COLUMNS
 
 log = logging.getLogger(__name__)
 
@@ -92,8 +95,6 @@ def lift_rows(dataset_path: str | Path, splits: dict[str, str]) -> tuple[pa.Tabl
     """The lift demonstrations of one hand's final round dataset, as release columns (a table
     with the hand's frame width) and the hand's joint/frame names. Column operations in Arrow
     (no Python object per value), so a hand's million demonstrations stay within memory."""
-    import pyarrow.compute as pc
-
     t = _read(dataset_path, "round dataset")
     (hand_name, joint_names), = _names(t, dataset_path, "joint_names").items()
     frame_names = _names(t, dataset_path, "frame_names")[hand_name]
@@ -121,10 +122,25 @@ def lift_rows(dataset_path: str | Path, splits: dict[str, str]) -> tuple[pa.Tabl
         **{k: t.column(k) for k in ("e_dis", "e_sdf", "e_self", "e_joint", "lift_height_m", "num_contact_fingers")},
         "opening": _constant(float("nan"), n, pa.float64()),
     }
-    schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames)
+    labelled = all(c in t.schema.names for c in LIFT_ENGINE_COLUMNS)
+    if labelled:  # simulate.require: every engine's label; the articulation-only quantity NaN
+        cols.update({c: t.column(c) for c in LIFT_ENGINE_COLUMNS})
+        cols["engine_opening"] = _nan_lists(t.column("engines"), None)
+    schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames, labelled)
     table = pa.Table.from_arrays([cols[f.name] for f in schema], schema=schema)
     return table, {"hand": hand_name, "joint_names": joint_names, "frame_names": frame_names,
-                   "num_frames": num_frames}
+                   "num_frames": num_frames, "engine_labels": labelled}
+
+
+def _nan_lists(engines: pa.ChunkedArray, width: int | None) -> pa.Array:
+    """Per row, one NaN per engine (``width`` None) or one NaN vector of ``width`` per engine."""
+    lengths = pc.list_value_length(engines).to_numpy(zero_copy_only=False).astype(np.int32)
+    offsets = pa.array(np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32))
+    total = int(lengths.sum())
+    if width is None:
+        return pa.ListArray.from_arrays(offsets, pa.array(np.full(total, np.nan), pa.float64()))
+    vectors = pa.FixedSizeListArray.from_arrays(pa.array(np.full(total * width, np.nan), pa.float64()), width)
+    return pa.ListArray.from_arrays(offsets, vectors)
 
 
 def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: str | Path,
@@ -139,7 +155,8 @@ def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: st
     joint_names = _names(seed, seed_path, "joint_names")[hand_name]
     num_frames = traj.schema.field("frames").type.list_size
     rows = [r for r in sim.to_pylist() if r["success"]]
-    schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames)
+    labelled = all(c in sim.schema.names for c in ARTICULATION_ENGINE_COLUMNS)
+    schema = rel_schema.release_schema(hand_name, joint_names, frame_names, num_frames, labelled)
     cols: dict[str, list] = {f.name: [] for f in schema}
     for r in rows:
         k = (r["object_id"], r["hand"], r["grasp_id"])
@@ -171,8 +188,16 @@ def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: st
         cols["lift_height_m"].append(float("nan"))
         cols["opening"].append(r["opening"])
         cols["num_contact_fingers"].append(r["num_contact_fingers"])
+        if labelled:  # simulate.require: every engine's label; the lift-only quantities NaN
+            for c in ARTICULATION_ENGINE_COLUMNS:
+                cols[c].append(r[c])
+            k_engines = len(r["engines"])
+            cols["engine_object_displacement_world_m"].append([[float("nan")] * 3] * k_engines)
+            cols["engine_object_displacement_m"].append([float("nan")] * k_engines)
+            cols["engine_lift_height_m"].append([float("nan")] * k_engines)
     return pa.Table.from_pydict(cols, schema=schema), {"hand": hand_name, "joint_names": joint_names,
-                                                        "frame_names": frame_names, "num_frames": num_frames}
+                                                        "frame_names": frame_names, "num_frames": num_frames,
+                                                        "engine_labels": labelled}
 
 
 def write_parts(table: pa.Table, out_dir: Path, rows_per_group: int, rows_per_file: int) -> list[Path]:
@@ -189,10 +214,10 @@ def write_parts(table: pa.Table, out_dir: Path, rows_per_group: int, rows_per_fi
     return paths
 
 
-def _features(layouts: dict[tuple[str, str], dict]) -> dict[str, Any]:
+def _features(layouts: dict[tuple[str, str], dict], engine_labels: bool = False) -> dict[str, Any]:
     """LeRobot-style feature descriptions, per (task, hand) where shapes differ."""
     out = {}
-    for f in rel_schema.BASE_FIELDS:
+    for f in rel_schema.BASE_FIELDS + (rel_schema.ENGINE_FIELDS if engine_labels else []):
         out[f.name] = {"dtype": str(f.type), "unit": f.metadata[b"unit"].decode(), "doc": f.metadata[b"doc"].decode()}
     out["trajectory"] = {"dtype": "float32", "unit": "m | rad", "per": {
         f"{task}/{hand}": {"shape": [lay["num_frames"], len(lay["frame_names"])], "names": lay["frame_names"]}
@@ -368,9 +393,16 @@ def build_release(name: str, version: str, root: str | Path, lift_datasets: Sequ
         t, lay = articulation_rows(seed, traj, sim, test_fraction)
         tables[("articulation", lay["hand"])], layouts[("articulation", lay["hand"])] = t, lay
     rates = {t.column("control_hz").to_pylist()[0] for t in tables.values() if t.num_rows}
-    info = {"format_version": rel_schema.FORMAT_VERSION, "name": name, "version": version,
+    labelled = {lay["engine_labels"] for lay in layouts.values()}
+    if len(labelled) > 1:
+        raise ReleaseError("some inputs carry the engine label columns (simulate.require) and some do not: "
+                           f"{sorted(f'{t}/{h}' for (t, h), lay in layouts.items() if lay['engine_labels'])} do "
+                           "(inputs of two configs)")
+    engine_labels = labelled == {True}
+    format_version = rel_schema.format_version(engine_labels)
+    info = {"format_version": format_version, "name": name, "version": version,
             "fps": rates.pop() if len(rates) == 1 else sorted(rates),
-            "counts": _counts(tables), "features": _features(layouts),
+            "counts": _counts(tables), "features": _features(layouts, engine_labels),
             "files": "data/<task>/<hand>/part-NNNNN.parquet"}
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{version}.", suffix=".tmp", dir=target.parent))
@@ -402,7 +434,7 @@ def build_release(name: str, version: str, root: str | Path, lift_datasets: Sequ
             write_json(out_receipt, receipt)
             return receipt
         manifest = {
-            "format_version": rel_schema.FORMAT_VERSION, "name": name, "version": version,
+            "format_version": format_version, "name": name, "version": version,
             "content_sha256": digest, "git": _git(Path(repo or REPO_ROOT)),
             "config": config, "config_sha256": hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest(),
             "seed": config.get("seed"), "device": config.get("device"), "versions": _versions(),

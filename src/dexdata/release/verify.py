@@ -9,7 +9,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from dexdata.errors import ReleaseError
-from dexdata.release.schema import BASE_FIELDS
+from dexdata.release.schema import BASE_FIELDS, ENGINE_FIELDS
 from dexdata.release.stage import content_digest, DERIVED, sha256_file
 
 
@@ -57,6 +57,7 @@ def verify_release(path: str | Path) -> list[str]:
             if obj.get("@type") == "cr:FileObject" and files.get(obj.get("contentUrl")) != obj.get("sha256"):
                 problems.append(f"{croissant}: sha256 of {obj.get('contentUrl')} differs from the manifest's")
     names = {f.name for f in BASE_FIELDS} | {"trajectory"}
+    labelled = names | {f.name for f in ENGINE_FIELDS}  # format 1.1: with the engine labels (simulate.require)
     for rel in sorted(k for k in files if k.startswith("data/") and k.endswith(".parquet")):
         f = path / rel
         if not f.is_file():
@@ -66,9 +67,10 @@ def verify_release(path: str | Path) -> list[str]:
         except Exception as exc:  # noqa: BLE001 (pyarrow raises several types)
             problems.append(f"{f}: not a readable Parquet file ({exc})")
             continue
-        if cols != names:
-            problems.append(f"{f}: columns differ from the release schema (missing {sorted(names - cols)}, "
-                            f"extra {sorted(cols - names)})")
+        want = labelled if "engines" in cols else names
+        if cols != want:
+            problems.append(f"{f}: columns differ from the release schema (missing {sorted(want - cols)}, "
+                            f"extra {sorted(cols - want)})")
     return problems
 
 

@@ -17,6 +17,7 @@ COMMANDS = {
         "lift": Opt("value", "simulate.lift: the lift verdict"),
         "sim": Opt("value", "objects.sim: simulator parameters", default={}),
         "backend": Opt("str", "simulate.backend: the physics backend", default="sapien"),
+        "require": Opt("strs", "simulate.require: engines whose verdicts must all say success", default=[]),
         "out": Opt("path", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
@@ -27,6 +28,7 @@ COMMANDS = {
         "rollout": Opt("value", "simulate.rollout: the rollout core"),
         "sim": Opt("value", "objects.sim: simulator parameters", default={}),
         "backend": Opt("str", "simulate.backend: the physics backend", default="sapien"),
+        "require": Opt("strs", "simulate.require: engines whose verdicts must all say success", default=[]),
         "out": Opt("path", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
@@ -62,11 +64,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.step == "simulate":
         result = stage.simulate_shard(args.hand_dir, args.trajectories, args.object_dirs,
                                       {"lift": args.lift, "rollout": args.rollout}, args.out, args.summary, args.sim,
-                                      backend=args.backend)
+                                      backend=args.backend, require=args.require)
     elif args.step == "articulation":
         result = stage.simulate_articulation_trajectories(args.hand_dir, args.trajectories, args.object_dirs,
                                                           {"rollout": args.rollout}, args.out, args.summary,
-                                                          args.sim, backend=args.backend)
+                                                          args.sim, backend=args.backend, require=args.require)
     elif args.step == "summary":
         result = stage.combine_simulate_summaries(args.summaries, args.out)
     else:

@@ -5,6 +5,11 @@ object from its asset folder's CoACD parts at the row's scale and start pose, re
 with :func:`dexdata.physics.simulate_lift` on the named physics backend (``simulate.backend``,
 default ``"sapien"``) and writes ``simulate/<hand>/<shard>.parquet``: the trajectory's key columns
 followed by the filter's result columns (:mod:`dexdata.sim.schema`, ``docs/simulate.md``).
+
+With ``require`` (config ``simulate.require``) every trajectory is labelled by each engine of
+:func:`dexdata.physics.engines_of` (the primary first): the table's columns stay the primary's, the
+engine label columns are appended and ``success`` is the AND of the required engines
+(:func:`dexdata.sim.schema.with_engine_labels`). Without it the table is what it always was.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ import logging
 import time
 from collections import Counter
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 import pyarrow as pa
@@ -30,14 +35,19 @@ from dexdata.physics import (
     RolloutParams,
     SimObject,
     SimParams,
-    simulate_articulation,
-    simulate_lift,
+    deciding_engines,
+    engines_of,
+    simulate_articulation_engines,
+    simulate_lift_engines,
 )
 from dexdata.sim.schema import (
+    ENGINE_LABELS_VERSION,
+    SCHEMA_VERSION,
     articulation_results_schema,
     articulation_results_table,
     lift_results_schema,
     results_table,
+    with_engine_labels,
 )
 from dexdata.grasp.hand import HandGeometry
 from dexdata.motion.preview import write_preview
@@ -98,38 +108,65 @@ def _with_keys(table: pa.Table, results: pa.Table, metadata: dict[bytes, bytes])
 
 def simulate_shard(hand_dir: str | Path, trajectories_path: str | Path, object_dirs: list[str | Path],
                    cfg: dict[str, Any], out_path: str | Path, summary_path: str | Path | None = None,
-                   sim_cfg: dict[str, Any] | None = None, backend: str = DEFAULT_BACKEND) -> dict[str, Any]:
+                   sim_cfg: dict[str, Any] | None = None, backend: str = DEFAULT_BACKEND,
+                   require: Sequence[str] = ()) -> dict[str, Any]:
     """Label the lift trajectories of one shard; write the result table (and a summary JSON).
-    ``backend``: the physics backend's name (:func:`dexdata.physics.available_backends`)."""
+    ``backend``: the physics backend's name (:func:`dexdata.physics.available_backends`), the
+    primary engine; ``require``: the engines whose verdicts must all say success (module doc)."""
     hand_dir = Path(hand_dir)
     hand = hand_dir.name
     table, rows, dirs, rollout = _task_rows(trajectories_path, hand, object_dirs, "lift", cfg)
     lift = LiftParams.from_config(cfg.get("lift", {}))
+    engines = engines_of(backend, require)
     t0 = time.perf_counter()
-    results = []
+    by_engine: dict[str, list] = {e: [] for e in engines}
     if rows:
         objects = [SimObject.from_coacd_dir(dirs[r["object_id"]] / "coacd", r["scale_m"], r["object_pos_world_m"],
                                             r["object_quat_wxyz_world"]) for r in rows]
-        results = simulate_lift(hand_dir / "model", _trajectories(rows), objects, lift, rollout,
-                                SimParams.from_config(sim_cfg or {}), backend=backend)
+        by_engine = simulate_lift_engines(hand_dir / "model", _trajectories(rows), objects, lift, rollout,
+                                          SimParams.from_config(sim_cfg or {}), engines=engines)
     seconds = time.perf_counter() - t0
+    results = by_engine[backend]
     res = results_table(results) if results else lift_results_schema().empty_table()
+    res = _labelled(res, "lift", by_engine, backend, require)
     write_parquet(out_path, _with_keys(table, res, {
-        b"dexdata.schema": b"simulate", b"dexdata.schema_version": b"1.0",
+        b"dexdata.schema": b"simulate", b"dexdata.schema_version": _version(require),
         b"dexdata.lift_params": json.dumps(lift.__dict__, sort_keys=True).encode()}))
-    return _summarise(hand, "lift", results, seconds, summary_path)
+    return _summarise(hand, "lift", res, by_engine, require, seconds, summary_path)
 
 
-def _summarise(hand: str, task: str, results, seconds: float, summary_path) -> dict[str, Any]:
-    reasons = Counter(r.failure_reason for r in results)
-    summary = {"hand": hand, "task": task, "rollouts": len(results), "success": int(reasons.get("ok", 0)),
-               "success_rate": reasons.get("ok", 0) / len(results) if results else 0.0,
+def _version(require: Sequence[str]) -> bytes:
+    """The simulate tables' schema version: 1.0 without engine labels (byte-identical to before), 1.1 with."""
+    return (ENGINE_LABELS_VERSION if require else SCHEMA_VERSION).encode()
+
+
+def _labelled(res: pa.Table, task: str, by_engine: dict[str, list], backend: str, require: Sequence[str]) -> pa.Table:
+    """The primary's result table, with the engine labels when ``require`` names engines."""
+    if not require:
+        return res
+    return with_engine_labels(res, task, by_engine, deciding_engines(backend, require))
+
+
+def _summarise(hand: str, task: str, res: pa.Table, by_engine: dict[str, list], require: Sequence[str],
+               seconds: float, summary_path) -> dict[str, Any]:
+    """Rollouts, successes (the row's ``success``: the AND of the required engines), the primary's
+    failure reasons; with ``require``, each engine's successes and failure reasons too."""
+    n = res.num_rows
+    reasons = Counter(res.column("failure_reason").to_pylist())
+    success = sum(res.column("success").to_pylist())
+    summary = {"hand": hand, "task": task, "rollouts": n, "success": int(success),
+               "success_rate": success / n if n else 0.0,
                "failure_reasons": dict(sorted(reasons.items())), "wall_seconds": seconds,
-               "rollouts_per_s": len(results) / seconds if results and seconds > 0 else 0.0}
+               "rollouts_per_s": n / seconds if n and seconds > 0 else 0.0}
+    if require:
+        summary["engines"] = {e: {"success": sum(r.success for r in rs),
+                                  "failure_reasons": dict(sorted(Counter(r.failure_reason for r in rs).items()))}
+                              for e, rs in by_engine.items()}
+        summary["required_engines"] = list(dict.fromkeys(require))
     if summary_path is not None:
         write_json(summary_path, summary)
-    log.info("%s: %d/%d %s trajectories succeeded (%s) in %.1f s", hand, summary["success"], len(results), task,
-             dict(reasons), seconds)
+    log.info("%s: %d/%d %s trajectories succeeded (%s) in %.1f s", hand, summary["success"], n, task,
+             summary.get("engines", dict(reasons)), seconds)
     return summary
 
 
@@ -137,26 +174,30 @@ def simulate_articulation_trajectories(hand_dir: str | Path, trajectories_path: 
                                        object_dirs: list[str | Path], cfg: dict[str, Any], out_path: str | Path,
                                        summary_path: str | Path | None = None,
                                        sim_cfg: dict[str, Any] | None = None,
-                                       backend: str = DEFAULT_BACKEND) -> dict[str, Any]:
+                                       backend: str = DEFAULT_BACKEND,
+                                       require: Sequence[str] = ()) -> dict[str, Any]:
     """Label one hand's articulation trajectories (objects at the world origin, closed) on the
-    physics backend ``backend``."""
+    physics backend ``backend`` (and every engine of ``require``, as :func:`simulate_shard`)."""
     hand_dir = Path(hand_dir)
     hand = hand_dir.name
     table, rows, dirs, rollout = _task_rows(trajectories_path, hand, object_dirs, "articulation", cfg)
     params = ArticulationParams.from_config(cfg.get("articulation", {}))
+    engines = engines_of(backend, require)
     t0 = time.perf_counter()
-    results = []
+    by_engine: dict[str, list] = {e: [] for e in engines}
     if rows:
         objects = [ArticulatedSimObject(dirs[r["object_id"]], _pose(r["object_pos_world_m"], r["object_quat_wxyz_world"]))
                    for r in rows]
-        results = simulate_articulation(hand_dir / "model", _trajectories(rows), objects, params, rollout,
-                                        SimParams.from_config(sim_cfg or {}), backend=backend)
+        by_engine = simulate_articulation_engines(hand_dir / "model", _trajectories(rows), objects, params, rollout,
+                                                  SimParams.from_config(sim_cfg or {}), engines=engines)
     seconds = time.perf_counter() - t0
+    results = by_engine[backend]
     res = articulation_results_table(results) if results else articulation_results_schema().empty_table()
+    res = _labelled(res, "articulation", by_engine, backend, require)
     write_parquet(out_path, _with_keys(table, res, {
-        b"dexdata.schema": b"simulate_articulation", b"dexdata.schema_version": b"1.0",
+        b"dexdata.schema": b"simulate_articulation", b"dexdata.schema_version": _version(require),
         b"dexdata.articulation_params": json.dumps(params.__dict__, sort_keys=True).encode()}))
-    return _summarise(hand, "articulation", results, seconds, summary_path)
+    return _summarise(hand, "articulation", res, by_engine, require, seconds, summary_path)
 
 
 def combine_simulate_summaries(paths: list[str | Path], out_path: str | Path) -> dict[str, Any]:
@@ -173,8 +214,14 @@ def combine_simulate_summaries(paths: list[str | Path], out_path: str | Path) ->
         agg["failure_reasons"].update(s["failure_reasons"])
         agg["wall_seconds"] += s["wall_seconds"]
         agg["shards"] += 1
+        for engine, e in s.get("engines", {}).items():  # with simulate.require only
+            eng = agg.setdefault("engines", {}).setdefault(engine, {"success": 0, "failure_reasons": Counter()})
+            eng["success"] += e["success"]
+            eng["failure_reasons"].update(e["failure_reasons"])
     for per in tasks.values():
         for agg in per.values():
+            for eng in agg.get("engines", {}).values():
+                eng["failure_reasons"] = dict(sorted(eng["failure_reasons"].items()))
             agg["success_rate"] = agg["success"] / agg["rollouts"] if agg["rollouts"] else 0.0
             agg["rollouts_per_s"] = agg["rollouts"] / agg["wall_seconds"] if agg["wall_seconds"] > 0 else 0.0
             agg["failure_reasons"] = dict(sorted(agg["failure_reasons"].items()))
@@ -193,7 +240,7 @@ def preview(hand_dir: str | Path, trajectory_paths: list[str | Path], result_pat
         r = pq.read_table(rp).to_pylist()
         rows += t
         labels += r
-    order = sorted(range(len(rows)), key=lambda i: (labels[i]["failure_reason"] != "ok", i))[:count]
+    order = sorted(range(len(rows)), key=lambda i: (not labels[i]["success"], i))[:count]
     items = shard_items([Path(d) for d in object_dirs], list(grasp_cfg["scales"]), grasp_cfg["scene"],
                         int(grasp_cfg["poses_per_scale"]))
     mesh = {(it.object_id, it.scale_m, it.pose_id): it.mesh_world for it in items}
