@@ -88,6 +88,42 @@ def test_a_backend_without_the_articulation_task_is_stopped_before_any_job(defau
     assert check_config(cfg, base_dir=repo_root)["simulate"]["backend"] == "mujoco"
 
 
+def test_an_unknown_engine_in_require_is_named(default_cfg, repo_root):
+    cfg = copy.deepcopy(default_cfg)
+    cfg["simulate"]["require"] = ["sapien", "bullet"]
+    msg = _problems(cfg, repo_root)
+    assert "simulate.require.1: 'bullet' is not one of ['mujoco', 'sapien']" in msg and "1 problem(s)" in msg
+    cfg["simulate"]["require"] = "sapien"
+    assert "simulate.require: 'sapien' is not of type 'array'" in _problems(cfg, repo_root)
+    assert check_config(default_cfg, base_dir=repo_root)["simulate"]["require"] == []  # the default
+
+
+def test_require_with_an_engine_without_the_articulation_task_is_stopped(default_cfg, repo_root):
+    """The check of simulate.backend applies to every engine of simulate.require (one list,
+    config.ARTICULATION_UNBUILT): each engine labels every articulation trajectory."""
+    cfg = copy.deepcopy(default_cfg)
+    cfg["simulate"]["require"] = ["sapien", "mujoco", "mujoco"]
+    msg = _problems(cfg, repo_root)
+    assert "simulate.require: 'mujoco' does not simulate articulated objects yet" in msg and "1 problem(s)" in msg
+    assert "remove 'mujoco' from simulate.require" in msg
+    cfg["simulate"]["backend"] = "mujoco"
+    assert "2 problem(s)" in _problems(cfg, repo_root)  # the backend and require, each named
+    cfg["articulation"]["objects"]["count"] = 0
+    assert check_config(cfg, base_dir=repo_root)["simulate"]["require"] == ["sapien", "mujoco", "mujoco"]
+
+
+def test_config_check_command_refuses_an_unknown_engine(default_cfg, tmp_path, capsys):
+    """`dexdata config check` runs the check the Snakefile runs at its start (check_config)."""
+    from dexdata.cli import main
+
+    cfg = copy.deepcopy(default_cfg)
+    cfg["simulate"]["require"] = ["bullet"]
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    assert main(["config", "check", str(path)]) == 1
+    assert "simulate.require.0: 'bullet' is not one of ['mujoco', 'sapien']" in capsys.readouterr().err
+
+
 def test_defaults_filled(default_cfg, repo_root):
     cfg = copy.deepcopy(default_cfg)
     del cfg["objects"]["coacd"]

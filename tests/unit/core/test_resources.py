@@ -9,7 +9,17 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from dexdata.resources import COSTS, Cost, cost_of, declare, file_megabytes, parquet_rows, prepared_faces
+from dexdata.resources import (
+    COSTS,
+    ENGINE_ROLLOUT_COST,
+    Cost,
+    cost_of,
+    declare,
+    engine_rollouts,
+    file_megabytes,
+    parquet_rows,
+    prepared_faces,
+)
 
 
 def test_declared_runtime_and_memory_grow_with_the_input_and_the_attempt():
@@ -65,3 +75,17 @@ def test_units_from_real_files(tmp_path):
         parquet_rows(path)
     pq.write_table(pa.table({"x": list(range(17))}), path)
     assert parquet_rows(path) == 17
+
+
+def test_simulate_jobs_pay_for_every_engine():
+    """simulate.require: each row is rolled out once per engine, MuJoCo at its measured multiple of
+    SAPIEN's time; the default (sapien alone) declares what it did before."""
+    assert engine_rollouts(40, ["sapien"]) == 40.0
+    assert engine_rollouts(40, ["sapien", "mujoco", "mujoco"]) == 40 * (1.0 + ENGINE_ROLLOUT_COST["mujoco"])
+    assert engine_rollouts(40, ["sapien", "somefuture"]) == 40 * (1.0 + max(ENGINE_ROLLOUT_COST.values()))
+    sim = cost_of("simulate_lift")
+    one = declare([(sim, engine_rollouts(400, ["sapien"]))])
+    both = declare([(sim, engine_rollouts(400, ["sapien", "mujoco"]))])
+    assert one == declare([(sim, 400)]) and both[0] > 5 * one[0]
+    with pytest.raises(ValueError, match="at least one engine"):
+        engine_rollouts(1, [])

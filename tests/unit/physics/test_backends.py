@@ -67,6 +67,22 @@ def test_config_enum_lists_the_available_backends(repo_root):
     schema = yaml.safe_load((repo_root / "config" / "schema.yaml").read_text())
     prop = schema["properties"]["simulate"]["properties"]["backend"]
     assert sorted(prop["enum"]) == list(available_backends()) and prop["default"] == physics.DEFAULT_BACKEND
+    require = schema["properties"]["simulate"]["properties"]["require"]
+    assert sorted(require["items"]["enum"]) == list(available_backends()) and require["default"] == []
+
+
+def test_engines_primary_first_each_once_and_the_deciding_ones():
+    assert physics.engines_of("sapien", []) == ("sapien",)
+    assert physics.engines_of("sapien", ["mujoco", "sapien", "mujoco"]) == ("sapien", "mujoco")
+    assert physics.engines_of("mujoco", ["sapien"]) == ("mujoco", "sapien")
+    assert physics.deciding_engines("sapien", []) == ("sapien",)
+    assert physics.deciding_engines("sapien", ["mujoco", "mujoco"]) == ("mujoco",)
+    from dexdata.physics.tasks import combined_success
+
+    assert combined_success({"a": [True, True, False], "b": [True, False, True]}, ["a", "b"]) == [True, False, False]
+    assert combined_success({"a": [True, True, False], "b": [True, False, True]}, ["b"]) == [True, False, True]
+    with pytest.raises(ValueError, match="no verdicts of \\['c'\\]"):
+        combined_success({"a": [True]}, ["a", "c"])
 
 
 def test_importing_the_neutral_modules_imports_no_engine():

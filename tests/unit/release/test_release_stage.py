@@ -23,10 +23,11 @@ OBJECTS = {"proc-box-0000": "train", "proc-cyl-0001": "test"}
 NUM_FRAMES = 5
 
 
-def _round_dataset(path: Path, hand: str, joints: list[str], rows: int, seed: int) -> pa.Table:
+def _round_dataset(path: Path, hand: str, joints: list[str], rows: int, seed: int,
+                   engine_labels: bool = False) -> pa.Table:
     rng = np.random.default_rng(seed)
     frames = ["x", "y", "z", "a", "b", "c", *joints]
-    schema = gen_schema.dataset_schema(hand, joints, frames, NUM_FRAMES)
+    schema = gen_schema.dataset_schema(hand, joints, frames, NUM_FRAMES, engine_labels)
     objects = sorted(OBJECTS)
     cols = {
         "object_id": [objects[i % 2] for i in range(rows)], "scale_m": [0.08] * rows,
@@ -48,6 +49,13 @@ def _round_dataset(path: Path, hand: str, joints: list[str], rows: int, seed: in
         "control_hz": [20.0] * rows, "lift_height_m": rng.uniform(0.4, 0.5, rows).tolist(),
         "num_contact_fingers": [3] * rows,
     }
+    if engine_labels:  # simulate.require [sapien, mujoco]: both said success (the dataset keeps those only)
+        disp = rng.normal(0, 0.01, (rows, 2, 3)) + [0.0, 0.0, 0.45]
+        cols.update({"engines": [["sapien", "mujoco"]] * rows, "engine_success": [[True, True]] * rows,
+                     "engine_failure_reason": [["ok", "ok"]] * rows,
+                     "engine_object_displacement_world_m": disp.tolist(),
+                     "engine_object_displacement_m": np.linalg.norm(disp, axis=2).tolist(),
+                     "engine_lift_height_m": disp[:, :, 2].tolist()})
     cols["demo_id"] = gen_schema.demo_ids(cols)
     table = pa.Table.from_pydict(cols, schema=schema)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -289,3 +297,80 @@ def test_a_failed_or_killed_build_leaves_nothing_a_later_build_trusts(tmp_path, 
     newer = _build(tmp_path, inputs, version="0.2.0")
     manifest = json.loads((Path(newer["path"]) / "meta" / "manifest.json").read_text())
     assert manifest["previous_release"] == "0.1.0"
+
+
+def test_engine_labels_reach_the_release_as_format_1_1(tmp_path, inputs):
+    """simulate.require: every engine's verdict and displacement are release columns (format 1.1);
+    the default inputs stay format 1.0 without them (the other tests)."""
+    from dexdata.release.schema import ENGINE_FIELDS
+    from dexdata.sim.schema import articulation_results_schema
+
+    work = inputs["work"]
+    for k, (hand, joints) in enumerate(sorted(HANDS.items())):
+        _round_dataset(work / "generate" / hand / "round-1" / "dataset.parquet", hand, joints, 6 + 2 * k, k, True)
+    rel = Path(_build(tmp_path, inputs, root="labelled")["path"])
+    info = json.loads((rel / "meta" / "info.json").read_text())
+    assert info["format_version"] == "1.1" and "engine_success" in info["features"]
+    assert not verify_release(rel)
+    frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
+    names = [f.name for f in ENGINE_FIELDS]
+    assert list(frame.columns[-len(names):]) == names
+    row = frame.iloc[0]
+    assert list(row["engines"]) == ["sapien", "mujoco"] and list(row["engine_success"]) == [True, True]
+    assert np.isnan(list(row["engine_opening"])).all() and len(row["engine_opening"]) == 2
+    src = inputs["datasets"]["inspire"]  # (the 1.0 table: same rows, same displacements seed)
+    assert len(frame) == src.num_rows
+    doc = json.loads((rel / "croissant.json").read_text())
+    fields = {f["name"]: f for f in next(r for r in doc["recordSet"] if r["@id"] == "lift/inspire")["field"]}
+    assert fields["engine_object_displacement_world_m"]["arrayShape"] == "-1,3"
+    assert fields["engine_success"]["dataType"] == "sc:Boolean"
+    mlc = pytest.importorskip("mlcroissant")
+    ds = mlc.Dataset(jsonld=str(rel / "croissant.json"))
+    assert not ds.metadata.ctx.issues.errors
+    records = list(ds.records(record_set="lift/inspire"))
+    first = next(r for r in records if r["lift/inspire/demo_id"].decode() == frame["demo_id"].iloc[0])
+    np.testing.assert_allclose(np.asarray(first["lift/inspire/engine_lift_height_m"], np.float64),
+                               list(row["engine_lift_height_m"]))
+    datasets = pytest.importorskip("datasets")
+    hf = datasets.load_dataset(str(rel), "lift-inspire", split="full", cache_dir=str(tmp_path / "hf-cache"))
+    assert hf[0]["engines"] == ["sapien", "mujoco"] and hf["demo_id"] == list(frame["demo_id"])
+    # an input of another config (no labels) next to labelled ones is refused
+    _round_dataset(work / "generate" / "ability" / "round-1" / "dataset.parquet", "ability", HANDS["ability"], 6, 0)
+    with pytest.raises(ReleaseError, match="engine label columns"):
+        _build(tmp_path, inputs, root="mixed")
+    assert articulation_results_schema().metadata[b"dexdata.schema_version"] == b"1.0"
+
+
+def test_articulation_rows_carry_the_engine_labels(tmp_path):
+    """The articulation labels of simulate.require: kept rows are those every required engine
+    opened (the table's success), with each engine's opening; the lift-only quantities are NaN."""
+    from dexdata.release.stage import articulation_rows
+    from dexdata.release.schema import ENGINE_FIELDS
+
+    joints, frames = ["j1", "j2"], ["x", "y", "z", "a", "b", "c", "j1", "j2"]
+    key = {"object_id": ["art-drawer-0000"] * 2, "hand": ["inspire"] * 2, "grasp_id": [0, 1]}
+    seed = pa.table({**key, "root_pos_world_m": [[0.0, 0.0, 0.1]] * 2,
+                     "root_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * 2, "joint_pos_rad": [[0.1, 0.2]] * 2,
+                     **{e: [0.01, 0.02] for e in ("e_tws", "e_dis", "e_sdf", "e_self", "e_joint")}},
+                    metadata={"dexdata.joint_names": json.dumps({"inspire": joints})})
+    traj = pa.table({**key, "frames": pa.array([[[0.0] * 8] * NUM_FRAMES] * 2,
+                                               pa.list_(pa.list_(pa.float32(), 8), NUM_FRAMES)),
+                     "key_frame": [2, 2], "control_hz": [25.0, 25.0],
+                     "base_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * 2,
+                     "object_pos_world_m": [[0.0, 0.0, 0.0]] * 2, "object_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * 2},
+                    metadata={"dexdata.frame_names": json.dumps({"inspire": frames})})
+    sim = pa.table({**key, "success": [True, False], "joint_name": ["slide"] * 2, "opening": [0.12, 0.11],
+                    "num_contact_fingers": [3, 2], "engines": [["sapien", "mujoco"]] * 2,
+                    "engine_success": [[True, True], [True, False]], "engine_failure_reason": [["ok", "ok"],
+                                                                                              ["ok", "not_opened"]],
+                    "engine_opening": [[0.12, 0.105], [0.11, 0.02]]})
+    paths = []
+    for name, t in (("seed", seed), ("traj", traj), ("sim", sim)):
+        pq.write_table(t, tmp_path / f"{name}.parquet")
+        paths.append(tmp_path / f"{name}.parquet")
+    table, layout = articulation_rows(*paths, 0.25)
+    assert layout["engine_labels"] and table.schema.metadata[b"dexdata.format_version"] == b"1.1"
+    assert table.column_names[-len(ENGINE_FIELDS):] == [f.name for f in ENGINE_FIELDS]
+    (row,) = table.to_pylist()  # grasp 1: MuJoCo did not open it -> not released
+    assert row["engine_opening"] == [0.12, 0.105] and row["engine_failure_reason"] == ["ok", "ok"]
+    assert np.isnan(row["engine_object_displacement_world_m"]).all() and len(row["engine_lift_height_m"]) == 2
