@@ -35,6 +35,7 @@ import pyarrow.parquet as pq
 from dexdata import __version__
 from dexdata.errors import DexdataError, ReleaseError
 from dexdata.io import atomic_dir
+from dexdata.release.schema import ENGINE_FIELDS
 from dexdata.release.verify import release_info, release_manifest, verify_release
 
 log = logging.getLogger(__name__)
@@ -71,6 +72,8 @@ EPISODE_EXTRAS = [  # release columns carried into the episodes table, per episo
     ("key_frame", pa.int32()),
 ]
 READ_COLUMNS = ["task", "hand", "control_hz", "trajectory"] + [name for name, _ in EPISODE_EXTRAS]
+# a release of format 1.1 (simulate.require): every engine's label, carried into the episodes table too
+ENGINE_EXTRAS = [(f.name, f.type) for f in ENGINE_FIELDS]
 READ_BATCH = 1024  # release rows (episodes) read at once
 EPISODES_PER_GROUP = 1000  # row group size of the episodes table (the data files have one per episode)
 
@@ -253,6 +256,7 @@ def _layout(files: list[Path], hand: str) -> dict[str, Any]:
     rates: set[float] = set()
     counts: dict[str, int] = {}
     last_id: str | None = None
+    labelled: set[bool] = set()
     for f in files:
         try:
             pf = pq.ParquetFile(f)
@@ -262,6 +266,9 @@ def _layout(files: list[Path], hand: str) -> dict[str, Any]:
         missing = [c for c in READ_COLUMNS if c not in schema.names]
         if missing:
             raise ReleaseError(f"{f}: not a release data file (missing columns {missing})")
+        labelled.add(all(name in schema.names for name, _ in ENGINE_EXTRAS))
+        if len(labelled) > 1:
+            raise ReleaseError(f"{f}: some files of hand {hand} have the engine label columns and some do not")
         try:
             frame_names = json.loads((schema.metadata or {})[b"dexdata.frame_names"])[hand]
         except (KeyError, json.JSONDecodeError) as exc:
@@ -291,12 +298,13 @@ def _layout(files: list[Path], hand: str) -> dict[str, Any]:
     rate = rates.pop() if rates else None
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise ReleaseError(f"{files[0].parent}: control_hz {rate} is not a positive frame rate")
-    return {"frame_names": names or [], "control_hz": rate, "counts": counts, "episodes": sum(counts.values())}
+    return {"frame_names": names or [], "control_hz": rate, "counts": counts, "episodes": sum(counts.values()),
+            "engine_labels": labelled == {True}}
 
 
-def _batches(files: list[Path]) -> Iterator[tuple[Path, pa.RecordBatch]]:
+def _batches(files: list[Path], extra: Sequence[str] = ()) -> Iterator[tuple[Path, pa.RecordBatch]]:
     for f in files:
-        for batch in pq.ParquetFile(f).iter_batches(batch_size=READ_BATCH, columns=READ_COLUMNS):
+        for batch in pq.ParquetFile(f).iter_batches(batch_size=READ_BATCH, columns=READ_COLUMNS + list(extra)):
             if batch.num_rows:
                 yield f, batch
 
@@ -335,13 +343,13 @@ def _stat_type(feature: str, key: str) -> pa.DataType:
     return pa.list_(pa.float64())
 
 
-def _episodes_schema(features: list[str]) -> pa.Schema:
+def _episodes_schema(features: list[str], engine_labels: bool = False) -> pa.Schema:
     fields = [("episode_index", pa.int64()), ("tasks", pa.list_(pa.string())), ("length", pa.int64()),
               ("data/chunk_index", pa.int64()), ("data/file_index", pa.int64()),
               ("dataset_from_index", pa.int64()), ("dataset_to_index", pa.int64())]
     fields += [(f"stats/{f}/{k}", _stat_type(f, k)) for f in features for k in STAT_KEYS]
     fields += [("meta/episodes/chunk_index", pa.int64()), ("meta/episodes/file_index", pa.int64())]
-    return pa.schema(fields + EPISODE_EXTRAS)
+    return pa.schema(fields + EPISODE_EXTRAS + (ENGINE_EXTRAS if engine_labels else []))
 
 
 def _list_column(values: np.ndarray, type_: pa.DataType) -> pa.Array:
@@ -396,7 +404,8 @@ def _export_hand(hand: str, files: list[Path], layout: dict[str, Any], root: Pat
     width = len(names)
     fps = _fps(layout["control_hz"])
     features = _features(names, fps)
-    data_schema, ep_schema = _data_schema(width), _episodes_schema(list(features))
+    extras = ENGINE_EXTRAS if layout.get("engine_labels") else []
+    data_schema, ep_schema = _data_schema(width), _episodes_schema(list(features), bool(extras))
     data_files = _Files(root, DATA_PATH, data_schema, ["frame_index", "episode_index", "task_index"])
     ep_files = _Files(root, EPISODES_PATH, ep_schema, ["object_id", "articulation_joint", "split", "source"],
                       rows_per_group=EPISODES_PER_GROUP)
@@ -404,11 +413,12 @@ def _export_hand(hand: str, files: list[Path], layout: dict[str, Any], root: Pat
     data_place, ep_place = _Placer(max_bytes, chunks_size), _Placer(max_bytes, chunks_size)
     frame_bytes = 8 * width + 4 + 8 * 4  # uncompressed bytes of a data row
     ep_bytes = 8 * (8 + 3 + len(features) * len(STAT_KEYS) * width) + 2 * 64  # of an episodes row, + strings
+    ep_bytes += 64 * len(extras)  # the engine labels (a few engines per list)
     tasks: dict[str, int] = {}
     batch_stats: list[dict[str, dict[str, np.ndarray]]] = []
     n_episodes = n_frames = 0
     try:
-        for f, batch in _batches(files):
+        for f, batch in _batches(files, [name for name, _ in extras]):
             traj = _trajectories(batch)  # (E, T, D)
             n, length, _ = traj.shape
             finite = np.isfinite(traj).all(axis=(1, 2))
@@ -439,7 +449,7 @@ def _export_hand(hand: str, files: list[Path], layout: dict[str, Any], root: Pat
                    for feat, st in stats.items() for key in STAT_KEYS},
                 "meta/episodes/chunk_index": np.array([c for c, _ in ep_locs], dtype=np.int64),
                 "meta/episodes/file_index": np.array([i for _, i in ep_locs], dtype=np.int64),
-                **{name: batch.column(name) for name, _ in EPISODE_EXTRAS},
+                **{name: batch.column(name) for name, _ in EPISODE_EXTRAS + extras},
             }
             ep_table = pa.Table.from_pydict(ep_cols, schema=ep_schema)
             for loc, a, b in _runs(ep_locs):

@@ -54,21 +54,37 @@ def _rows(task: str, hand: str, n: int, frames: int, rng: np.random.Generator) -
     return rows
 
 
-def write_release(root: Path, groups=GROUPS, seed: int = 0) -> Path:
+def _engine_labels(rows: list[dict], task: str) -> list[dict]:
+    """simulate.require [sapien, mujoco]: both engines' labels (format 1.1)."""
+    nan = float("nan")
+    for i, r in enumerate(rows):
+        lift = task == "lift"
+        r.update({"engines": ["sapien", "mujoco"], "engine_success": [True, True], "engine_failure_reason": ["ok", "ok"],
+                  "engine_object_displacement_world_m": [[0.0, 0.01, 0.2], [0.0, 0.0, 0.21 + i]] if lift
+                  else [[nan] * 3] * 2,
+                  "engine_object_displacement_m": [0.2, 0.21 + i] if lift else [nan] * 2,
+                  "engine_lift_height_m": [0.2, 0.21 + i] if lift else [nan] * 2,
+                  "engine_opening": [nan] * 2 if lift else [0.3, 0.28 + i]})
+    return rows
+
+
+def write_release(root: Path, groups=GROUPS, seed: int = 0, engine_labels: bool = False) -> Path:
     """A release folder as release/stage.py lays it out: sorted part files, info.json, manifest."""
     rng = np.random.default_rng(seed)
     rel = root / "tiny" / "0.0.1"
     files = {}
     for (task, hand), (n, frames, per_file) in sorted(groups.items()):
-        schema = release_schema(hand, HANDS[hand], ROOT + HANDS[hand], frames)
-        table = pa.Table.from_pylist(_rows(task, hand, n, frames, rng), schema=schema).sort_by("demo_id")
+        schema = release_schema(hand, HANDS[hand], ROOT + HANDS[hand], frames, engine_labels)
+        rows = _rows(task, hand, n, frames, rng)
+        rows = _engine_labels(rows, task) if engine_labels else rows
+        table = pa.Table.from_pylist(rows, schema=schema).sort_by("demo_id")
         out = rel / "data" / task / hand
         out.mkdir(parents=True)
         for i, start in enumerate(range(0, table.num_rows, per_file)):
             p = out / f"part-{i:05d}.parquet"
             pq.write_table(table.slice(start, per_file), p, compression="zstd")
             files[p.relative_to(rel).as_posix()] = sha256_file(p)
-    info = {"format_version": FORMAT_VERSION, "name": "tiny", "version": "0.0.1", "fps": FPS,
+    info = {"format_version": "1.1" if engine_labels else FORMAT_VERSION, "name": "tiny", "version": "0.0.1", "fps": FPS,
             "counts": {"total": sum(g[0] for g in groups.values())}, "features": {}}
     (rel / "meta").mkdir()
     (rel / "meta" / "info.json").write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
@@ -463,3 +479,23 @@ def test_loads_as_lerobot_loads_it(exported):
     assert 0 < len(test_eps) < len(eps)
     tasks = pd.read_parquet(ds / "meta" / "tasks.parquet")
     assert eps[0]["tasks"][0] in tasks.index
+
+
+def test_engine_labels_are_episode_columns(release, tmp_path):
+    """A release with cross-engine labels (format 1.1): every engine's verdict and displacement are
+    columns of meta/episodes/, after the release columns; the frames are those of a 1.0 release."""
+    labelled = write_release(tmp_path / "labelled", engine_labels=True)
+    assert not verify_release(labelled)
+    export_lerobot(labelled, tmp_path / "out")
+    ds = tmp_path / "out" / "shadow"
+    ep = _episodes(ds)
+    names = [n for n, _ in lr.ENGINE_EXTRAS]
+    assert ep.column_names[-len(names):] == names
+    src = _source(labelled, "shadow")
+    assert ep.column("demo_id").to_pylist() == list(src["demo_id"])
+    assert ep.column("engine_lift_height_m").to_pylist()[-1] == list(src["engine_lift_height_m"].iloc[-1])
+    assert ep.column("engine_opening").to_pylist()[0] == [0.3, 0.28]  # articulation episodes first
+    plain = tmp_path / "plain"
+    export_lerobot(release, plain)
+    assert _data(plain / "shadow").equals(_data(ds))
+    assert not set(names) & set(_episodes(plain / "shadow").column_names)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyarrow as pa
+import pytest
 
 from dexdata.generate import schema as gen_schema
 from dexdata.generate.stage import num_proposals, rebalance
@@ -41,3 +42,21 @@ def test_dataset_schema_and_demo_ids():
     ids = gen_schema.demo_ids({"hand": ["inspire"], "object_id": ["o"], "scale_m": [0.08], "pose_id": [1],
                               "grasp_id": [1_000_003]})
     assert ids == ["inspire/o/0.08/1/1000003"]
+
+
+def test_engine_label_columns_only_with_require():
+    """simulate.require: the round dataset carries the lift engine labels (schema 1.1); without it
+    the 1.0 layout is unchanged."""
+    from dexdata.generate.stage import _engine_labels
+    from dexdata.sim.schema import LIFT_ENGINE_COLUMNS
+
+    frames = ["x", "y", "z", "a", "b", "c", "j1"]
+    plain = gen_schema.dataset_schema("inspire", ["j1"], frames, 4)
+    labelled = gen_schema.dataset_schema("inspire", ["j1"], frames, 4, engine_labels=True)
+    assert plain.metadata[b"dexdata.schema_version"] == b"1.0" and not set(LIFT_ENGINE_COLUMNS) & set(plain.names)
+    assert labelled.metadata[b"dexdata.schema_version"] == b"1.1"
+    assert labelled.names == plain.names + list(LIFT_ENGINE_COLUMNS)
+    with_labels = pa.table({c: [[]] for c in LIFT_ENGINE_COLUMNS})
+    assert _engine_labels([with_labels, with_labels], "x") and not _engine_labels([pa.table({"a": [1]})], "x")
+    with pytest.raises(ValueError, match="some simulate tables have the engine label columns"):
+        _engine_labels([with_labels, pa.table({"a": [1]})], "round-1/dataset.parquet")
