@@ -18,6 +18,7 @@ pytest.importorskip("mujoco")
 
 from dexdata.generate.stage import _successful  # noqa: E402
 from dexdata.physics import (  # noqa: E402
+    ArticulationResult,
     LiftParams,
     Trajectory,
     deciding_engines,
@@ -27,6 +28,7 @@ from dexdata.physics import (  # noqa: E402
 from dexdata.sim.schema import (  # noqa: E402
     ENGINE_LABELS_VERSION,
     LIFT_ENGINE_COLUMNS,
+    articulation_results_table,
     lift_results_schema,
     results_table,
     with_engine_labels,
@@ -115,3 +117,29 @@ def test_engine_labels_do_not_depend_on_the_batch(hand, trajectories, labelled):
         a, b = alone[e][0], by_engine[e][i]
         assert (a.failure_reason, a.lift_height_m) == (b.failure_reason, b.lift_height_m)
         np.testing.assert_array_equal(a.object_displacement_world_m, b.object_displacement_world_m)
+
+
+def _opening(success: bool, opening: float) -> ArticulationResult:
+    return ArticulationResult(
+        success=success, failure_reason="ok" if success else "not_opened", object_name="art-drawer-0000",
+        moving_link="drawer", joint_name="slide", joint_type="prismatic", joint_unit="m", opening=opening,
+        opening_max=opening, required_opening=0.1, start_joint_value=0.0, final_joint_value=opening,
+        key_frame_opening=opening, joint_values=np.array([0.0, opening]), contact_fingers=[], num_contact_fingers=0,
+        contact_links=[], touched_fingers=[], touched_other_links=[], start_penetration_m=0.0,
+        max_link_speed_m_s=0.1, num_frames=2, key_frame=1, sim_seconds=0.1, wall_seconds=0.01)
+
+
+def test_articulation_engine_labels_hold_each_engines_opening():
+    """The articulation table's engine columns (no engine run: the labels of two engines given)."""
+    by_engine = {"sapien": [_opening(True, 0.12), _opening(True, 0.11)],
+                 "other": [_opening(True, 0.105), _opening(False, 0.02)]}
+    table = with_engine_labels(articulation_results_table(by_engine["sapien"]), "articulation", by_engine,
+                               deciding_engines("sapien", ["sapien", "other"]))
+    assert table.column_names[-4:] == ["engines", "engine_success", "engine_failure_reason", "engine_opening"]
+    assert table.column("success").to_pylist() == [True, False]
+    assert table.column("opening").to_pylist() == [0.12, 0.11]  # the primary's
+    assert table.column("engine_opening").to_pylist() == [[0.12, 0.105], [0.11, 0.02]]
+    assert table.column("engine_failure_reason").to_pylist()[1] == ["ok", "not_opened"]
+    with pytest.raises(ValueError, match="different numbers of trajectories"):
+        with_engine_labels(articulation_results_table(by_engine["sapien"]), "articulation",
+                           {**by_engine, "other": by_engine["other"][:1]}, ["sapien"])
