@@ -143,3 +143,59 @@ def test_articulation_engine_labels_hold_each_engines_opening():
     with pytest.raises(ValueError, match="different numbers of trajectories"):
         with_engine_labels(articulation_results_table(by_engine["sapien"]), "articulation",
                            {**by_engine, "other": by_engine["other"][:1]}, ["sapien"])
+
+
+def _stage_inputs(tmp_path, hand, trajectories):
+    """A trajectory shard of the scripted lifts and an object folder whose CoACD part is the cylinder
+    (the stage's inputs as the trajectories and asset stages write them)."""
+    import pyarrow.parquet as pq
+    import trimesh
+
+    from dexdata.motion import schema as traj_schema
+
+    hand_dir = hand.model_dir.parent
+    obj = tmp_path / "objects" / "cyl"
+    (obj / "coacd").mkdir(parents=True)
+    trimesh.creation.cylinder(radius=0.22, height=1.0, sections=24).export(obj / "coacd" / "part_000.obj")
+    n = len(trajectories)
+    width = trajectories[0].frames.shape[1]
+    schema = traj_schema.trajectory_schema({hand_dir.name: [f"q{i}" for i in range(width)]},
+                                           trajectories[0].frames.shape[0])
+    table = pa.Table.from_pydict({
+        "object_id": ["cyl"] * n, "scale_m": [0.1] * n, "pose_id": [0] * n, "hand": [hand_dir.name] * n,
+        "grasp_id": list(range(n)), "task": ["lift"] * n, "object_pos_world_m": [[0.0, 0.0, 0.05]] * n,
+        "object_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * n,
+        "frames": [t.frames.tolist() for t in trajectories], "key_frame": [t.key_frame for t in trajectories],
+        "base_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * n, "control_hz": [25.0] * n,
+        "pregrasp_clear": [True] * n, "max_reach_penetration_m": [0.0] * n}, schema=schema)
+    pq.write_table(table, tmp_path / "shard-0000.parquet")
+    return hand_dir, tmp_path / "shard-0000.parquet", [obj]
+
+
+def test_the_simulate_stage_writes_the_engine_labels_only_with_require(tmp_path, hand, trajectories, labelled):
+    """simulate_shard (the simulate_lift and simulate_generated jobs) on a real shard: without
+    require the 1.0 table; with it the same columns, the AND, the engine columns, schema 1.1 and
+    each engine's counts in the summary; the labels are those of the batch above."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from dexdata.sim.stage import simulate_shard
+
+    lifts = [t for t in trajectories if len(t.frames) == len(trajectories[0].frames)]  # lift, drop, far_grip
+    hand_dir, shard, objects = _stage_inputs(tmp_path, hand, lifts)
+    cfg = {"lift": {"lift_height_m": 0.44, "lift_tolerance_m": 0.0}, "rollout": {}}
+    plain = simulate_shard(hand_dir, shard, objects, cfg, tmp_path / "plain.parquet", tmp_path / "plain.json")
+    both = simulate_shard(hand_dir, shard, objects, cfg, tmp_path / "both.parquet", tmp_path / "both.json",
+                          backend="sapien", require=REQUIRE)
+    p, b = pq.read_table(tmp_path / "plain.parquet"), pq.read_table(tmp_path / "both.parquet")
+    assert p.schema.metadata[b"dexdata.schema_version"] == b"1.0" and "engines" not in p.column_names
+    assert b.schema.metadata[b"dexdata.schema_version"] == b"1.1"
+    assert b.column_names == p.column_names + list(LIFT_ENGINE_COLUMNS)
+    assert p.column("success").to_pylist() == [True, False, False]  # SAPIEN alone
+    assert b.column("success").to_pylist() == [True, False, False]
+    assert b.column("engine_success").to_pylist() == [[True, True], [False, False], [False, True]]
+    assert b.column("engine_failure_reason").to_pylist() == labelled[1].column("engine_failure_reason").to_pylist()[:3]
+    assert plain == {**json.loads((tmp_path / "plain.json").read_text())}
+    assert both["success"] == 1 and both["engines"]["mujoco"]["success"] == 2 and "engines" not in plain
+    assert both["required_engines"] == ["sapien", "mujoco"]
