@@ -180,7 +180,7 @@ def test_the_simulate_stage_writes_the_engine_labels_only_with_require(tmp_path,
 
     import pyarrow.parquet as pq
 
-    from dexdata.sim.stage import simulate_shard
+    from dexdata.sim.stage import combine_simulate_summaries, simulate_shard
 
     lifts = [t for t in trajectories if len(t.frames) == len(trajectories[0].frames)]  # lift, drop, far_grip
     hand_dir, shard, objects = _stage_inputs(tmp_path, hand, lifts)
@@ -199,3 +199,6 @@ def test_the_simulate_stage_writes_the_engine_labels_only_with_require(tmp_path,
     assert plain == {**json.loads((tmp_path / "plain.json").read_text())}
     assert both["success"] == 1 and both["engines"]["mujoco"]["success"] == 2 and "engines" not in plain
     assert both["required_engines"] == ["sapien", "mujoco"]
+    combined = combine_simulate_summaries([tmp_path / "both.json"] * 2 + [tmp_path / "plain.json"], tmp_path / "s.json")
+    agg = combined["lift"][hand_dir.name]
+    assert agg["success"] == 3 and agg["engines"]["mujoco"] == {"success": 4, "failure_reasons": {"dropped": 2, "ok": 4}}
