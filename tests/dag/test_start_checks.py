@@ -103,3 +103,16 @@ def test_a_failed_jobs_reason_is_in_snakemakes_output(tmp_path):
     out = res.stdout + res.stderr
     assert res.returncode != 0
     assert "dexdata: failed job index_hands: FileNotFoundError" in out and "model.json" in out, out
+
+
+def test_an_unknown_or_unfit_engine_in_require_stops_the_start(tmp_path):
+    """simulate.require at the Snakefile's start, as `dexdata config check` refuses it (one check_config)."""
+    bad = _overlay(tmp_path, {"simulate": {"require": ["bullet"]}})
+    res = _snakemake(tmp_path, "-n", "--configfile", str(CI), str(bad))
+    out = res.stdout + res.stderr
+    assert res.returncode != 0 and "simulate.require.0: 'bullet' is not one of ['mujoco', 'sapien']" in out, out
+    assert "Building DAG of jobs" not in out
+    res = _snakemake(tmp_path, "-n", "--configfile", str(CI),
+                     str(_overlay(tmp_path, {"simulate": {"require": ["sapien", "mujoco"]}}, "m.yaml")))
+    out = res.stdout + res.stderr
+    assert res.returncode != 0 and "simulate.require: 'mujoco' does not simulate articulated objects yet" in out, out
