@@ -59,7 +59,8 @@ def _engine_labels(rows: list[dict], task: str) -> list[dict]:
     nan = float("nan")
     for i, r in enumerate(rows):
         lift = task == "lift"
-        r.update({"engines": ["sapien", "mujoco"], "engine_success": [True, True], "engine_failure_reason": ["ok", "ok"],
+        r.update({"engines": ["sapien", "mujoco"], "engine_success": [True, True],
+                  "engine_failure_reason": ["ok", "ok"],
                   "engine_object_displacement_world_m": [[0.0, 0.01, 0.2], [0.0, 0.0, 0.21 + i]] if lift
                   else [[nan] * 3] * 2,
                   "engine_object_displacement_m": [0.2, 0.21 + i] if lift else [nan] * 2,
@@ -84,8 +85,8 @@ def write_release(root: Path, groups=GROUPS, seed: int = 0, engine_labels: bool 
             p = out / f"part-{i:05d}.parquet"
             pq.write_table(table.slice(start, per_file), p, compression="zstd")
             files[p.relative_to(rel).as_posix()] = sha256_file(p)
-    info = {"format_version": "1.1" if engine_labels else FORMAT_VERSION, "name": "tiny", "version": "0.0.1", "fps": FPS,
-            "counts": {"total": sum(g[0] for g in groups.values())}, "features": {}}
+    info = {"format_version": "1.1" if engine_labels else FORMAT_VERSION, "name": "tiny", "version": "0.0.1",
+            "fps": FPS, "counts": {"total": sum(g[0] for g in groups.values())}, "features": {}}
     (rel / "meta").mkdir()
     (rel / "meta" / "info.json").write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
     files["meta/info.json"] = sha256_file(rel / "meta" / "info.json")

@@ -201,4 +201,5 @@ def test_the_simulate_stage_writes_the_engine_labels_only_with_require(tmp_path,
     assert both["required_engines"] == ["sapien", "mujoco"]
     combined = combine_simulate_summaries([tmp_path / "both.json"] * 2 + [tmp_path / "plain.json"], tmp_path / "s.json")
     agg = combined["lift"][hand_dir.name]
-    assert agg["success"] == 3 and agg["engines"]["mujoco"] == {"success": 4, "failure_reasons": {"dropped": 2, "ok": 4}}
+    assert agg["success"] == 3
+    assert agg["engines"]["mujoco"] == {"success": 4, "failure_reasons": {"dropped": 2, "ok": 4}}
