@@ -112,7 +112,10 @@ def test_an_unknown_or_unfit_engine_in_require_stops_the_start(tmp_path):
     out = res.stdout + res.stderr
     assert res.returncode != 0 and "simulate.require.0: 'bullet' is not one of ['mujoco', 'sapien']" in out, out
     assert "Building DAG of jobs" not in out
-    res = _snakemake(tmp_path, "-n", "--configfile", str(CI),
-                     str(_overlay(tmp_path, {"simulate": {"require": ["sapien", "mujoco"]}}, "m.yaml")))
-    out = res.stdout + res.stderr
-    assert res.returncode != 0 and "simulate.require: 'mujoco' does not simulate articulated objects yet" in out, out
+    from dexdata.config import ARTICULATION_UNBUILT
+
+    for name, why in list(ARTICULATION_UNBUILT.items())[:1]:  # none once every backend has the task
+        res = _snakemake(tmp_path, "-n", "--configfile", str(CI),
+                         str(_overlay(tmp_path, {"simulate": {"require": ["sapien", name]}}, "m.yaml")))
+        out = res.stdout + res.stderr
+        assert res.returncode != 0 and f"simulate.require: {name!r} {why}" in out, out

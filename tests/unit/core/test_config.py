@@ -101,15 +101,20 @@ def test_an_unknown_engine_in_require_is_named(default_cfg, repo_root):
 def test_require_with_an_engine_without_the_articulation_task_is_stopped(default_cfg, repo_root):
     """The check of simulate.backend applies to every engine of simulate.require (one list,
     config.ARTICULATION_UNBUILT): each engine labels every articulation trajectory."""
+    from dexdata.config import ARTICULATION_UNBUILT
+
+    if not ARTICULATION_UNBUILT:
+        pytest.skip("every backend simulates articulated objects")
+    name, why = next(iter(ARTICULATION_UNBUILT.items()))
     cfg = copy.deepcopy(default_cfg)
-    cfg["simulate"]["require"] = ["sapien", "mujoco", "mujoco"]
+    cfg["simulate"]["require"] = ["sapien", name, name]
     msg = _problems(cfg, repo_root)
-    assert "simulate.require: 'mujoco' does not simulate articulated objects yet" in msg and "1 problem(s)" in msg
-    assert "remove 'mujoco' from simulate.require" in msg
-    cfg["simulate"]["backend"] = "mujoco"
+    assert f"simulate.require: {name!r} {why}" in msg and "1 problem(s)" in msg
+    assert f"remove {name!r} from simulate.require" in msg
+    cfg["simulate"]["backend"] = name
     assert "2 problem(s)" in _problems(cfg, repo_root)  # the backend and require, each named
     cfg["articulation"]["objects"]["count"] = 0
-    assert check_config(cfg, base_dir=repo_root)["simulate"]["require"] == ["sapien", "mujoco", "mujoco"]
+    assert check_config(cfg, base_dir=repo_root)["simulate"]["require"] == ["sapien", name, name]
 
 
 def test_config_check_command_refuses_an_unknown_engine(default_cfg, tmp_path, capsys):
