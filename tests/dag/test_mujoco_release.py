@@ -22,7 +22,8 @@ def test_a_mujoco_build_publishes_a_verified_release_with_demonstrations(tmp_pat
     _meshes(tmp_path)
     overlay = _overlay(tmp_path, "mujoco.yaml", rounds=1)
     cfg = yaml.safe_load(overlay.read_text())
-    cfg.setdefault("simulate", {})["backend"] = "mujoco"
+    # require [mujoco]: the same decisions (mujoco alone), and every engine's label in the tables
+    cfg.setdefault("simulate", {}).update(backend="mujoco", require=["mujoco"])
     overlay.write_text(yaml.safe_dump(cfg))
     _run([CI, overlay], tmp_path, TARGETS)
 
@@ -42,3 +43,9 @@ def test_a_mujoco_build_publishes_a_verified_release_with_demonstrations(tmp_pat
     reasons = [r for f in sorted((work / "simulate" / "inspire").glob("shard-*.parquet"))
                for r in pq.read_table(f).column("failure_reason").to_pylist()]
     assert reasons and set(reasons) <= set(FAILURE_REASONS) and "ok" in reasons
+    from dexdata import load_release
+
+    frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
+    assert len(frame) == r1.num_rows and all(list(e) == ["mujoco"] for e in frame["engines"])
+    assert all(list(s) == [True] for s in frame["engine_success"])  # a released demonstration: mujoco said success
+    assert all(h[0] > 0.3 for h in frame["engine_lift_height_m"])
