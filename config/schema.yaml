@@ -268,7 +268,7 @@ properties:
     description: the simulate stage (dexdata.sim.stage, dexdata.physics)
     properties:
       backend:
-        enum: [mujoco, sapien]
+        enum: [mjwarp, mujoco, sapien]
         default: sapien
         description: the physics backend of every simulation (dexdata.physics.available_backends(), mujoco lift rollouts only so far, issue #14)
       preview_count: {type: integer, minimum: 1, default: 3}

@@ -16,6 +16,7 @@ DEFAULT_BACKEND = "sapien"
 ENGINE_MODULES: dict[str, str] = {  # backends of this package, imported lazily by get_backend
     "sapien": "dexdata.physics.sapien",
     "mujoco": "dexdata.physics.mujoco",
+    "mjwarp": "dexdata.physics.mjwarp",
 }
 _registry: dict[str, type] = {}
 

@@ -1,0 +1,159 @@
+"""N worlds of one MuJoCo Warp model: objects of different convex-part counts in fixed geom slots.
+
+The mujoco backend compiles one ``MjModel`` per hand and object geometry
+(:mod:`dexdata.physics.mujoco.model`). A MuJoCo Warp call steps N worlds of **one** model, so the
+object body gets ``slots`` mesh geoms (K), and every world picks its own object through MuJoCo
+Warp's batched model fields (arrays with a leading world dimension, ``worldid % B`` indexing):
+
+* ``geom_dataid`` (batched in MuJoCo Warp 3.17: a mesh geom whose dataid is -1 is absent from that
+  world, ``collision_driver._mesh_missing``): slot k of world w collides mesh k of its object, the
+  slots past the object's part count are -1 (no contact, no broadphase pair);
+* the slot geoms' ``geom_pos`` / ``geom_quat`` (MuJoCo moves a mesh geom to the mesh's inertial
+  frame), ``geom_size``, ``geom_aabb``, ``geom_rbound`` (the broadphase bounds);
+* the object body's ``body_mass``, ``body_ipos``, ``body_iquat``, ``body_inertia``,
+  ``body_invweight0`` and its free joint's ``dof_invweight0`` (the contact regulariser uses them);
+* the hand base body's ``body_pos`` / ``body_quat`` (the item's base pose).
+
+Every one of these values is read from the CPU backend's own compiled model of that object
+(``MujocoRollout.compiled`` / ``MujocoGraspTest._compiled``), and the combined model holds every
+object's part meshes built with the same builder (``model._hull_vertices``), checked vertex for
+vertex against the per-object model, so world w is the mujoco backend's model of its item.
+The batch dimension B of these fields is fixed per backend (``worlds_per_call``), not the number
+of worlds of a call: MuJoCo Warp bakes B into its kernels (``worldid % B``), a fixed B compiles
+them once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import mujoco
+import numpy as np
+
+from dexdata.physics.mujoco import model as mjm
+
+BODY_FIELDS = ("body_mass", "body_ipos", "body_iquat", "body_inertia", "body_invweight0")
+SLOT_FIELDS = ("geom_dataid", "geom_pos", "geom_quat", "geom_size", "geom_aabb", "geom_rbound")
+DOF_FIELDS = ("dof_invweight0",)
+BASE_FIELDS = ("body_pos", "body_quat")
+BATCHED_FIELDS = BODY_FIELDS + SLOT_FIELDS + DOF_FIELDS + BASE_FIELDS
+MESH_PREFIX = "dexdata_slot_object"
+FILLER_PART_M = np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.01]], np.float64)  # an unused slot's mesh
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    """One object's compiled CPU model (the mujoco backend's) and where its object lives in it."""
+
+    model: mujoco.MjModel
+    obj_body: int
+
+    @property
+    def part_geoms(self) -> np.ndarray:
+        adr, num = int(self.model.body_geomadr[self.obj_body]), int(self.model.body_geomnum[self.obj_body])
+        return np.arange(adr, adr + num)
+
+    @property
+    def dof_adr(self) -> int:
+        return int(self.model.body_dofadr[self.obj_body])
+
+
+@dataclass
+class SlotModel:
+    """The combined CPU model of a call (hand, table, an object body of K slots, every object's
+    meshes), and the per-world values of :data:`BATCHED_FIELDS` (leading dimension B)."""
+
+    model: mujoco.MjModel
+    obj_body: int
+    base_body: int
+    slots: int
+    fields: dict[str, np.ndarray]
+    nworld: int
+
+    def put(self, mjw):
+        """The MuJoCo Warp model on the current warp device, the batched fields filled in."""
+        batch = len(next(iter(self.fields.values())))
+        model = mjw.put_model(self.model, batch_sizes={f: batch for f in self.fields})
+        for name, values in self.fields.items():
+            getattr(model, name).assign(values)
+        return model
+
+
+def _mesh_name(obj: int, part: int) -> str:
+    return f"{MESH_PREFIX}{obj}_part{part}"
+
+
+def slot_model(build_spec: Callable[[Sequence[np.ndarray]], mujoco.MjSpec], objects: Sequence[ObjectModel],
+               parts: Sequence[Sequence[np.ndarray]], world_object: Sequence[int], base_poses: Sequence[np.ndarray],
+               base_body_name: str, slots: int, batch: int, what: str) -> SlotModel:
+    """The combined model of one call.
+
+    Args:
+        build_spec: parts -> the spec the CPU backend compiles for an object of those parts
+            (hand, table, options, the object body named ``model.OBJECT_NAME``).
+        objects: the distinct objects' CPU models; ``parts``: their convex parts (object frame, m).
+        world_object: per world, the index of its object; ``base_poses``: per world, the (4, 4)
+            pose of the hand's base body ``base_body_name``.
+        slots: K, the object body's mesh slots (>= every object's part count).
+        batch: B, the leading dimension of the batched fields (>= the number of worlds).
+    """
+    nworld = len(world_object)
+    if nworld > batch:
+        raise ValueError(f"{nworld} worlds > the batch size {batch} of the batched model fields")
+    fill = [next((p[k] for p in parts if len(p) > k), FILLER_PART_M) for k in range(slots)]
+    spec = build_spec(fill)
+    for j, obj_parts in enumerate(parts):
+        for i, v in enumerate(obj_parts):
+            spec.add_mesh(name=_mesh_name(j, i), uservert=mjm._hull_vertices(np.asarray(v, np.float64)).ravel().tolist())
+    m = mjm.compile_spec(spec, what)
+    obj_body = m.body(mjm.OBJECT_NAME).id
+    base_body = m.body(base_body_name).id
+    geoms = np.arange(m.body_geomadr[obj_body], m.body_geomadr[obj_body] + m.body_geomnum[obj_body])
+    if len(geoms) != slots:
+        raise RuntimeError(f"{what}: the object body has {len(geoms)} geoms, expected {slots} slots")
+    dof = int(m.body_dofadr[obj_body])
+    mesh_ids = [[m.mesh(_mesh_name(j, i)).id for i in range(len(p))] for j, p in enumerate(parts)]
+    for j, o in enumerate(objects):
+        _check_meshes(m, mesh_ids[j], o, what)
+    fields = {f: _tiled(m, f, batch) for f in BATCHED_FIELDS}
+    for w in range(batch):
+        j = world_object[min(w, nworld - 1)]  # worlds past nworld: never stepped, any valid values
+        o = objects[j]
+        for f in BODY_FIELDS:
+            fields[f][w, obj_body] = getattr(o.model, f)[o.obj_body]
+        for f in DOF_FIELDS:
+            fields[f][w, dof:dof + 6] = getattr(o.model, f)[o.dof_adr:o.dof_adr + 6]
+        own = o.part_geoms
+        for k, g in enumerate(geoms):
+            if k < len(own):
+                for f in SLOT_FIELDS[1:]:
+                    fields[f][w, g] = np.reshape(getattr(o.model, f)[own[k]], fields[f][w, g].shape)
+                fields["geom_dataid"][w, g] = mesh_ids[j][k]
+            else:
+                fields["geom_dataid"][w, g] = -1
+        pos, quat = mjm.pose_to_pos_quat(base_poses[min(w, nworld - 1)])
+        fields["body_pos"][w, base_body], fields["body_quat"][w, base_body] = pos, quat
+    return SlotModel(m, obj_body, base_body, slots, fields, nworld)
+
+
+def _tiled(m: mujoco.MjModel, name: str, batch: int) -> np.ndarray:
+    """A model field with a leading world dimension B (MuJoCo Warp's layout: geom_aabb (n, 2, 3))."""
+    a = np.asarray(getattr(m, name))
+    if name == "geom_aabb":
+        a = a.reshape(-1, 2, 3)
+    if name == "body_invweight0":
+        a = a.reshape(-1, 2)
+    return np.broadcast_to(a, (batch, *a.shape)).copy()
+
+
+def _check_meshes(m: mujoco.MjModel, ids: Sequence[int], o: ObjectModel, what: str) -> None:
+    """The combined model's meshes of an object are the CPU model's, vertex for vertex."""
+    own = o.model.geom_dataid[o.part_geoms]
+    if len(own) != len(ids):
+        raise RuntimeError(f"{what}: {len(ids)} meshes for an object of {len(own)} parts")
+    for a, b in zip(ids, own):
+        va = m.mesh_vert[m.mesh_vertadr[a]:m.mesh_vertadr[a] + m.mesh_vertnum[a]]
+        vb = o.model.mesh_vert[o.model.mesh_vertadr[b]:o.model.mesh_vertadr[b] + o.model.mesh_vertnum[b]]
+        if va.shape != vb.shape or not np.array_equal(va, vb):
+            raise RuntimeError(f"{what}: mesh {a} of the combined model differs from the CPU model's mesh {b}")
