@@ -21,7 +21,23 @@ def repo_root() -> Path:
     return REPO_ROOT
 
 
-NOT_BUILT = {"mujoco": {"articulation_rollouts": "issue #14: the mujoco backend builds no articulated objects yet"}}
+NOT_BUILT = {"mujoco": {"articulation_rollouts": "issue #14: the mujoco backend builds no articulated objects yet"},
+             "mjwarp": {"articulation_rollouts": "issue #14: the mjwarp backend builds no articulated objects yet"}}
+SLOW_ON_CPU = {"mjwarp"}  # backends that step ~100x slower on a CPU than their GPU: their cases are slow
+
+
+def _cuda() -> bool:
+    """A CUDA GPU (asked through torch: initialising warp here would fix its kernel cache folder)."""
+    import torch
+
+    return torch.cuda.is_available()
+
+
+def _backend_params() -> list:
+    """available_backends(), a backend of SLOW_ON_CPU marked slow when there is no GPU."""
+    slow = SLOW_ON_CPU & set(available_backends())
+    cuda = _cuda() if slow else False
+    return [pytest.param(b, marks=pytest.mark.slow) if b in slow and not cuda else b for b in available_backends()]
 
 
 @pytest.fixture
@@ -37,7 +53,7 @@ def skip_unbuilt():
     return skip
 
 
-@pytest.fixture(params=available_backends())
+@pytest.fixture(params=_backend_params())
 def backend(request) -> str:
     """Every registered physics backend's name (dexdata.physics): a task test that takes it runs
     on each backend, so a new backend reuses the tests."""
