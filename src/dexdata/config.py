@@ -36,7 +36,8 @@ from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported fo
 
 SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
 # backends whose articulation_rollouts are not built yet (the check before any job names them)
-ARTICULATION_UNBUILT = {"mujoco": "does not simulate articulated objects yet (issue #14)"}
+ARTICULATION_UNBUILT = {"mujoco": "does not simulate articulated objects yet (issue #14)",
+                        "mjwarp": "does not simulate articulated objects yet (issue #14)"}
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
 
 
