@@ -4,10 +4,9 @@
     python benchmarks/mjwarp_throughput.py --hand-dir ... --device cpu --worlds 2 --frames 8 --no-grasp
 
 A world count N is one ``MjwarpBackend`` call of N items (``worlds_per_call`` = N; the first call
-of each N compiles or loads the kernels and is not timed). Lift: a 64-frame scripted lift of a
-CoACD-like convex cylinder (3 cm radius, 10 cm) on the table, the root 2.5 cm from its side then
-closing every actuated joint to 80 % of its range and rising 0.3 m, plus the task's hold (the
-``LiftParams`` default: 13 frames); no early stop. Grasp test: the fixed-base hand half closed and
+of each N compiles or loads the kernels and is not timed). Lift: the scripted 64-frame Inspire lift of the tests
+(approach, close, lift a 22 mm cylinder 0.45 m; a good lift on the Inspire hand) plus the task's
+hold (13 frames); no early stop. Grasp test: the fixed-base hand half closed and
 a 3 cm sphere at its fingertips' centroid, settle and six directions (7 x N / 6 worlds of trials
 per N / 6 grasps: a grasp test is 6 worlds). The scripted poses are not tuned per hand: the table
 reports what the worlds did (labels, overflows) so a number measured with few contacts is visible.
@@ -59,6 +58,7 @@ import torch  # noqa: E402
 import trimesh  # noqa: E402
 
 from dexdata.hands.derived import closing_direction  # noqa: E402
+from dexdata.hands.kinematics import floating_root_values  # noqa: E402
 from dexdata.machine import describe  # noqa: E402
 from dexdata.physics import LiftParams, RolloutParams, SimParams, SimTestParams, floating_hand  # noqa: E402
 from dexdata.physics.cache import hand_model  # noqa: E402
@@ -69,25 +69,36 @@ from dexdata.physics.types import GraspTestItem, LiftItem, SimObject  # noqa: E4
 RADIUS_M, HEIGHT_M = 0.03, 0.10
 
 
-def lift_items(model_dir: Path, n: int, frames: int) -> tuple[list[LiftItem], object]:
-    """``n`` copies of the scripted lift (module docstring)."""
+# the scripted Inspire lift of tests/unit/physics/test_sapien_lift.py (its docstring: how it was found)
+ROOT_ROT_WORLD = np.stack([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], axis=1)
+GRASP_AXIS_ROOT_M = np.array([0.0, 0.105, 0.042])
+LIFT_M = 0.45
+
+
+def lift_items(model_dir: Path, n: int, frames: int = 64) -> tuple[list[LiftItem], object]:
+    """``n`` copies of the scripted lift (16 frames approach, 16 close, 32 lift a 22 mm cylinder,
+    then the hold; ``frames`` < 64 keeps the first frames): tuned on the Inspire hand (a good
+    lift there), the same motion for another hand (labels reported, not tuned)."""
     info = floating_hand(model_dir)
-    spec, model, kin = hand_model(model_dir, model_dir / "sim_floating.urdf")
+    _, _, kin = hand_model(model_dir, model_dir / "sim_floating.urdf")
     lo, hi = (t.numpy() for t in kin.joint_limits())
     d = closing_direction(kin).numpy()
     open_q = np.clip(np.zeros(kin.num_actuated), lo, hi)
-    closed_q = np.where(d < 0, 0.2 * hi + 0.8 * lo, np.where(d > 0, 0.8 * hi + 0.2 * lo, open_q))
-    third = max(frames // 3, 1)
-    rows = []
-    for f in range(frames):
-        s_close = min(max((f - third) / third, 0.0), 1.0)
-        s_lift = min(max((f - 2 * third) / third, 0.0), 1.0)
-        root = [-(RADIUS_M + 0.025), 0.0, HEIGHT_M / 2 + 0.3 * s_lift, 0.0, 0.0, 0.0]
-        rows.append(np.concatenate([root, open_q + s_close * (closed_q - open_q)]))
-    cyl = trimesh.creation.cylinder(radius=RADIUS_M, height=HEIGHT_M, sections=24)
+    closed_q = np.where(d < 0, lo, np.where(d > 0, hi, open_q))
+    cyl = trimesh.creation.cylinder(radius=0.022, height=HEIGHT_M, sections=24)
     obj = SimObject.from_pos_quat([cyl.vertices], [0.0, 0.0, HEIGHT_M / 2], [1.0, 0.0, 0.0, 0.0], "cylinder")
+    normal = ROOT_ROT_WORLD[:, 2]
+    key = obj.pose_world[:3, 3] - ROOT_ROT_WORLD @ GRASP_AXIS_ROOT_M
+
+    def root(pos):
+        return floating_root_values(torch.as_tensor(pos[None]), torch.as_tensor(ROOT_ROT_WORLD)[None])[0].numpy()
+
+    rows = [np.concatenate([root(key - (1 - i / 15) * 0.05 * normal), open_q]) for i in range(16)]
+    rows += [np.concatenate([root(key), open_q + (i + 1) / 16 * (closed_q - open_q)]) for i in range(16)]
+    rows += [np.concatenate([root(key + [0.0, 0.0, (i + 1) / 32 * LIFT_M]), closed_q]) for i in range(32)]
+    rows = rows[:frames]
     targets = lift_targets(np.asarray(rows), LiftParams(), RolloutParams().control_hz)
-    return [LiftItem(targets, obj, 2 * third, None, None) for _ in range(n)], info
+    return [LiftItem(targets, obj, min(31, len(rows) - 1), None, None) for _ in range(n)], info
 
 
 def grasp_items(model_dir: Path, n: int) -> list[GraspTestItem]:
@@ -105,11 +116,14 @@ def grasp_items(model_dir: Path, n: int) -> list[GraspTestItem]:
     return [GraspTestItem(np.eye(4), q, obj, sphere, ("sphere", RADIUS_M)) for _ in range(n)]
 
 
-def time_call(run) -> tuple[float, list]:
-    run()  # compile or load the kernels of this world count
+def time_call(run) -> tuple[float, float, list]:
+    """(seconds of the first call: kernels compiled or loaded, seconds of the second, its results)."""
+    t0 = time.perf_counter()
+    run()
+    first = time.perf_counter() - t0
     t0 = time.perf_counter()
     out = run()
-    return time.perf_counter() - t0, out
+    return first, time.perf_counter() - t0, out
 
 
 def main() -> None:
@@ -128,14 +142,15 @@ def main() -> None:
     print(f"machine: {describe(args.device or 'cuda')}; stubbed: {STUBBED or 'none'}")
     print(f"hand {args.hand_dir.name}; lift {args.frames} frames + hold; naconmax/njmax per world "
           f"{args.naconmax_per_world}/{args.njmax_per_world}")
-    print("| worlds | lift s | lift rollouts/s | lift labels | grasp s | grasp tests/s | grasps holding all 6 |")
-    print("|---:|---:|---:|---|---:|---:|---:|")
+    print("| worlds | lift s (first call) | lift rollouts/s | lift labels | grasp s (first call) | grasp tests/s | "
+          "grasps holding all 6 |")
+    print("|---:|---:|---:|---|---:|---:|---:|", flush=True)
     for n in args.worlds:
         backend = MjwarpBackend(device=args.device, worlds_per_call=n, naconmax_per_world=args.naconmax_per_world,
                                 njmax_per_world=args.njmax_per_world, overflow_retries=0,
                                 kernel_cache=args.kernel_cache)
         items, info = lift_items(model_dir, n, args.frames)
-        lift_s, obs = time_call(lambda: backend.lift_rollouts(model_dir, items, rollout, sim))
+        lift_first, lift_s, obs = time_call(lambda: backend.lift_rollouts(model_dir, items, rollout, sim))
         reasons: dict[str, int] = {}
         for o in obs:
             r = "overflow" if o.unstable and o.unstable.startswith("mjwarp buffer overflow") else \
@@ -144,9 +159,10 @@ def main() -> None:
         grasp = "| - | - | - |"
         if not args.no_grasp:
             g = grasp_items(model_dir, max(n // 6, 1))
-            grasp_s, res = time_call(lambda: backend.grasp_tests(model_dir, g, SimTestParams(), sim))
-            grasp = f"| {grasp_s:.2f} | {len(g) / grasp_s:,.1f} | {sum(r.success_all6 for r in res)}/{len(g)} |"
-        print(f"| {n} | {lift_s:.2f} | {n / lift_s:,.1f} | {reasons} {grasp}")
+            first, grasp_s, res = time_call(lambda: backend.grasp_tests(model_dir, g, SimTestParams(), sim))
+            grasp = (f"| {grasp_s:.2f} ({first:.1f}) | {len(g) / grasp_s:,.1f} | "
+                     f"{sum(r.success_all6 for r in res)}/{len(g)} |")
+        print(f"| {n} | {lift_s:.2f} ({lift_first:.1f}) | {n / lift_s:,.1f} | {reasons} {grasp}", flush=True)
 
 
 if __name__ == "__main__":

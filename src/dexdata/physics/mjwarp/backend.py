@@ -112,12 +112,9 @@ class MjwarpBackend:
 
     def lift_rollouts(self, hand_model_dir: str | Path, items: Sequence[LiftItem], rollout: RolloutParams,
                       sim: SimParams) -> list[RolloutObservation]:
-        from dexdata.physics.mjwarp.lift import check_lift_item
-
         worlds = self.lift_worlds(hand_model_dir, rollout, sim)
-        for i, it in enumerate(items):  # every item checked before any runs
-            check_lift_item(worlds.sim, it, self.object_slots, i)
-        return self._chunked(list(items), worlds.run, self.worlds_per_call)
+        checked = [worlds.check(it, i) for i, it in enumerate(items)]  # every item before any runs
+        return self._chunked(list(zip(items, checked)), worlds.run, self.worlds_per_call)
 
     def _chunked(self, items: list, run, size: int) -> list:
         """``run(chunk, buffers)`` over chunks of ``size``; a chunk with an overflow reason rerun

@@ -110,13 +110,18 @@ class LiftWorlds:
         self.batch = batch
         self.device = device
 
-    def run(self, items: Sequence[LiftItem], buffers: Buffers) -> list[RolloutObservation]:
-        """One call: the items as worlds (at most ``batch``), in order."""
+    def check(self, it: LiftItem, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`check_lift_item` with this backend's slots."""
+        return check_lift_item(self.sim, it, self.slots, i)
+
+    def run(self, chunk: Sequence[tuple[LiftItem, tuple]], buffers: Buffers) -> list[RolloutObservation]:
+        """One call: the (item, :meth:`check` output) pairs as worlds (at most ``batch``), in order."""
         import mujoco_warp as mjw
 
         t0 = time.perf_counter()
         sim = self.sim
-        checked = [check_lift_item(sim, it, self.slots, i) for i, it in enumerate(items)]
+        items = [it for it, _ in chunk]
+        checked = [c for _, c in chunk]
         keys, objects, parts, world_object = {}, [], [], []
         for it in items:
             k = mjm.parts_key(it.obj.parts_obj_m)

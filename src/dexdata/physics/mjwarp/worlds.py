@@ -30,6 +30,7 @@ from typing import Callable, Sequence
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from dexdata.physics.mujoco import model as mjm
 
@@ -117,23 +118,27 @@ def slot_model(build_spec: Callable[[Sequence[np.ndarray]], mujoco.MjSpec], obje
     for j, o in enumerate(objects):
         _check_meshes(m, mesh_ids[j], o, what)
     fields = {f: _tiled(m, f, batch) for f in BATCHED_FIELDS}
-    for w in range(batch):
-        j = world_object[min(w, nworld - 1)]  # worlds past nworld: never stepped, any valid values
-        o = objects[j]
+    # worlds past nworld are never stepped: they repeat the last world (any valid values)
+    of_world = np.asarray(list(world_object) + [world_object[-1]] * (batch - nworld), np.int64)
+    for j, o in enumerate(objects):
+        worlds = np.nonzero(of_world == j)[0]
+        if not len(worlds):
+            continue
         for f in BODY_FIELDS:
-            fields[f][w, obj_body] = getattr(o.model, f)[o.obj_body]
+            fields[f][worlds, obj_body] = getattr(o.model, f)[o.obj_body]
         for f in DOF_FIELDS:
-            fields[f][w, dof:dof + 6] = getattr(o.model, f)[o.dof_adr:o.dof_adr + 6]
+            fields[f][worlds, dof:dof + 6] = getattr(o.model, f)[o.dof_adr:o.dof_adr + 6]
         own = o.part_geoms
-        for k, g in enumerate(geoms):
-            if k < len(own):
-                for f in SLOT_FIELDS[1:]:
-                    fields[f][w, g] = np.reshape(getattr(o.model, f)[own[k]], fields[f][w, g].shape)
-                fields["geom_dataid"][w, g] = mesh_ids[j][k]
-            else:
-                fields["geom_dataid"][w, g] = -1
-        pos, quat = mjm.pose_to_pos_quat(base_poses[min(w, nworld - 1)])
-        fields["body_pos"][w, base_body], fields["body_quat"][w, base_body] = pos, quat
+        used = geoms[:len(own)]
+        for f in SLOT_FIELDS[1:]:
+            fields[f][np.ix_(worlds, used)] = getattr(o.model, f)[own].reshape(len(own), *fields[f].shape[2:])
+        fields["geom_dataid"][np.ix_(worlds, used)] = mesh_ids[j]
+        fields["geom_dataid"][np.ix_(worlds, geoms[len(own):])] = -1
+    poses = np.stack([np.asarray(p, np.float64) for p in base_poses]
+                     + [np.asarray(base_poses[-1], np.float64)] * (batch - nworld))
+    fields["body_pos"][:, base_body] = poses[:, :3, 3]
+    xyzw = Rotation.from_matrix(poses[:, :3, :3]).as_quat()
+    fields["body_quat"][:, base_body] = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
     return SlotModel(m, obj_body, base_body, slots, fields, nworld)
 
 
