@@ -24,7 +24,7 @@ import numpy as np
 import warp as wp
 
 from dexdata.physics.mjwarp.lift import Buffers, clear_autoreset, overflow_text, run_frames
-from dexdata.physics.mjwarp.worlds import ObjectModel, slot_model
+from dexdata.physics.mjwarp.worlds import ObjectModel, distinct_objects, slot_model
 from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.trials import MujocoGraspTest
 from dexdata.physics.tasks import grasp_test_joints
@@ -115,15 +115,12 @@ class GraspWorlds:
         import mujoco_warp as mjw
 
         t = self.test
-        keys, objects, parts, world_object = {}, [], [], []
-        for i in world_item:
-            k = mjm.parts_key(items[i].parts_obj_m)
-            if k not in keys:
-                keys[k] = len(objects)
-                m_obj, ids = t._compiled(items[i].parts_obj_m)
-                objects.append(ObjectModel(m_obj, ids[1]))
-                parts.append(list(items[i].parts_obj_m))
-            world_object.append(keys[k])
+
+        def object_model(w: int) -> ObjectModel:
+            m_obj, ids = t._compiled(items[world_item[w]].parts_obj_m)  # the mujoco backend's test model
+            return ObjectModel(m_obj, ids[1])
+
+        objects, parts, world_object = distinct_objects([items[i].parts_obj_m for i in world_item], object_model)
         sm = slot_model(self.build_spec, objects, parts, world_object,
                         [np.asarray(items[i].root_world, np.float64) for i in world_item],
                         mjm.base_body_name(t.hand), self.slots, self.batch, f"{t.urdf} (mjwarp grasp worlds)")

@@ -29,7 +29,7 @@ import numpy as np
 import warp as wp
 
 from dexdata.physics.mjwarp import kernels as K
-from dexdata.physics.mjwarp.worlds import ObjectModel, slot_model
+from dexdata.physics.mjwarp.worlds import ObjectModel, distinct_objects, slot_model
 from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.types import LiftItem, RolloutObservation, base_pose, check_object
@@ -122,33 +122,14 @@ class LiftWorlds:
         sim = self.sim
         items = [it for it, _ in chunk]
         checked = [c for _, c in chunk]
-        keys, objects, parts, world_object = {}, [], [], []
-        for it in items:
-            k = mjm.parts_key(it.obj.parts_obj_m)
-            if k not in keys:
-                keys[k] = len(objects)
-                c = sim.compiled(it.obj)
-                objects.append(ObjectModel(c.model, c.obj_body))
-                parts.append(list(it.obj.parts_obj_m))
-            world_object.append(keys[k])
+        objects, parts, world_object = distinct_objects([it.obj.parts_obj_m for it in items], self._object_model(items))
         sm = slot_model(sim.build_spec, objects, parts, world_object, [b for b, _ in checked],
                         mjm.base_body_name(sim.hand), self.slots, self.batch, f"{sim.urdf} (mjwarp worlds)")
         m = sm.model
         clear_autoreset(m)
-        qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in sim.joint_names])
-        act = np.array([m.actuator(n).id for n in sim.joint_names])
-        obj_joint = m.joint(mjm.OBJECT_NAME + "_free").id
-        obj_qadr, obj_dof = int(m.jnt_qposadr[obj_joint]), int(m.jnt_dofadr[obj_joint])
         n = len(items)
-        frames = max(len(q) for _, q in checked)
-        q_all = np.stack([np.concatenate([q, np.repeat(q[-1:], frames - len(q), 0)]) for _, q in checked])
-        qpos0 = np.tile(m.qpos0, (n, 1))
-        ctrl0 = np.zeros((n, m.nu))
-        for w, (it, (_, q)) in enumerate(zip(items, checked)):
-            pos, quat = mjm.pose_to_pos_quat(it.obj.pose_world)
-            qpos0[w, obj_qadr:obj_qadr + 7] = np.concatenate([pos, quat])
-            qpos0[w, qadr] = q[0]
-            ctrl0[w, act] = q[0]
+        act, obj_dof, qpos0, ctrl0, q_all = self._start(m, items, [q for _, q in checked])
+        frames = q_all.shape[1]
         role = self._roles(m, sm.obj_body)
         p = sim.params
         with wp.ScopedDevice(self.device):
@@ -196,6 +177,32 @@ class LiftWorlds:
             host = s.download()
         wall = (time.perf_counter() - t0) / n
         return [self._observation(w, com0[w], host, int(overflow[w]), buffers, wall) for w in range(n)]
+
+    def _object_model(self, items: Sequence[LiftItem]):
+        def make(w: int) -> ObjectModel:
+            c = self.sim.compiled(items[w].obj)  # the mujoco backend's model of this object
+            return ObjectModel(c.model, c.obj_body)
+
+        return make
+
+    def _start(self, m: mujoco.MjModel, items: Sequence[LiftItem], joint_targets: Sequence[np.ndarray]):
+        """(actuator ids, the object's first dof, initial qpos (N, nq), initial ctrl (N, nu), the
+        (N, F, J) joint targets padded to the longest item with its last frame)."""
+        names = self.sim.joint_names
+        qadr = np.array([m.jnt_qposadr[m.joint(nm).id] for nm in names])
+        act = np.array([m.actuator(nm).id for nm in names])
+        obj_joint = m.joint(mjm.OBJECT_NAME + "_free").id
+        obj_qadr, obj_dof = int(m.jnt_qposadr[obj_joint]), int(m.jnt_dofadr[obj_joint])
+        frames = max(len(q) for q in joint_targets)
+        q_all = np.stack([np.concatenate([q, np.repeat(q[-1:], frames - len(q), 0)]) for q in joint_targets])
+        qpos0 = np.tile(m.qpos0, (len(items), 1))
+        ctrl0 = np.zeros((len(items), m.nu))
+        for w, (it, q) in enumerate(zip(items, joint_targets)):
+            pos, quat = mjm.pose_to_pos_quat(it.obj.pose_world)
+            qpos0[w, obj_qadr:obj_qadr + 7] = np.concatenate([pos, quat])
+            qpos0[w, qadr] = q[0]
+            ctrl0[w, act] = q[0]
+        return act, obj_dof, qpos0, ctrl0, q_all
 
     def _roles(self, m: mujoco.MjModel, obj_body: int) -> np.ndarray:
         """geom -> a hand link index (``hand.links`` order), -1 the object, -2 the table, -3 else."""

@@ -81,6 +81,23 @@ class SlotModel:
         return model
 
 
+def distinct_objects(parts_per_world: Sequence[Sequence[np.ndarray]], object_model: Callable[[int], ObjectModel]
+                     ) -> tuple[list[ObjectModel], list[list[np.ndarray]], list[int]]:
+    """(the distinct objects' CPU models, their parts, per world the index of its object): worlds
+    with the same parts (``model.parts_key``) share an object; ``object_model(w)`` compiles the
+    object of world w."""
+    keys: dict[str, int] = {}
+    objects, parts, world_object = [], [], []
+    for w, p in enumerate(parts_per_world):
+        k = mjm.parts_key(p)
+        if k not in keys:
+            keys[k] = len(objects)
+            objects.append(object_model(w))
+            parts.append(list(p))
+        world_object.append(keys[k])
+    return objects, parts, world_object
+
+
 def _mesh_name(obj: int, part: int) -> str:
     return f"{MESH_PREFIX}{obj}_part{part}"
 
@@ -106,7 +123,8 @@ def slot_model(build_spec: Callable[[Sequence[np.ndarray]], mujoco.MjSpec], obje
     spec = build_spec(fill)
     for j, obj_parts in enumerate(parts):
         for i, v in enumerate(obj_parts):
-            spec.add_mesh(name=_mesh_name(j, i), uservert=mjm._hull_vertices(np.asarray(v, np.float64)).ravel().tolist())
+            hull = mjm._hull_vertices(np.asarray(v, np.float64))  # the builder's own hull (add_object's)
+            spec.add_mesh(name=_mesh_name(j, i), uservert=hull.ravel().tolist())
     m = mjm.compile_spec(spec, what)
     obj_body = m.body(mjm.OBJECT_NAME).id
     base_body = m.body(base_body_name).id
