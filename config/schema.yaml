@@ -270,7 +270,7 @@ properties:
       backend:
         enum: [mjwarp, mujoco, sapien]
         default: sapien
-        description: the physics backend of every simulation (dexdata.physics.available_backends(), mujoco lift rollouts only so far, issue #14)
+        description: the physics backend of every simulation (dexdata.physics.available_backends(); mujoco and mjwarp simulate no articulated objects yet, issue #14)
       preview_count: {type: integer, minimum: 1, default: 3}
       rollout:
         type: object
