@@ -21,6 +21,7 @@ computed with dropped contacts.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -257,15 +258,21 @@ class LiftWorlds:
 def run_frames(frame, frames: int, device: str) -> None:
     """``frame()`` ``frames`` times: on a CUDA device the first one eagerly (it loads the kernels),
     the others as one captured graph replayed."""
+    done = 0
     if wp.get_device(device).is_cuda and frames > 1:
         frame()
-        with wp.ScopedCapture() as capture:
-            frame()
-        for _ in range(frames - 1):
-            wp.capture_launch(capture.graph)
-    else:
-        for _ in range(frames):
-            frame()
+        done = 1
+        try:
+            with wp.ScopedCapture() as capture:
+                frame()
+        except Exception as e:  # a capture records and runs nothing: go on with plain launches
+            warnings.warn(f"mjwarp: CUDA graph capture failed ({e}); launching every frame")
+        else:
+            for _ in range(frames - 1):
+                wp.capture_launch(capture.graph)
+            return
+    for _ in range(frames - done):
+        frame()
 
 
 class _State:
