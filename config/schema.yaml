@@ -268,13 +268,13 @@ properties:
     description: the simulate stage (dexdata.sim.stage, dexdata.physics)
     properties:
       backend:
-        enum: [mujoco, sapien]
+        enum: [mjwarp, mujoco, sapien]
         default: sapien
-        description: the physics backend of every simulation (dexdata.physics.available_backends(), e.g. sapien or mujoco)
+        description: the physics backend of every simulation (dexdata.physics.available_backends(), sapien, mujoco, mjwarp; mjwarp simulates no articulated objects yet, issue #14)
       require:
         type: array
         default: []
-        items: {enum: [mujoco, sapien]}
+        items: {enum: [mjwarp, mujoco, sapien]}
         description: >-
           cross-engine labels (docs/simulate.md): every lift and articulation trajectory is also labelled by these
           engines (names of dexdata.physics.available_backends(), backend first, each once), and a trajectory

@@ -110,5 +110,5 @@ def test_an_unknown_or_unfit_engine_in_require_stops_the_start(tmp_path):
     bad = _overlay(tmp_path, {"simulate": {"require": ["bullet"]}})
     res = _snakemake(tmp_path, "-n", "--configfile", str(CI), str(bad))
     out = res.stdout + res.stderr
-    assert res.returncode != 0 and "simulate.require.0: 'bullet' is not one of ['mujoco', 'sapien']" in out, out
+    assert res.returncode != 0 and "simulate.require.0: 'bullet' is not one of ['mjwarp', 'mujoco', 'sapien']" in out, out
     assert "Building DAG of jobs" not in out

@@ -97,7 +97,7 @@ def test_an_unknown_engine_in_require_is_named(default_cfg, repo_root):
     cfg = copy.deepcopy(default_cfg)
     cfg["simulate"]["require"] = ["sapien", "bullet"]
     msg = _problems(cfg, repo_root)
-    assert "simulate.require.1: 'bullet' is not one of ['mujoco', 'sapien']" in msg and "1 problem(s)" in msg
+    assert "simulate.require.1: 'bullet' is not one of ['mjwarp', 'mujoco', 'sapien']" in msg and "1 problem(s)" in msg
     cfg["simulate"]["require"] = "sapien"
     assert "simulate.require: 'sapien' is not of type 'array'" in _problems(cfg, repo_root)
     assert check_config(default_cfg, base_dir=repo_root)["simulate"]["require"] == []  # the default
@@ -131,7 +131,7 @@ def test_config_check_command_refuses_an_unknown_engine(default_cfg, tmp_path, c
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(cfg))
     assert main(["config", "check", str(path)]) == 1
-    assert "simulate.require.0: 'bullet' is not one of ['mujoco', 'sapien']" in capsys.readouterr().err
+    assert "simulate.require.0: 'bullet' is not one of ['mjwarp', 'mujoco', 'sapien']" in capsys.readouterr().err
 
 
 def test_defaults_filled(default_cfg, repo_root):
