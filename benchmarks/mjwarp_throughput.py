@@ -145,12 +145,24 @@ def main() -> None:
     print("| worlds | lift s (first call) | lift rollouts/s | lift labels | grasp s (first call) | grasp tests/s | "
           "grasps holding all 6 |")
     print("|---:|---:|---:|---|---:|---:|---:|", flush=True)
+    # one backend, its batched fields sized for the largest count: MuJoCo Warp compiles its kernels
+    # for that batch once (a count below it steps only its worlds); the first call of the first
+    # count compiles or loads them and is not timed, later counts are timed on their one call
+    backend = MjwarpBackend(device=args.device, worlds_per_call=max(args.worlds),
+                            naconmax_per_world=args.naconmax_per_world, njmax_per_world=args.njmax_per_world,
+                            overflow_retries=0, kernel_cache=args.kernel_cache)
+    warm = False
+
+    def timed(run):
+        if warm:
+            t0 = time.perf_counter()
+            out = run()
+            return float("nan"), time.perf_counter() - t0, out
+        return time_call(run)
+
     for n in args.worlds:
-        backend = MjwarpBackend(device=args.device, worlds_per_call=n, naconmax_per_world=args.naconmax_per_world,
-                                njmax_per_world=args.njmax_per_world, overflow_retries=0,
-                                kernel_cache=args.kernel_cache)
         items, info = lift_items(model_dir, n, args.frames)
-        lift_first, lift_s, obs = time_call(lambda: backend.lift_rollouts(model_dir, items, rollout, sim))
+        lift_first, lift_s, obs = timed(lambda: backend.lift_rollouts(model_dir, items, rollout, sim))
         reasons: dict[str, int] = {}
         for o in obs:
             r = "overflow" if o.unstable and o.unstable.startswith("mjwarp buffer overflow") else \
@@ -159,10 +171,11 @@ def main() -> None:
         grasp = "| - | - | - |"
         if not args.no_grasp:
             g = grasp_items(model_dir, max(n // 6, 1))
-            first, grasp_s, res = time_call(lambda: backend.grasp_tests(model_dir, g, SimTestParams(), sim))
+            first, grasp_s, res = timed(lambda: backend.grasp_tests(model_dir, g, SimTestParams(), sim))
             grasp = (f"| {grasp_s:.2f} ({first:.1f}) | {len(g) / grasp_s:,.1f} | "
                      f"{sum(r.success_all6 for r in res)}/{len(g)} |")
         print(f"| {n} | {lift_s:.2f} ({lift_first:.1f}) | {n / lift_s:,.1f} | {reasons} {grasp}", flush=True)
+        warm = True
 
 
 if __name__ == "__main__":

@@ -30,18 +30,10 @@ import numpy as np
 from lxml import etree
 
 from dexdata.errors import HandDescriptionError
+from dexdata.hands.floating import FLOATING_BASE_LINK, FLOATING_JOINT_NAMES  # noqa: F401 (re-exported)
 from dexdata.hands.model import HandModel, joint_motion
 from dexdata.transforms import matrix_to_rpy
 
-FLOATING_BASE_LINK = "floating_base"
-FLOATING_JOINT_NAMES = (
-    "floating_x_joint",
-    "floating_y_joint",
-    "floating_z_joint",
-    "floating_rx_joint",
-    "floating_ry_joint",
-    "floating_rz_joint",
-)
 FLOATING_TRANSLATION_LIMIT_M = 10.0
 FLOATING_ROTATION_LIMIT_RAD = 2.0 * np.pi
 DEFAULT_MASS_KG = 1e-3

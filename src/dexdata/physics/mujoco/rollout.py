@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from dexdata.hands.folders import SIM_FLOATING_URDF
-from dexdata.hands.sim_urdf import FLOATING_JOINT_NAMES
+from dexdata.hands.floating import FLOATING_JOINT_NAMES
 from dexdata.physics.cache import file_key, hand_model, remember
 from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.articulated import ARTICULATED_PREFIX, add_articulated, link_body_name

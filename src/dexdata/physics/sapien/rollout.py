@@ -39,7 +39,7 @@ import sapien
 import torch
 
 from dexdata.hands.folders import SIM_FLOATING_URDF
-from dexdata.hands.sim_urdf import FLOATING_JOINT_NAMES
+from dexdata.hands.floating import FLOATING_JOINT_NAMES
 from dexdata.physics.batch import articulation_item, lift_item
 from dexdata.physics.cache import hand_model
 from dexdata.physics.params import ArticulationParams, LiftParams, RolloutParams, SimParams
