@@ -38,7 +38,9 @@ LAYERS = [
     {"release"},
     {"export", "cli", "__init__"},
 ]
-ENGINES = {"sapien": "physics.sapien", "mujoco": "physics.mujoco", "mujoco_warp": "physics.mjwarp"}
+# engine -> the backend packages that may import it (MuJoCo Warp steps the mujoco package's MjModel)
+ENGINES = {"sapien": ("physics.sapien",), "mujoco": ("physics.mujoco", "physics.mjwarp"),
+           "mujoco_warp": ("physics.mjwarp",)}
 MAX_LINES = 700
 LAZY_ENTRY_POINTS = ("__main__.py", "dexdata/__init__.py", "dexdata/cli.py")
 
@@ -140,7 +142,7 @@ def test_only_the_physics_backends_import_an_engine():
         module = _module(path)
         for node, mod, _ in _imports(ast.parse(path.read_text())):
             engine = mod.split(".")[0]
-            if engine in ENGINES and not module.startswith(f"dexdata.{ENGINES[engine]}"):
+            if engine in ENGINES and not any(module.startswith(f"dexdata.{p}") for p in ENGINES[engine]):
                 bad.append(f"{path.relative_to(SRC)}:{node.lineno}: imports {mod}")
     assert not bad, "\n".join(bad)
 

@@ -24,6 +24,9 @@ from pathlib import Path
 from typing import Sequence
 
 from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF, SIM_URDF
+from dexdata.kernels_setup import init_warp
+from dexdata.physics.mjwarp.grasp import GraspWorlds
+from dexdata.physics.mjwarp.lift import Buffers, LiftWorlds, overflow_flagged
 from dexdata.physics.cache import per_file_version
 from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
 from dexdata.physics.mujoco.rollout import MujocoRollout
@@ -76,7 +79,6 @@ class MjwarpBackend:
                  naconmax_per_world: int = 96, njmax_per_world: int = 512, object_slots: int = DEFAULT_OBJECT_SLOTS,
                  overflow_retries: int = 1, kernel_cache: str | Path | None = None,
                  mujoco: MujocoParams | None = None) -> None:
-        from dexdata.kernels_setup import init_warp
 
         if worlds_per_call < 1 or naconmax_per_world < 1 or njmax_per_world < 1 or object_slots < 1:
             raise ValueError("MjwarpBackend: worlds_per_call, naconmax_per_world, njmax_per_world and object_slots "
@@ -92,14 +94,12 @@ class MjwarpBackend:
         self._sims: dict[tuple, object] = {}
 
     def _buffers(self):
-        from dexdata.physics.mjwarp.lift import Buffers
 
         return Buffers(self.naconmax_per_world, self.njmax_per_world)
 
     # -- lift -----------------------------------------------------------------------------------
     def lift_worlds(self, hand_model_dir: str | Path, rollout: RolloutParams, sim: SimParams):
         """The lift worlds of a hand, made once per hand file version and parameters."""
-        from dexdata.physics.mjwarp.lift import LiftWorlds
 
         model_dir = Path(hand_model_dir)
 
@@ -119,7 +119,6 @@ class MjwarpBackend:
     def _chunked(self, items: list, run, size: int) -> list:
         """``run(chunk, buffers)`` over chunks of ``size``; a chunk with an overflow reason rerun
         with doubled buffers up to ``overflow_retries`` times (its affected results replaced)."""
-        from dexdata.physics.mjwarp.lift import overflow_flagged
 
         out: list = []
         for start in range(0, len(items), size):
@@ -145,7 +144,6 @@ class MjwarpBackend:
     # -- grasp test -----------------------------------------------------------------------------
     def grasp_worlds(self, hand_model_dir: str | Path, params: SimTestParams, sim: SimParams):
         """The grasp-test worlds of a hand, made once per hand file version and parameters."""
-        from dexdata.physics.mjwarp.grasp import GraspWorlds
 
         model_dir = Path(hand_model_dir)
 
