@@ -1,0 +1,277 @@
+"""The label-agreement study (issue #14 item 3): SAPIEN vs MuJoCo C (and MuJoCo Warp) on a study folder.
+
+    # the study folder: python benchmarks/agreement_pool.py --workdir data/work --out data/agreement-study
+    # MuJoCo C, a calibration grid on 240 calibration items, then the held-out half (one process)
+    python benchmarks/agreement.py data/agreement-study --backends mujoco --calibrate 240 --json agreement.json
+    # a GPU box (no SAPIEN, no work folder): MuJoCo C and Warp with the chosen setting, no grid
+    python benchmarks/agreement.py data/agreement-study --backends mujoco mjwarp --setting defaults --json out.json
+
+Reads the study folder (:mod:`agreement_pool`: items, SAPIEN's stored labels, hand models,
+objects), splits it per (hand, family) stratum into a calibration half and a held-out half
+(:func:`agreement_pool.split_halves`, seeded), optionally labels the first ``--calibrate``
+calibration items (a seeded, stratified subset) with MuJoCo C once per setting of :data:`GRID`
+(:class:`dexdata.physics.mujoco.MujocoParams` fields over today's defaults) and picks the setting
+with the best Cohen's kappa against SAPIEN there (then agreement; the first in grid order, the
+defaults, on a tie). Then every ``--backends`` engine labels the held-out half with the chosen
+setting (``--with-defaults``: MuJoCo C also with the defaults, when the choice differs), each
+through ``get_backend(name).lift_rollouts`` (for the mujoco family of backends the instance is
+made with ``mujoco=MujocoParams(...)``), and the report is printed (markdown) and written as
+JSON: per hand and overall agreement, kappa, confusion (both / SAPIEN only / engine only /
+neither), success rates, the Pearson correlation of the final centre-of-mass displacement and of
+its z rise, the failure reasons behind the disagreements, per-family agreement, rollouts/s and
+the machine; with two MuJoCo engines, their agreement with each other too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from agreement_pool import label_items, read_study, select_balanced, sim_inputs, split_halves, study_params  # noqa: E402
+from mujoco_calibration import agreement  # noqa: E402  (agreement, Cohen's kappa of (ref, other) pairs)
+
+# MujocoParams fields over today's defaults (16 substeps, solref (0.00125, 2)); "defaults" first
+GRID: dict[str, dict] = {
+    "defaults": {},
+    "substeps32,solref0.000625": {"substeps": 32, "solref": (0.000625, 2.0)},
+    "impratio10": {"impratio": 10.0},
+    "noslip10": {"noslip_iterations": 10},
+    "solref0.0025": {"solref": (0.0025, 2.0)},
+    "solimp.95/.99": {"solimp": (0.95, 0.99, 0.001, 0.5, 2.0)},
+    "condim6": {"condim": 6, "rolling_friction": 0.001},
+}
+MUJOCO_FAMILY = ("mujoco", "mjwarp")  # backends that take MujocoParams as mujoco=...
+
+
+def confusion(pairs: list[tuple[bool, bool]]) -> tuple[int, int, int, int]:
+    """(both succeed, reference only, other only, neither) of (reference, other) success pairs."""
+    yy = sum(bool(a) and bool(b) for a, b in pairs)
+    yn = sum(bool(a) and not b for a, b in pairs)
+    ny = sum(bool(b) and not a for a, b in pairs)
+    return yy, yn, ny, len(pairs) - yy - yn - ny
+
+
+def pearson(x, y) -> float:
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if len(x) < 2 or x.std() == 0 or y.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(x, y)[0, 1])
+
+
+def compare(ref: list[dict], other: list[dict]) -> dict:
+    """Agreement numbers of two label lists (the same items, in order)."""
+    pairs = [(a["success"], b["success"]) for a, b in zip(ref, other)]
+    agree, kappa = agreement(pairs)
+    yy, yn, ny, nn = confusion(pairs)
+    n = len(pairs)
+    return {"n": n, "agreement": agree, "kappa": kappa, "both": yy, "ref_only": yn, "other_only": ny, "neither": nn,
+            "ref_success": (yy + yn) / n if n else float("nan"), "other_success": (yy + ny) / n if n else float("nan"),
+            "r_displacement": pearson([a["com_displacement_m"] for a in ref], [b["com_displacement_m"] for b in other]),
+            "r_rise": pearson([a["rise_m"] for a in ref], [b["rise_m"] for b in other]),
+            "disagreements": dict(Counter(f"{a['reason']} / {b['reason']}" for a, b in zip(ref, other)
+                                          if a["success"] != b["success"]).most_common())}
+
+
+def sapien_labels(rows: list[dict]) -> list[dict]:
+    return [{"success": bool(r["sapien_success"]), "reason": r["sapien_reason"], "rise_m": r["sapien_rise_m"],
+             "com_displacement_m": r["sapien_com_displacement_m"], "com_shift_m": r["sapien_com_shift_m"]}
+            for r in rows]
+
+
+def make_backend(name: str, fields: dict):
+    """A backend instance: ``get_backend(name)``; for the mujoco family one made with
+    ``mujoco=MujocoParams(**fields)`` (today's defaults when ``fields`` is empty)."""
+    from dexdata.physics.registry import get_backend
+
+    engine = get_backend(name)
+    if name in MUJOCO_FAMILY or getattr(engine, "mujoco", None) is not None:
+        from dexdata.physics.mujoco import MujocoParams
+
+        mp = MujocoParams(**fields)
+        try:
+            engine = type(engine)(mujoco=mp)
+        except TypeError:
+            if fields:
+                sys.exit(f"backend {name!r} takes no mujoco=MujocoParams(...); run it with --setting defaults")
+    elif fields:
+        sys.exit(f"backend {name!r} is not a MuJoCo backend: MujocoParams {fields} do not apply")
+    return engine
+
+
+def label(study: Path, meta: dict, rows: list[dict], engine) -> tuple[list[dict], float]:
+    """Labels of ``rows`` (any hands, in order) by ``engine``, one batch per hand; wall seconds."""
+    out: list = [None] * len(rows)
+    secs = 0.0
+    by_hand = defaultdict(list)
+    for i, r in enumerate(rows):
+        by_hand[r["hand"]].append(i)
+    for hand, idx in by_hand.items():
+        lift, rollout, sim = study_params(meta, hand)
+        trajs, objs = sim_inputs([rows[i] for i in idx], study / "objects")
+        got, s = label_items(engine, study / "hands" / hand / "model", trajs, objs, lift, rollout, sim)
+        secs += s
+        for i, g in zip(idx, got):
+            out[i] = g
+    return out, secs
+
+
+def pct(x) -> str:
+    return "n/a" if x != x else f"{100 * x:.1f}%"
+
+
+def num(x, d=2) -> str:
+    return "n/a" if x != x else f"{x:.{d}f}"
+
+
+def table_rows(title: str, ref_name: str, other_name: str, rows: list[dict], ref: list[dict], other: list[dict],
+               key: str = "hand") -> tuple[str, dict]:
+    """A markdown table (per ``key`` value, then all) and its numbers."""
+    groups = sorted({r[key] for r in rows})
+    res = {}
+    lines = [f"\n{title}\n",
+             f"| {key} | items | agreement | Cohen's kappa | both ok | {ref_name} only | {other_name} only | neither | "
+             f"{ref_name} success | {other_name} success | r displacement | r rise |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for g in [*groups, "all"]:
+        idx = [i for i, r in enumerate(rows) if g == "all" or r[key] == g]
+        c = compare([ref[i] for i in idx], [other[i] for i in idx])
+        res[g] = c
+        lines.append(f"| {'**all**' if g == 'all' else g} | {c['n']} | {pct(c['agreement'])} | {num(c['kappa'])} | "
+                     f"{c['both']} | {c['ref_only']} | {c['other_only']} | {c['neither']} | {pct(c['ref_success'])} | "
+                     f"{pct(c['other_success'])} | {num(c['r_displacement'])} | {num(c['r_rise'])} |")
+    return "\n".join(lines), res
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("study", type=Path, help="a study folder of benchmarks/agreement_pool.py")
+    p.add_argument("--backends", nargs="+", default=["mujoco"], help="engines to label with (registry names)")
+    p.add_argument("--calibrate", type=int, default=0,
+                   help="calibration items for the MuJoCo C grid (0: no grid, --setting is used)")
+    p.add_argument("--grid", nargs="+", default=["defaults", "substeps32,solref0.000625", "impratio10"],
+                   choices=list(GRID), help="GRID settings of the calibration (the first wins a tie)")
+    p.add_argument("--setting", default="defaults", choices=list(GRID), help="the setting without --calibrate")
+    p.add_argument("--with-defaults", action="store_true",
+                   help="also label the held-out half with MuJoCo C's defaults when the chosen setting differs")
+    p.add_argument("--held", type=int, default=0, help="held-out items to label (a stratified subset; 0: all)")
+    p.add_argument("--split-seed", type=int, default=2014)
+    p.add_argument("--json", type=Path)
+    args = p.parse_args()
+    from dexdata.machine import describe
+
+    device = "cuda" if any(b != "mujoco" for b in args.backends) else "cpu"
+    meta, rows = read_study(args.study)
+    strata = [(r["hand"], r["family"]) for r in rows]
+    halves = split_halves(strata, args.split_seed)
+    cal = [i for i, h in enumerate(halves) if h == "cal"]
+    held = [i for i, h in enumerate(halves) if h == "held"]
+
+    def subset(idx, n):
+        """A stratified subset of n of idx (seeded; balanced by SAPIEN label within each stratum)."""
+        if not n or n >= len(idx):
+            return idx
+        per = max(2, n // len({strata[i] for i in idx}))
+        sel = select_balanced([rows[i]["sapien_success"] for i in idx], [strata[i] for i in idx], per,
+                              args.split_seed + 1)
+        return sorted(idx[j] for j in sel)
+
+    sap = sapien_labels(rows)
+    report = {"study": str(args.study), "study_meta": {k: meta[k] for k in ("items", "sapien_success", "seed",
+                                                                               "candidates", "machine")},
+              "machine": describe(device), "load_before": os.getloadavg(), "split_seed": args.split_seed,
+              "calibration_items": len(cal), "held_items": len(held), "grid": [], "held": {}, "rates": {}}
+    print(f"machine: {report['machine']}\nload average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"study {args.study}: {len(rows)} items (SAPIEN ok {sum(r['sapien_success'] for r in rows)}), "
+          f"calibration half {len(cal)}, held-out half {len(held)}", flush=True)
+    chosen = args.setting
+    if args.calibrate:
+        cal_sel = subset(cal, args.calibrate)
+        sub = [rows[i] for i in cal_sel]
+        ref = [sap[i] for i in cal_sel]
+        print(f"calibration grid on {len(sub)} calibration items "
+              f"({dict(Counter(r['hand'] for r in sub))}, SAPIEN ok {sum(x['success'] for x in ref)})", flush=True)
+        for name in args.grid:
+            got, secs = label(args.study, meta, sub, make_backend("mujoco", GRID[name]))
+            c = compare(ref, got)
+            c.update(setting=name, seconds=secs, rollouts_per_s=len(sub) / secs,
+                     reasons=dict(Counter(g["reason"] for g in got)),
+                     per_hand={h: compare([ref[j] for j, r in enumerate(sub) if r["hand"] == h],
+                                          [got[j] for j, r in enumerate(sub) if r["hand"] == h])
+                               for h in sorted({r["hand"] for r in sub})})
+            report["grid"].append(c)
+            print(f"  {name}: agreement {pct(c['agreement'])}, kappa {num(c['kappa'])}, MuJoCo ok "
+                  f"{c['both'] + c['other_only']}, {c['reasons']}, {secs:.0f} s", flush=True)
+        best = max(report["grid"], key=lambda c: (round(c["kappa"], 6), round(c["agreement"], 6)))
+        chosen = best["setting"]
+        print(f"\n| setting (MujocoParams over the defaults) | items | agreement | kappa | "
+              + " | ".join(f"kappa {h}" for h in sorted({r['hand'] for r in sub}))
+              + " | MuJoCo success | SAPIEN success | rollouts/s |")
+        print("|---|---:|---:|---:|" + "---:|" * len({r['hand'] for r in sub}) + "---:|---:|---:|")
+        for c in report["grid"]:
+            mark = " (chosen)" if c["setting"] == chosen else ""
+            print(f"| {c['setting']}{mark} | {c['n']} | {pct(c['agreement'])} | {num(c['kappa'])} | "
+                  + " | ".join(num(v["kappa"]) for v in c["per_hand"].values())
+                  + f" | {pct(c['other_success'])} | {pct(c['ref_success'])} | {c['rollouts_per_s']:.2f} |")
+    report["chosen"] = chosen
+    held_sel = subset(held, args.held)
+    sub = [rows[i] for i in held_sel]
+    ref = [sap[i] for i in held_sel]
+    runs: dict[str, list[dict]] = {}
+    settings = [(b, chosen) for b in args.backends]
+    if args.with_defaults and chosen != "defaults" and "mujoco" in args.backends:
+        settings.append(("mujoco", "defaults"))
+    print(f"\nheld-out half: {len(sub)} items ({dict(Counter(r['hand'] for r in sub))}, SAPIEN ok "
+          f"{sum(x['success'] for x in ref)}); setting {chosen}", flush=True)
+    for backend, setting in settings:
+        name = backend if setting == chosen else f"{backend} ({setting})"
+        got, secs = label(args.study, meta, sub, make_backend(backend, GRID[setting] if backend in MUJOCO_FAMILY
+                                                              else {}))
+        runs[name] = got
+        report["rates"][name] = {"rollouts": len(sub), "seconds": secs, "rollouts_per_s": len(sub) / secs}
+        print(f"  {name}: {len(sub)} rollouts in {secs:.0f} s ({len(sub) / secs:.2f}/s), "
+              f"{dict(Counter(g['reason'] for g in got))}", flush=True)
+    report["load_after"] = os.getloadavg()
+    for name, got in runs.items():
+        text, res = table_rows(f"**SAPIEN vs {name}** (held-out half, setting {chosen if '(' not in name else name})",
+                               "SAPIEN", name.split(" ")[0], sub, ref, got)
+        print(text)
+        fam_text, fam = table_rows(f"SAPIEN vs {name}, per object family (held-out half)", "SAPIEN",
+                                   name.split(" ")[0], sub, ref, got, key="family")
+        print(fam_text)
+        report["held"][f"sapien vs {name}"] = {"per_hand": res, "per_family": fam}
+        print(f"\ndisagreements (SAPIEN reason / {name} reason): {res['all']['disagreements']}")
+        for h in sorted({r['hand'] for r in sub}):
+            print(f"  {h}: {res[h]['disagreements']}")
+    engines = [n for n in runs if "(" not in n]
+    for a_i, a in enumerate(engines):
+        for b in engines[a_i + 1:]:
+            text, res = table_rows(f"**{a} vs {b}** (held-out half)", a, b, sub, runs[a], runs[b])
+            print(text)
+            report["held"][f"{a} vs {b}"] = {"per_hand": res}
+    print("\n| engine | rollouts | seconds | rollouts/s |\n|---|---:|---:|---:|")
+    for name, r in report["rates"].items():
+        print(f"| {name} | {r['rollouts']} | {r['seconds']:.0f} | {r['rollouts_per_s']:.2f} |")
+    print(f"SAPIEN (the study's pool, {meta['machine']}): {meta.get('sapien_rollouts_per_s') or float('nan'):.1f} "
+          f"rollouts/s")
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    if args.json:
+        report["labels"] = {"held_items": held_sel, **{n: [{k: g[k] for k in ("success", "reason", "rise_m",
+                                                                             "com_displacement_m")} for g in got]
+                                                       for n, got in runs.items()}}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1, default=float))
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
