@@ -93,7 +93,15 @@ def make_backend(name: str, fields: dict):
     ``mujoco=MujocoParams(**fields)`` (today's defaults when ``fields`` is empty)."""
     from dexdata.physics.registry import get_backend
 
-    engine = get_backend(name)
+    try:
+        engine = get_backend(name)
+    except ValueError:
+        if name != "mjwarp":
+            raise
+        import importlib
+
+        importlib.import_module("dexdata.physics.mjwarp")  # registers itself, if not yet in ENGINE_MODULES
+        engine = get_backend(name)
     if name in MUJOCO_FAMILY or getattr(engine, "mujoco", None) is not None:
         from dexdata.physics.mujoco import MujocoParams
 
@@ -166,7 +174,17 @@ def main() -> None:
     p.add_argument("--held", type=int, default=0, help="held-out items to label (a stratified subset; 0: all)")
     p.add_argument("--split-seed", type=int, default=2014)
     p.add_argument("--json", type=Path)
+    p.add_argument("--stored", nargs="*", default=[], metavar="NAME=JSON",
+                   help="labels of an earlier run (its --json; NAME: the engine's name there, e.g. "
+                        "mujoco=data/agreement-study/results/mujoco-c.json), compared as if run here; "
+                        "the held-out items must be the same")
+    p.add_argument("--load", type=Path, nargs="*", default=[],
+                   help="Python files to run first (each may register a backend with register_backend)")
     args = p.parse_args()
+    import runpy
+
+    for path in args.load:
+        runpy.run_path(str(path), run_name=f"dexdata_agreement_{path.stem}")
     from dexdata.machine import describe
 
     device = "cuda" if any(b != "mujoco" for b in args.backends) else "cpu"
@@ -240,6 +258,16 @@ def main() -> None:
         report["rates"][name] = {"rollouts": len(sub), "seconds": secs, "rollouts_per_s": len(sub) / secs}
         print(f"  {name}: {len(sub)} rollouts in {secs:.0f} s ({len(sub) / secs:.2f}/s), "
               f"{dict(Counter(g['reason'] for g in got))}", flush=True)
+    for spec in args.stored:
+        name, _, path = spec.partition("=")
+        old = json.loads(Path(path).read_text())
+        if old["labels"]["held_items"] != held_sel:
+            sys.exit(f"{path}: other held-out items than this run's (same study, --split-seed and --held?)")
+        if name not in old["labels"]:
+            sys.exit(f"{path}: no labels of {name!r} (has {[k for k in old['labels'] if k != 'held_items']})")
+        runs[name] = old["labels"][name]
+        report["rates"][f"{name} (stored: {old['machine']})"] = old["rates"][name]
+        print(f"  {name}: {len(runs[name])} labels stored in {path} ({old['machine']})")
     report["load_after"] = os.getloadavg()
     for name, got in runs.items():
         text, res = table_rows(f"**SAPIEN vs {name}** (held-out half, setting {chosen if '(' not in name else name})",

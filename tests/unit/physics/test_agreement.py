@@ -67,9 +67,15 @@ def test_balanced_selection(pool):
     assert got == {("a", True): 10, ("a", False): 10, ("b", True): 3, ("b", False): 17,
                    ("c", True): 4, ("c", False): 4}
     assert len(set(sel)) == len(sel) == 48
-    # a stratum short of failures fills up with successes
+    # a stratum short of failures fills up with successes (to per_stratum, or to fill_to)
     sel = pool.select_balanced([True] * 30 + [False] * 2, ["x"] * 32, 20, seed=0)
     assert Counter(i < 30 for i in sel) == {True: 18, False: 2}
+    sel = pool.select_balanced(labels, strata, 20, seed=1, fill_to=8)
+    got = Counter((strata[i], labels[i]) for i in sel)
+    assert got == {("a", True): 10, ("a", False): 10, ("b", True): 3, ("b", False): 5,
+                   ("c", True): 4, ("c", False): 4}
+    sel = pool.select_balanced([False] * 30, ["y"] * 30, 20, seed=0, fill_to=8)
+    assert len(sel) == 8
 
 
 def test_stratified_halves(pool):
@@ -126,3 +132,19 @@ def test_family_and_hand_copy(pool, tmp_path):
     assert str(mesh) not in text and text.count('filename="meshes/000_finger.obj"') == 2
     assert (tmp_path / "dst" / "model" / "meshes" / "000_finger.obj").read_text() == "v 0 0 0\n"
     assert (tmp_path / "dst" / "model" / "model.json").is_file()
+
+
+def test_items_round_trip_without_pyarrow(pool, tmp_path, monkeypatch):
+    rows = [{"hand": h, "object_id": f"proc-box-{i:04d}", "variant": i, "sapien_success": i % 2 == 0,
+             "object_pos_world_m": [0.0, 0.0, 0.1 * i], "frames": np.full((4, w), i, np.float32)}
+            for i, (h, w) in enumerate([("shadow", 28), ("inspire", 12), ("shadow", 28)])]
+    pool.write_items(tmp_path, rows)
+    (tmp_path / "study.json").write_text("{}")
+    _, back = pool.read_study(tmp_path)
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)  # import fails: items.json + frames.npz
+    _, fallback = pool.read_study(tmp_path)
+    for got in (back, fallback):
+        assert [r["variant"] for r in got] == [0, 1, 2]
+        for r, g in zip(rows, got):
+            np.testing.assert_array_equal(np.asarray(g["frames"], np.float32), r["frames"])
+            assert g["object_pos_world_m"] == r["object_pos_world_m"] and g["sapien_success"] == r["sapien_success"]
