@@ -82,6 +82,84 @@ def compare(ref: list[dict], other: list[dict]) -> dict:
                                           if a["success"] != b["success"]).most_common())}
 
 
+def failure_modes(ref: list[dict], other: list[dict], lift_height_m: float = 0.4) -> dict:
+    """Where the disagreements come from: for the items one engine lifts and the other does not,
+    the other's failure by its rise of the centre of mass: never touched, never lifted (< 2 cm),
+    lost during the lift or hold (2 cm to ``lift_height_m`` - 5 cm), or lifted but judged otherwise
+    (few fingers). Keys: "<engine that succeeded> ok: <how the other failed>"."""
+    out: Counter = Counter()
+    for a, b in zip(ref, other):
+        if a["success"] == b["success"]:
+            continue
+        who, fail = ("ref", b) if a["success"] else ("other", a)
+        if fail["reason"] == "never_touched":
+            how = "never touched"
+        elif fail["rise_m"] < 0.02:
+            how = "never lifted (rise < 2 cm)"
+        elif fail["rise_m"] < lift_height_m - 0.05:
+            how = "lost during the lift or hold"
+        else:
+            how = f"lifted, {fail['reason']}"
+        out[f"{who} ok: {how}"] += 1
+    return dict(sorted(out.items()))
+
+
+def rise_gap(ref: list[dict], other: list[dict]) -> dict:
+    """Of the items both engines lift: the median and 90th percentile of |rise difference| [m]."""
+    d = [abs(a["rise_m"] - b["rise_m"]) for a, b in zip(ref, other) if a["success"] and b["success"]]
+    return {"n": len(d), "median_m": float(np.median(d)) if d else float("nan"),
+            "p90_m": float(np.percentile(d, 90)) if d else float("nan")}
+
+
+def print_report(report: dict, sub: list[dict], ref: list[dict], runs: dict, chosen: str) -> None:
+    """The held-out tables (markdown) of ``runs`` against SAPIEN's ``ref`` and each other; the
+    numbers go into ``report["held"]``."""
+    for r in sub:  # derived strata of the perturbation
+        r["perturbation"] = "original" if r["variant"] == 0 else r.get("mode", "wide")
+        s = r["squeeze_scale"]
+        r["squeeze"] = "0-0.5" if s < 0.5 else "0.5-1" if s < 1.0 else "1 (original)" if s == 1.0 else "1-1.5" \
+            if s < 1.5 else "1.5-2"
+    for name, got in runs.items():
+        short = name.split(" ")[0]
+        text, res = table_rows(f"**SAPIEN vs {name}** (held-out half, setting {chosen if '(' not in name else name})",
+                               "SAPIEN", short, sub, ref, got)
+        print(text)
+        held = {"per_hand": res}
+        for key in ("family", "perturbation", "squeeze"):
+            t, held[f"per_{key}"] = table_rows(f"SAPIEN vs {name}, per {key} (held-out half)", "SAPIEN", short, sub,
+                                               ref, got, key=key)
+            print(t)
+        hands = sorted({r["hand"] for r in sub})
+        held["failure_modes"] = {h: failure_modes([ref[i] for i, r in enumerate(sub) if h in ("all", r["hand"])],
+                                                  [got[i] for i, r in enumerate(sub) if h in ("all", r["hand"])])
+                                 for h in [*hands, "all"]}
+        held["rise_gap_both_ok"] = {h: rise_gap([ref[i] for i, r in enumerate(sub) if h in ("all", r["hand"])],
+                                                [got[i] for i, r in enumerate(sub) if h in ("all", r["hand"])])
+                                    for h in [*hands, "all"]}
+        modes = sorted({k for v in held["failure_modes"].values() for k in v})
+        print(f"\nSAPIEN vs {name}: the disagreements by how the failing engine failed (SAPIEN ok: {short} failed; "
+              f"{short} ok: SAPIEN failed), and of the items both lift the |rise difference| (median, 90th "
+              f"percentile)\n")
+        print("| hand | " + " | ".join(m.replace("ref ok", "SAPIEN ok").replace("other ok", f"{short} ok")
+                                      for m in modes) + " | both lift | median | p90 |")
+        print("|---|" + "---:|" * (len(modes) + 3))
+        for h in [*hands, "all"]:
+            g = held["rise_gap_both_ok"][h]
+            print(f"| {h} | " + " | ".join(str(held["failure_modes"][h].get(m, 0)) for m in modes)
+                  + f" | {g['n']} | {num(1000 * g['median_m'], 0)} mm | {num(1000 * g['p90_m'], 0)} mm |")
+        report["held"][f"sapien vs {name}"] = held
+    engines = [n for n in runs if "(" not in n]
+    for a_i, a in enumerate(engines):
+        for b in engines[a_i + 1:]:
+            text, res = table_rows(f"**{a} vs {b}** (held-out half)", a, b, sub, runs[a], runs[b])
+            print(text)
+            report["held"][f"{a} vs {b}"] = {"per_hand": res, "failure_modes": failure_modes(runs[a], runs[b]),
+                                             "rise_gap_both_ok": rise_gap(runs[a], runs[b])}
+    print("\n| engine | rollouts | seconds | rollouts/s |\n|---|---:|---:|---:|")
+    for name, r in report["rates"].items():
+        print(f"| {name} | {r['rollouts']} | {r['seconds']:.0f} | {r['rollouts_per_s']:.2f} |")
+
+
 def sapien_labels(rows: list[dict]) -> list[dict]:
     return [{"success": bool(r["sapien_success"]), "reason": r["sapien_reason"], "rise_m": r["sapien_rise_m"],
              "com_displacement_m": r["sapien_com_displacement_m"], "com_shift_m": r["sapien_com_shift_m"]}
@@ -178,6 +256,8 @@ def main() -> None:
                    help="labels of an earlier run (its --json; NAME: the engine's name there, e.g. "
                         "mujoco=data/agreement-study/results/mujoco-c.json), compared as if run here; "
                         "the held-out items must be the same")
+    p.add_argument("--from-json", type=Path,
+                   help="no simulation: print the report of an earlier run's --json again (on its held-out items)")
     p.add_argument("--load", type=Path, nargs="*", default=[],
                    help="Python files to run first (each may register a backend with register_backend)")
     args = p.parse_args()
@@ -204,6 +284,16 @@ def main() -> None:
         return sorted(idx[j] for j in sel)
 
     sap = sapien_labels(rows)
+    if args.from_json:
+        old = json.loads(args.from_json.read_text())
+        held_sel = old["labels"]["held_items"]
+        runs = {k: v for k, v in old["labels"].items() if k != "held_items"}
+        old["held"] = {}
+        print(f"{args.from_json}: {old['machine']}; chosen {old['chosen']}")
+        print_report(old, [rows[i] for i in held_sel], [sap[i] for i in held_sel], runs, old["chosen"])
+        if args.json:
+            args.json.write_text(json.dumps(old, indent=1, default=float))
+        return
     report = {"study": str(args.study), "study_meta": {k: meta[k] for k in ("items", "sapien_success", "seed",
                                                                                "candidates", "machine")},
               "machine": describe(device), "load_before": os.getloadavg(), "split_seed": args.split_seed,
@@ -269,26 +359,7 @@ def main() -> None:
         report["rates"][f"{name} (stored: {old['machine']})"] = old["rates"][name]
         print(f"  {name}: {len(runs[name])} labels stored in {path} ({old['machine']})")
     report["load_after"] = os.getloadavg()
-    for name, got in runs.items():
-        text, res = table_rows(f"**SAPIEN vs {name}** (held-out half, setting {chosen if '(' not in name else name})",
-                               "SAPIEN", name.split(" ")[0], sub, ref, got)
-        print(text)
-        fam_text, fam = table_rows(f"SAPIEN vs {name}, per object family (held-out half)", "SAPIEN",
-                                   name.split(" ")[0], sub, ref, got, key="family")
-        print(fam_text)
-        report["held"][f"sapien vs {name}"] = {"per_hand": res, "per_family": fam}
-        print(f"\ndisagreements (SAPIEN reason / {name} reason): {res['all']['disagreements']}")
-        for h in sorted({r['hand'] for r in sub}):
-            print(f"  {h}: {res[h]['disagreements']}")
-    engines = [n for n in runs if "(" not in n]
-    for a_i, a in enumerate(engines):
-        for b in engines[a_i + 1:]:
-            text, res = table_rows(f"**{a} vs {b}** (held-out half)", a, b, sub, runs[a], runs[b])
-            print(text)
-            report["held"][f"{a} vs {b}"] = {"per_hand": res}
-    print("\n| engine | rollouts | seconds | rollouts/s |\n|---|---:|---:|---:|")
-    for name, r in report["rates"].items():
-        print(f"| {name} | {r['rollouts']} | {r['seconds']:.0f} | {r['rollouts_per_s']:.2f} |")
+    print_report(report, sub, ref, runs, chosen)
     print(f"SAPIEN (the study's pool, {meta['machine']}): {meta.get('sapien_rollouts_per_s') or float('nan'):.1f} "
           f"rollouts/s")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

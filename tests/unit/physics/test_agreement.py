@@ -56,6 +56,19 @@ def test_kappa_and_confusion_of_known_labels(study):
     assert c["ref_success"] == pytest.approx(0.5) and c["other_success"] == pytest.approx(0.6)
 
 
+def test_failure_modes(study):
+    lab = lambda ok, reason, rise: {"success": ok, "reason": reason, "rise_m": rise, "com_displacement_m": rise}
+    ref = [lab(True, "ok", 0.4), lab(True, "ok", 0.4), lab(True, "ok", 0.41), lab(False, "dropped", 0.0),
+           lab(True, "ok", 0.4), lab(False, "dropped", 0.1)]
+    other = [lab(False, "dropped", 0.005), lab(False, "dropped", 0.2), lab(False, "never_touched", 0.0),
+             lab(True, "ok", 0.4), lab(True, "ok", 0.42), lab(False, "dropped", 0.0)]
+    assert study.failure_modes(ref, other) == {
+        "other ok: never lifted (rise < 2 cm)": 1, "ref ok: lost during the lift or hold": 1,
+        "ref ok: never lifted (rise < 2 cm)": 1, "ref ok: never touched": 1}
+    g = study.rise_gap(ref, other)
+    assert g["n"] == 1 and g["median_m"] == pytest.approx(0.02)
+
+
 def test_balanced_selection(pool):
     # stratum a: 30 ok, 10 failed; b: 3 ok, 50 failed; c: 4 ok, 4 failed
     labels = [True] * 30 + [False] * 10 + [True] * 3 + [False] * 50 + [True] * 4 + [False] * 4
