@@ -1,10 +1,15 @@
 """The label-agreement study (issue #14 item 3): SAPIEN vs MuJoCo C (and MuJoCo Warp) on a study folder.
 
     # the study folder: python benchmarks/agreement_pool.py --workdir data/work --out data/agreement-study
-    # MuJoCo C, a calibration grid on 240 calibration items, then the held-out half (one process)
-    python benchmarks/agreement.py data/agreement-study --backends mujoco --calibrate 240 --json agreement.json
-    # a GPU box (no SAPIEN, no work folder): MuJoCo C and Warp with the chosen setting, no grid
-    python benchmarks/agreement.py data/agreement-study --backends mujoco mjwarp --setting defaults --json out.json
+    # MuJoCo C: a grid on 152 calibration items, then the held-out half with the chosen setting (one process)
+    python benchmarks/agreement.py data/agreement-study --backends mujoco --calibrate 180 \
+        --grid defaults substeps32,solref0.000625 --json data/agreement-study/results/mujoco-c.json
+    # a GPU box (no SAPIEN, no work folder): MuJoCo Warp with the chosen setting, against SAPIEN's
+    # stored labels and the stored MuJoCo C ones
+    python benchmarks/agreement.py data/agreement-study --backends mjwarp --setting substeps32,solref0.000625 \
+        --stored mujoco=data/agreement-study/results/mujoco-c.json --json out.json
+    # the report of a stored run again (no simulation)
+    python benchmarks/agreement.py data/agreement-study --from-json data/agreement-study/results/mujoco-c.json
 
 Reads the study folder (:mod:`agreement_pool`: items, SAPIEN's stored labels, hand models,
 objects), splits it per (hand, family) stratum into a calibration half and a held-out half
@@ -244,7 +249,7 @@ def main() -> None:
     p.add_argument("--backends", nargs="+", default=["mujoco"], help="engines to label with (registry names)")
     p.add_argument("--calibrate", type=int, default=0,
                    help="calibration items for the MuJoCo C grid (0: no grid, --setting is used)")
-    p.add_argument("--grid", nargs="+", default=["defaults", "substeps32,solref0.000625", "impratio10"],
+    p.add_argument("--grid", nargs="+", default=["defaults", "substeps32,solref0.000625"],
                    choices=list(GRID), help="GRID settings of the calibration (the first wins a tie)")
     p.add_argument("--setting", default="defaults", choices=list(GRID), help="the setting without --calibrate")
     p.add_argument("--with-defaults", action="store_true",
