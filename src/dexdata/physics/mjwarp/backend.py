@@ -148,8 +148,9 @@ class MjwarpBackend:
         model_dir = Path(hand_model_dir)
 
         def make():
+            # a grasp is 6 direction worlds: the batch holds at least one grasp's
             return GraspWorlds(MujocoGraspTest(model_dir, params, sim, self.mujoco), self.object_slots,
-                               self.worlds_per_call, self.device)
+                               max(self.worlds_per_call, 6), self.device)
 
         return per_file_version(self._sims, (model_dir / SIM_URDF, model_dir / MODEL_JSON), ("grasp", params, sim),
                                 make)
