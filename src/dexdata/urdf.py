@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from lxml import etree
 
 from dexdata.errors import DescriptionError
 from dexdata.transforms import make_transform, rpy_to_matrix
@@ -126,6 +125,8 @@ def read_xml_root(path: str | Path, kind: str, root_tag: str):
 
     Raises DescriptionError naming the file: missing, not XML, or the wrong root element.
     """
+    from lxml import etree  # here: importing the reader (dexdata.physics on a GPU box) needs no lxml
+
     path = Path(path)
     if not path.is_file():
         raise DescriptionError(path, f"{kind} file not found")
