@@ -65,7 +65,7 @@ def test_self_collision_skips_parent_child_pairs_and_a_smaller_sphere_holds(gras
     each parent-child pair; without that, the base's contacts with its children made the 2.5 cm
     sphere's grasp diverge (SAPIEN: holds in all six directions)."""
     _, q, center = grasp
-    m, _ = simulator._compiled(sphere_parts(0.025))
+    m, _ = simulator.compiled(sphere_parts(0.025))
     assert m.nexclude == len(simulator.hand.joints)
     res = simulator.test(np.eye(4), q, translation(center + np.array([0.0, 0.004, 0.0])), sphere_parts(0.025))
     assert res.holds.tolist() == [True] * 6, res.translation_m

@@ -7,7 +7,7 @@ positions and object pose with zero velocities, the direction's acceleration as 
 object's centre of mass for ``test_time_s``). Every world starts from a fresh state, so a label
 depends on its grasp only. The model of a world is the mujoco backend's test model of its object
 (fixed-base ``sim.urdf``, self-collision on, the object gravity-free; the spec is the recipe of
-``MujocoGraspTest._compiled``), objects in mesh slots (:mod:`dexdata.physics.mjwarp.worlds`).
+``MujocoGraspTest.compiled``), objects in mesh slots (:mod:`dexdata.physics.mjwarp.worlds`).
 
 A settle whose state became non-finite holds nowhere (as on the CPU); a buffer overflow in either
 call labels the grasp with every direction failed, ``translation_m`` inf and
@@ -41,14 +41,8 @@ class GraspWorlds:
         self.device = device
 
     def build_spec(self, parts_obj_m: Sequence[np.ndarray]) -> mujoco.MjSpec:
-        """``MujocoGraspTest._compiled``'s spec for an object of these parts."""
-        t = self.test
-        spec = mujoco.MjSpec()
-        mjm.set_options(spec, t.sim, t.mj)
-        mjm.add_hand(spec, t.hand, t.drives, t.params.friction, t.sim, self_collision=True, mj=t.mj)
-        body = mjm.add_object(spec, parts_obj_m, t.params.object_mass_kg, t.params.friction, t.sim, mj=t.mj)
-        body.gravcomp = 1.0
-        return spec
+        """The mujoco backend's test spec for an object of these parts (``MujocoGraspTest.build_spec``)."""
+        return self.test.build_spec(parts_obj_m)
 
     def check(self, it: GraspTestItem, i: int) -> tuple[np.ndarray, np.ndarray]:
         """(grasp joint values, squeezed targets) in the model's joint order; ValueError naming item ``i``."""
@@ -62,7 +56,7 @@ class GraspWorlds:
         if len(it.parts_obj_m) > self.slots:
             raise ValueError(f"grasp item {i}: the object has {len(it.parts_obj_m)} convex parts, more than the "
                              f"backend's object_slots {self.slots}")
-        return full_q[t._to_full], full_t[t._to_full]
+        return t.to_model_order(full_q), t.to_model_order(full_t)
 
     def run(self, chunk: Sequence[tuple[GraspTestItem, tuple]], buffers: Buffers) -> list[SimTestResult]:
         """One chunk of grasps (at most ``batch // 6``), in order."""
@@ -117,7 +111,7 @@ class GraspWorlds:
         t = self.test
 
         def object_model(w: int) -> ObjectModel:
-            m_obj, ids = t._compiled(items[world_item[w]].parts_obj_m)  # the mujoco backend's test model
+            m_obj, ids = t.compiled(items[world_item[w]].parts_obj_m)  # the mujoco backend's test model
             return ObjectModel(m_obj, ids[1])
 
         objects, parts, world_object = distinct_objects([items[i].parts_obj_m for i in world_item], object_model)

@@ -86,7 +86,7 @@ def check_lift_item(sim: MujocoRollout, it: LiftItem, slots: int, i: int) -> tup
     try:
         base = base_pose(it.base_pose_world)
         check_object(it.obj)
-        targets = sim._check_targets(it.targets)
+        targets = sim.check_targets(it.targets)
     except ValueError as e:
         raise ValueError(f"lift item {i}: {e}") from None
     if len(it.obj.parts_obj_m) > slots:

@@ -15,8 +15,8 @@ Warp's batched model fields (arrays with a leading world dimension, ``worldid % 
 * the hand base body's ``body_pos`` / ``body_quat`` (the item's base pose).
 
 Every one of these values is read from the CPU backend's own compiled model of that object
-(``MujocoRollout.compiled`` / ``MujocoGraspTest._compiled``), and the combined model holds every
-object's part meshes built with the same builder (``model._hull_vertices``), checked vertex for
+(``MujocoRollout.compiled`` / ``MujocoGraspTest.compiled``), and the combined model holds every
+object's part meshes built with the same builder (``model.hull_vertices``), checked vertex for
 vertex against the per-object model, so world w is the mujoco backend's model of its item.
 The batch dimension B of these fields is fixed per backend (``worlds_per_call``), not the number
 of worlds of a call: MuJoCo Warp bakes B into its kernels (``worldid % B``), a fixed B compiles
@@ -123,7 +123,7 @@ def slot_model(build_spec: Callable[[Sequence[np.ndarray]], mujoco.MjSpec], obje
     spec = build_spec(fill)
     for j, obj_parts in enumerate(parts):
         for i, v in enumerate(obj_parts):
-            hull = mjm._hull_vertices(np.asarray(v, np.float64))  # the builder's own hull (add_object's)
+            hull = mjm.hull_vertices(np.asarray(v, np.float64))  # the builder's own hull (add_object's)
             spec.add_mesh(name=_mesh_name(j, i), uservert=hull.ravel().tolist())
     m = mjm.compile_spec(spec, what)
     obj_body = m.body(mjm.OBJECT_NAME).id

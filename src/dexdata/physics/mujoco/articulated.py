@@ -86,7 +86,7 @@ def add_articulated(spec: mujoco.MjSpec, folder: str | Path, meta: dict[str, Any
             if g.kind == "mesh":
                 mesh_name = f"{ARTICULATED_PREFIX}mesh{meshes}"
                 meshes += 1
-                verts = mjm._hull_vertices(mjm._mesh_vertices(g.mesh_file, g.mesh_scale, urdf.path))
+                verts = mjm.hull_vertices(mjm.mesh_vertices(g.mesh_file, g.mesh_scale, urdf.path))
                 spec.add_mesh(name=mesh_name, uservert=verts.ravel().tolist())
                 geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name,
                                      pos=g.pos, quat=g.quat_wxyz)
@@ -96,7 +96,7 @@ def add_articulated(spec: mujoco.MjSpec, folder: str | Path, meta: dict[str, Any
                 size = list(g.size) + [0.0] * (3 - len(g.size))
                 geom = body.add_geom(name=name, type=kind, size=size, pos=g.pos, quat=g.quat_wxyz)
             geom.mass = 0.0
-            mjm._contact(geom, friction, sim, mjm.WORLD_CONTYPE, mjm.WORLD_CONAFFINITY, mj)
+            mjm.set_contact(geom, friction, sim, mjm.WORLD_CONTYPE, mjm.WORLD_CONAFFINITY, mj)
 
     root = spec.worldbody.add_body(name=link_body_name(urdf.root))
     fill(root, urdf.links[urdf.root])

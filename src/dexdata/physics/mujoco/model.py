@@ -246,7 +246,7 @@ def parse_urdf(path: str | Path) -> UrdfHand:
 _mesh_cache: dict[tuple, np.ndarray] = {}
 
 
-def _mesh_vertices(f: Path, scale: np.ndarray, urdf: Path) -> np.ndarray:
+def mesh_vertices(f: Path, scale: np.ndarray, urdf: Path) -> np.ndarray:
     """A mesh file's vertices (V, 3) times ``scale`` (MuJoCo collides their convex hull)."""
     st = f.stat()
     key = (str(f.resolve()), st.st_mtime_ns, st.st_size, tuple(scale))
@@ -265,7 +265,7 @@ def _mesh_vertices(f: Path, scale: np.ndarray, urdf: Path) -> np.ndarray:
     return verts
 
 
-def _hull_vertices(verts: np.ndarray) -> np.ndarray:
+def hull_vertices(verts: np.ndarray) -> np.ndarray:
     """The vertices of the convex hull (what a convex geom collides; fewer to compile)."""
     try:
         return np.asarray(trimesh.convex.convex_hull(verts).vertices, np.float64)
@@ -304,7 +304,7 @@ def set_options(spec: mujoco.MjSpec, sim: SimParams, mj: MujocoParams = DEFAULT_
     spec.compiler.balanceinertia = True
 
 
-def _contact(geom, friction: float, sim: SimParams, contype: int, conaffinity: int,
+def set_contact(geom, friction: float, sim: SimParams, contype: int, conaffinity: int,
              mj: MujocoParams = DEFAULT_MUJOCO) -> None:
     geom.friction = [float(friction), mj.torsional_friction_m, mj.rolling_friction]
     geom.condim = mj.condim
@@ -320,7 +320,7 @@ def add_table(spec: mujoco.MjSpec, friction: float, sim: SimParams, mj: MujocoPa
     hx, hy, hz = TABLE_HALF_SIZE_M
     g = spec.worldbody.add_geom(name=TABLE_NAME, type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz],
                                 pos=[0.0, 0.0, -hz])
-    _contact(g, friction, sim, WORLD_CONTYPE, WORLD_CONAFFINITY, mj)
+    set_contact(g, friction, sim, WORLD_CONTYPE, WORLD_CONAFFINITY, mj)
 
 
 def parts_key(parts_obj_m: Sequence[np.ndarray]) -> str:
@@ -371,10 +371,10 @@ def add_object(spec: mujoco.MjSpec, parts_obj_m: Sequence[np.ndarray], mass_kg: 
         body.add_freejoint(name=name + "_free")
     for i, v in enumerate(parts_obj_m):
         mesh_name = f"{name}_part{i}"
-        spec.add_mesh(name=mesh_name, uservert=_hull_vertices(np.asarray(v, np.float64)).ravel().tolist())
+        spec.add_mesh(name=mesh_name, uservert=hull_vertices(np.asarray(v, np.float64)).ravel().tolist())
         g = body.add_geom(name=mesh_name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name)
         g.mass = 0.0  # explicit inertial: the geoms add no mass (MuJoCo would otherwise need volume)
-        _contact(g, friction, sim, WORLD_CONTYPE, WORLD_CONAFFINITY, mj)
+        set_contact(g, friction, sim, WORLD_CONTYPE, WORLD_CONAFFINITY, mj)
     return body
 
 
@@ -409,7 +409,7 @@ def add_hand(spec: mujoco.MjSpec, hand: UrdfHand, drives: Sequence[Drive], frict
             if g.kind == "mesh":
                 mesh_name = f"{prefix}hand_mesh{meshes}"
                 meshes += 1
-                verts = _hull_vertices(_mesh_vertices(g.mesh_file, g.mesh_scale, hand.path))
+                verts = hull_vertices(mesh_vertices(g.mesh_file, g.mesh_scale, hand.path))
                 spec.add_mesh(name=mesh_name, uservert=verts.ravel().tolist())
                 geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name,
                                      pos=g.pos, quat=g.quat_wxyz)
@@ -419,7 +419,7 @@ def add_hand(spec: mujoco.MjSpec, hand: UrdfHand, drives: Sequence[Drive], frict
                 size = list(g.size) + [0.0] * (3 - len(g.size))
                 geom = body.add_geom(name=name, type=kind, size=size, pos=g.pos, quat=g.quat_wxyz)
             geom.mass = 0.0
-            _contact(geom, friction, sim, HAND_CONTYPE, conaff, mj)
+            set_contact(geom, friction, sim, HAND_CONTYPE, conaff, mj)
 
     base = spec.worldbody.add_body(name=base_body_name(hand, prefix))
     fill(base, hand.links[hand.root])

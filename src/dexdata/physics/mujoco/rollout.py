@@ -249,7 +249,7 @@ class MujocoRollout:
         full = self.kin.full_joint_values(torch.as_tensor(targets[:, ROOT_DOF:], dtype=torch.float64)).numpy()
         return np.concatenate([targets[:, :ROOT_DOF], full[:, self._to_full]], axis=1)
 
-    def _check_targets(self, targets: np.ndarray) -> np.ndarray:
+    def check_targets(self, targets: np.ndarray) -> np.ndarray:
         return check_rollout_targets(targets, self.num_actuated)
 
     # -- one rollout ----------------------------------------------------------------------------
@@ -282,7 +282,7 @@ class MujocoRollout:
         t0 = time.perf_counter()
         base = base_pose(base_pose_world)
         check_object(obj)
-        targets = self._check_targets(targets)
+        targets = self.check_targets(targets)
         q = self.joint_targets(targets)
         c = self.compiled(obj)
         m = c.model
@@ -396,7 +396,7 @@ class MujocoRollout:
         base = base_pose(base_pose_world)
         meta = check_articulated_object(obj)
         inter = meta["interactable"]
-        targets = self._check_targets(targets)
+        targets = self.check_targets(targets)
         q = self.joint_targets(targets)
         c = self.compiled_articulated(obj, meta)
         m = c.model

@@ -83,18 +83,28 @@ class MujocoGraspTest:
         self.drives = [mjm.Drive(p.stiffness, p.damping, p.force_limit)] * len(names)
         self._models: dict[str, tuple] = {}
 
-    def _compiled(self, parts_obj_m: Sequence[np.ndarray]):
+    def build_spec(self, parts_obj_m: Sequence[np.ndarray]) -> mujoco.MjSpec:
+        """The test's spec: options, the fixed-base hand (self-collision on, as SAPIEN's test hand:
+        a URDF without SRDF, only parent-child pairs filtered) and the gravity-free object."""
+        spec = mujoco.MjSpec()
+        mjm.set_options(spec, self.sim, self.mj)
+        mjm.add_hand(spec, self.hand, self.drives, self.params.friction, self.sim, self_collision=True, mj=self.mj)
+        body = mjm.add_object(spec, parts_obj_m, self.params.object_mass_kg, self.params.friction, self.sim,
+                              mj=self.mj)
+        body.gravcomp = 1.0  # gravity off on the object: the test's acceleration replaces it
+        return spec
+
+    def to_model_order(self, values_full: np.ndarray) -> np.ndarray:
+        """Full joint values (the kinematics' order) -> the model's movable-joint order."""
+        return np.asarray(values_full)[self._to_full]
+
+    def compiled(self, parts_obj_m: Sequence[np.ndarray]):
+        """(the compiled model for these parts, (base body, object body, object qpos address, joint
+        qpos addresses, actuators)), cached per parts digest."""
         key = mjm.parts_key(parts_obj_m)
         hit = self._models.get(key)
         if hit is None:
-            spec = mujoco.MjSpec()
-            mjm.set_options(spec, self.sim, self.mj)
-            # self-collision on, as SAPIEN's test hand (a URDF without SRDF: only parent-child
-            # pairs are filtered, as MuJoCo filters them)
-            mjm.add_hand(spec, self.hand, self.drives, self.params.friction, self.sim, self_collision=True, mj=self.mj)
-            body = mjm.add_object(spec, parts_obj_m, self.params.object_mass_kg, self.params.friction, self.sim,
-                                  mj=self.mj)
-            body.gravcomp = 1.0  # gravity off on the object: the test's acceleration replaces it
+            spec = self.build_spec(parts_obj_m)
             m = mjm.compile_spec(spec, f"{self.urdf} with a grasped object")
             ids = (m.body(mjm.base_body_name(self.hand)).id, m.body(mjm.OBJECT_NAME).id,
                    int(m.jnt_qposadr[m.joint(mjm.OBJECT_NAME + "_free").id]),
@@ -110,7 +120,7 @@ class MujocoGraspTest:
         p = self.params
         full_q, full_t = grasp_test_joints(self.kin, self.spec.name, q_actuated, p, parts_obj_m)
         qpos0, targets = full_q[self._to_full], full_t[self._to_full]
-        m, (base, obj, oq, qadr, act) = self._compiled(parts_obj_m)
+        m, (base, obj, oq, qadr, act) = self.compiled(parts_obj_m)
         m.body_pos[base], m.body_quat[base] = mjm.pose_to_pos_quat(np.asarray(root_world, np.float64))
         pos, quat = mjm.pose_to_pos_quat(np.asarray(object_world, np.float64))
 
