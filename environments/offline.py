@@ -121,16 +121,60 @@ def resolve(specs: list[str], a, work: Path) -> list[dict]:
     if not specs:
         return []
     report = work / "report.json"
-    run([sys.executable, "-m", "pip", "install", "--dry-run", "--ignore-installed", "--quiet",
-         "--report", str(report), "--target", str(work / "unused"), *pip_target_args(a), *specs])
+    # torch's own dependencies (the CUDA wheels) are the target's business: a stub torch wheel
+    # without dependencies, newer than the pin (2.13.0+offline.stub), stands in for it
+    stubs = work / "stubs"
+    stubs.mkdir(exist_ok=True)
+    for s in specs:
+        name, _, version = s.partition("==")
+        if norm(name) == "torch" and version and is_had("torch", a.have_list):
+            stub_wheel(stubs, "torch", version.strip() + "+offline.stub")
+    cmd = [sys.executable, "-m", "pip", "install", "--dry-run", "--ignore-installed", "--quiet",
+           "--report", str(report), "--target", str(work / "unused"), "--find-links", str(stubs),
+           "--find-links", str(work / "built"), *pip_target_args(a), *specs]
+    for _ in range(20):
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode == 0:
+            break
+        # a dependency published only as an sdist (snakemake's connection_pool): build its wheel
+        # here; a pure-Python one (py3-none-any) installs on any target
+        m = re.search(r"No matching distribution found for (\S+?)(;|$)", r.stderr, re.M)
+        if not m or not build_pure_wheel(m.group(1), work / "built"):
+            run(cmd)  # raises with pip's message
     return [{"name": norm(i["metadata"]["name"]), "version": i["metadata"]["version"]}
             for i in json.loads(report.read_text())["install"]]
 
 
-def download(specs: list[str], a, dest: Path) -> None:
+def build_pure_wheel(req: str, dest: Path) -> bool:
+    """Build req's wheel from its sdist into dest; True when it is pure Python (py3-none-any)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-binary",
+                            ":all:", "-w", tmp, req], capture_output=True, text=True)
+        wheels = list(Path(tmp).glob("*.whl"))
+        if r.returncode != 0 or len(wheels) != 1 or not wheels[0].name.endswith("-none-any.whl"):
+            return False
+        dest.mkdir(exist_ok=True)
+        shutil.move(str(wheels[0]), dest / wheels[0].name)
+        print(f"  built from its sdist (no wheel on the index): {wheels[0].name}", flush=True)
+        return True
+
+
+def stub_wheel(folder: Path, name: str, version: str) -> Path:
+    """An empty wheel (METADATA, WHEEL, RECORD only) that satisfies `name==version`."""
+    dist = f"{name}-{version}.dist-info"
+    whl = folder / f"{name}-{version}-py3-none-any.whl"
+    with zipfile.ZipFile(whl, "w") as zf:
+        zf.writestr(f"{dist}/METADATA", f"Metadata-Version: 2.1\nName: {name}\nVersion: {version}\n")
+        zf.writestr(f"{dist}/WHEEL", "Wheel-Version: 1.0\nRoot-Is-Purelib: true\nTag: py3-none-any\n")
+        zf.writestr(f"{dist}/RECORD", "")
+    return whl
+
+
+def download(specs: list[str], a, dest: Path, built: Path | None = None) -> None:
     if specs:
+        links = ["--find-links", str(built)] if built and built.is_dir() else []
         run([sys.executable, "-m", "pip", "download", "--quiet", "--no-deps", "-d", str(dest),
-             *pip_target_args(a), *specs])
+             *links, *pip_target_args(a), *specs])
 
 
 def xz_wheel(whl: Path, out: Path, level: int) -> None:
@@ -173,7 +217,7 @@ def unxz_wheel(src: Path, whl: Path) -> None:
 def build(a) -> dict:
     t0 = time.time()
     out = Path(a.out)
-    have = a.have if a.have is not None else DEFAULT_HAVE
+    have = a.have_list = a.have if a.have is not None else DEFAULT_HAVE
     pins = pinned(Path(a.requirements))
     if a.set == "full":
         specs = list(pins.values())
@@ -197,7 +241,7 @@ def build(a) -> dict:
         excluded = sorted({c["name"] for c in closure if is_had(c["name"], have)})
         keep = [c for c in closure if not is_had(c["name"], have)]
         if not a.wheel_dir:
-            download([f"{c['name']}=={c['version']}" for c in keep], a, wheels)
+            download([f"{c['name']}=={c['version']}" for c in keep], a, wheels, work / "built")
             if a.set == "full":
                 download(NO_DEPS_EXTRA, a, wheels)
                 run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w",
