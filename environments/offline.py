@@ -421,14 +421,17 @@ def stage(a) -> int:
     m, mpath = find_manifest([src], None)
     dest = Path(a.stage)
     dest.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(mpath, dest / "manifest.json")
+    same = src.resolve() == dest.resolve()
+    if not same:
+        shutil.copy2(mpath, dest / "manifest.json")
     copied = []
     for part in m["parts"]:
         p = src / part["name"]
         if p.is_file():
             if p.stat().st_size != part["size"] or sha256_file(p) != part["sha256"]:
                 raise OfflineError(f"corrupt part {part['name']}: {p} differs from the manifest")
-            shutil.copy2(p, dest / part["name"])
+            if not same:
+                shutil.copy2(p, dest / part["name"])
             copied.append(part["name"])
     present = [p["name"] for p in m["parts"] if (dest / p["name"]).is_file()]
     missing = [p["name"] for p in m["parts"] if p["name"] not in present]
