@@ -137,7 +137,7 @@ def test_missing_and_corrupt_parts_are_named(built, tmp_path):
 
 @pytest.mark.network
 def test_real_download_splits_and_installs_offline(tmp_path):
-    probe = subprocess.run([sys.executable, "-m", "pip", "download", "--quiet", "--no-deps", "-d",
+    probe = subprocess.run([sys.executable, "-m", "pip", "download", "--quiet", "--no-deps", "--retries", "1", "--timeout", "20", "-d",
                             str(tmp_path / "probe"), "absl-py==2.5.1"], capture_output=True, text=True, timeout=180)
     if probe.returncode != 0:
         pytest.skip("package index unreachable: " + (probe.stderr.strip().splitlines() or ["?"])[-1])
