@@ -410,6 +410,8 @@ def install(a) -> int:
         run(cmd + files)
     print(f"installed {len(m['wheels'])} wheels ({m['set']} set) into {target or sys.prefix} "
           f"in {time.time() - t0:.1f} s")
+    if target and (target / "bin").is_dir():
+        hint += f"; export PATH={target}/bin:$PATH  # console scripts (snakemake, ...)"
     if hint:
         print(hint)
     return 0
