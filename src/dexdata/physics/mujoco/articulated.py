@@ -70,33 +70,11 @@ def add_articulated(spec: mujoco.MjSpec, folder: str | Path, meta: dict[str, Any
     children: dict[str, list[mjm.UrdfJoint]] = {}
     for j in urdf.joints:
         children.setdefault(j.parent, []).append(j)
-    meshes = 0
+    meshes = [0]
 
     def fill(body, link: mjm.UrdfLink) -> None:
-        nonlocal meshes
-        if link.mass_kg is not None and link.mass_kg > 0:
-            body.explicitinertial = True
-            body.mass = link.mass_kg
-            body.ipos = link.com_m
-            body.iquat = link.inertial_quat_wxyz
-            ixx, iyy, izz, ixy, ixz, iyz = link.inertia if link.inertia is not None else (1e-9, 1e-9, 1e-9, 0, 0, 0)
-            body.fullinertia = [max(ixx, 1e-12), max(iyy, 1e-12), max(izz, 1e-12), ixy, ixz, iyz]
-        for k, g in enumerate(link.geoms):
-            name = f"{ARTICULATED_PREFIX}{link.name}/{k}"
-            if g.kind == "mesh":
-                mesh_name = f"{ARTICULATED_PREFIX}mesh{meshes}"
-                meshes += 1
-                verts = mjm.hull_vertices(mjm.mesh_vertices(g.mesh_file, g.mesh_scale, urdf.path))
-                spec.add_mesh(name=mesh_name, uservert=verts.ravel().tolist())
-                geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name,
-                                     pos=g.pos, quat=g.quat_wxyz)
-            else:
-                kind = {"box": mujoco.mjtGeom.mjGEOM_BOX, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
-                        "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE}[g.kind]
-                size = list(g.size) + [0.0] * (3 - len(g.size))
-                geom = body.add_geom(name=name, type=kind, size=size, pos=g.pos, quat=g.quat_wxyz)
-            geom.mass = 0.0
-            mjm.set_contact(geom, friction, sim, mjm.WORLD_CONTYPE, mjm.WORLD_CONAFFINITY, mj)
+        mjm.fill_link(spec, body, link, urdf.path, friction, sim, mjm.WORLD_CONTYPE, mjm.WORLD_CONAFFINITY, mj,
+                      ARTICULATED_PREFIX, f"{ARTICULATED_PREFIX}mesh", meshes)
 
     root = spec.worldbody.add_body(name=link_body_name(urdf.root))
     fill(root, urdf.links[urdf.root])

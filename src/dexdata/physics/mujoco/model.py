@@ -378,6 +378,36 @@ def add_object(spec: mujoco.MjSpec, parts_obj_m: Sequence[np.ndarray], mass_kg: 
     return body
 
 
+def fill_link(spec: mujoco.MjSpec, body, link: UrdfLink, urdf: Path, friction: float, sim: SimParams, contype: int,
+              conaffinity: int, mj: MujocoParams, geom_prefix: str, mesh_prefix: str, mesh_count: list[int]) -> None:
+    """A URDF link's inertial (explicit; none: MuJoCo's from the geoms) and collision geoms
+    (``<geom_prefix><link>/<k>``; a mesh is its convex hull, named ``<mesh_prefix><n>`` with
+    ``mesh_count[0]`` counting the meshes of the spec) on ``body``; the geoms are massless."""
+    if link.mass_kg is not None and link.mass_kg > 0:
+        body.explicitinertial = True
+        body.mass = link.mass_kg
+        body.ipos = link.com_m
+        body.iquat = link.inertial_quat_wxyz
+        ixx, iyy, izz, ixy, ixz, iyz = link.inertia if link.inertia is not None else (1e-9, 1e-9, 1e-9, 0, 0, 0)
+        body.fullinertia = [max(ixx, 1e-12), max(iyy, 1e-12), max(izz, 1e-12), ixy, ixz, iyz]
+    for k, g in enumerate(link.geoms):
+        name = f"{geom_prefix}{link.name}/{k}"
+        if g.kind == "mesh":
+            mesh_name = f"{mesh_prefix}{mesh_count[0]}"
+            mesh_count[0] += 1
+            verts = hull_vertices(mesh_vertices(g.mesh_file, g.mesh_scale, urdf))
+            spec.add_mesh(name=mesh_name, uservert=verts.ravel().tolist())
+            geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name,
+                                 pos=g.pos, quat=g.quat_wxyz)
+        else:
+            kind = {"box": mujoco.mjtGeom.mjGEOM_BOX, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+                    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE}[g.kind]
+            size = list(g.size) + [0.0] * (3 - len(g.size))
+            geom = body.add_geom(name=name, type=kind, size=size, pos=g.pos, quat=g.quat_wxyz)
+        geom.mass = 0.0
+        set_contact(geom, friction, sim, contype, conaffinity, mj)
+
+
 def add_hand(spec: mujoco.MjSpec, hand: UrdfHand, drives: Sequence[Drive], friction: float, sim: SimParams,
              self_collision: bool = False, prefix: str = "", mj: MujocoParams = DEFAULT_MUJOCO):
     """The URDF's links as bodies under a fixed base body (its pose: the model's
@@ -392,34 +422,12 @@ def add_hand(spec: mujoco.MjSpec, hand: UrdfHand, drives: Sequence[Drive], frict
     for j in hand.joints:
         children.setdefault(j.parent, []).append(j)
     conaff = 1 if self_collision else HAND_CONAFFINITY
-    meshes = 0
+    meshes = [0]
 
     def fill(body, link: UrdfLink) -> None:
-        nonlocal meshes
         body.gravcomp = 1.0  # gravity off on the hand
-        if link.mass_kg is not None and link.mass_kg > 0:
-            body.explicitinertial = True
-            body.mass = link.mass_kg
-            body.ipos = link.com_m
-            body.iquat = link.inertial_quat_wxyz
-            ixx, iyy, izz, ixy, ixz, iyz = link.inertia if link.inertia is not None else (1e-9, 1e-9, 1e-9, 0, 0, 0)
-            body.fullinertia = [max(ixx, 1e-12), max(iyy, 1e-12), max(izz, 1e-12), ixy, ixz, iyz]
-        for k, g in enumerate(link.geoms):
-            name = f"{prefix}{link.name}/{k}"
-            if g.kind == "mesh":
-                mesh_name = f"{prefix}hand_mesh{meshes}"
-                meshes += 1
-                verts = hull_vertices(mesh_vertices(g.mesh_file, g.mesh_scale, hand.path))
-                spec.add_mesh(name=mesh_name, uservert=verts.ravel().tolist())
-                geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh_name,
-                                     pos=g.pos, quat=g.quat_wxyz)
-            else:
-                kind = {"box": mujoco.mjtGeom.mjGEOM_BOX, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
-                        "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE}[g.kind]
-                size = list(g.size) + [0.0] * (3 - len(g.size))
-                geom = body.add_geom(name=name, type=kind, size=size, pos=g.pos, quat=g.quat_wxyz)
-            geom.mass = 0.0
-            set_contact(geom, friction, sim, HAND_CONTYPE, conaff, mj)
+        fill_link(spec, body, link, hand.path, friction, sim, HAND_CONTYPE, conaff, mj, prefix, f"{prefix}hand_mesh",
+                  meshes)
 
     base = spec.worldbody.add_body(name=base_body_name(hand, prefix))
     fill(base, hand.links[hand.root])

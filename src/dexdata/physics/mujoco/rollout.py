@@ -275,6 +275,16 @@ class MujocoRollout:
                 into[link] = min(s, into.get(link, math.inf))
         return obj, table
 
+    def _deepest_overlap(self, seps: Sequence[dict[str, float]]) -> tuple[float, list[str]]:
+        """(deepest overlap [m] of a hand link with any of the bodies, 0 if none; links deeper than
+        the tolerance): ``seps`` are per-body {hand link: contact distance} maps (SAPIEN's rule)."""
+        depth: dict[str, float] = {}
+        for sep in seps:
+            for n, s in sep.items():
+                depth[n] = max(depth.get(n, -np.inf), -s)
+        deepest = float(max([0.0, *depth.values()]))
+        return deepest, sorted(n for n, v in depth.items() if v > self.params.start_penetration_tol_m)
+
     def run(self, targets: np.ndarray, obj: SimObject, key_frame: int | None = None,
             base_pose_world: np.ndarray | None = None, stop_below_rise_m: float | None = None) -> RolloutObservation:
         """Drive the hand through ``targets`` (F, 6 + A) with ``obj`` at its start pose (the SAPIEN
@@ -327,12 +337,7 @@ class MujocoRollout:
                 last_obj, table = self._separations(c, d, first)
                 touched.update(n for n, s in last_obj.items() if s <= touch)
                 if first:
-                    depth: dict[str, float] = {}
-                    for sep in (last_obj, table):
-                        for n, s in sep.items():
-                            depth[n] = max(depth.get(n, -np.inf), -s)
-                    start_pen = float(max([0.0, *depth.values()]))
-                    start_links = sorted(n for n, v in depth.items() if v > p.start_penetration_tol_m)
+                    start_pen, start_links = self._deepest_overlap((last_obj, table))
                     if start_links:
                         break
             frames_run = f + 1
@@ -435,12 +440,7 @@ class MujocoRollout:
                 touched.update(n for n, s in last_moving.items() if s <= touch)
                 other.update(n for n, s in other_sep.items() if s <= touch)
                 if first:
-                    depth: dict[str, float] = {}
-                    for sep in (last_moving, other_sep, table):
-                        for n, s in sep.items():
-                            depth[n] = max(depth.get(n, -np.inf), -s)
-                    start_pen = float(max([0.0, *depth.values()]))
-                    start_links = sorted(n for n, v in depth.items() if v > p.start_penetration_tol_m)
+                    start_pen, start_links = self._deepest_overlap((last_moving, other_sep, table))
                     if start_links:
                         break
             frames_run = f + 1
