@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 import warp as wp
 
-from dexdata.physics.mjwarp.lift import Buffers, clear_autoreset, overflow_text, run_frames
+from dexdata.physics.mjwarp.lift import Buffers, clear_autoreset, overflow_text, run_frames, start_worlds
 from dexdata.physics.mjwarp.worlds import ObjectModel, distinct_objects, slot_model
 from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.trials import MujocoGraspTest
@@ -130,13 +130,7 @@ class GraspWorlds:
         ctrl = np.zeros((n, m.nu))
         ctrl[:, act] = targets
         with wp.ScopedDevice(self.device):
-            model = sm.put(mjw)
-            data = mjw.put_data(m, mujoco.MjData(m), nworld=n, naconmax=buffers.naconmax_per_world * n,
-                                njmax=buffers.njmax_per_world)
-            data.qpos.assign(qpos.astype(np.float32))
-            data.ctrl.assign(ctrl.astype(np.float32))
-            mjw.forward(model, data)
-            com0 = data.xipos.numpy()[:, sm.obj_body].astype(np.float64)
+            model, data, com0 = start_worlds(mjw, sm, n, buffers, qpos, ctrl)
             if acc is not None:
                 xfrc = np.zeros((n, m.nbody, 6), np.float32)
                 xfrc[:, sm.obj_body, :3] = t.params.object_mass_kg * acc

@@ -97,6 +97,20 @@ def check_lift_item(sim: MujocoRollout, it: LiftItem, slots: int, i: int) -> tup
     return base, sim.joint_targets(targets)
 
 
+def start_worlds(mjw, sm, n: int, buffers: "Buffers", qpos: np.ndarray, ctrl: np.ndarray):
+    """(model, data, start centre of mass per world) of ``n`` worlds of the slot model ``sm`` on the
+    current warp device: the call's contact and constraint buffers, every world's ``qpos`` and
+    ``ctrl`` set and forwarded (the lift and the grasp-test calls start the same way)."""
+    m = sm.model
+    model = sm.put(mjw)
+    data = mjw.put_data(m, mujoco.MjData(m), nworld=n, naconmax=buffers.naconmax_per_world * n,
+                        njmax=buffers.njmax_per_world)
+    data.qpos.assign(qpos.astype(np.float32))
+    data.ctrl.assign(ctrl.astype(np.float32))
+    mjw.forward(model, data)
+    return model, data, data.xipos.numpy()[:, sm.obj_body].astype(np.float64)
+
+
 class LiftWorlds:
     """The lift rollouts of one hand in MuJoCo Warp (a :class:`MujocoRollout` for the hand setup).
 
@@ -134,13 +148,7 @@ class LiftWorlds:
         role = self._roles(m, sm.obj_body)
         p = sim.params
         with wp.ScopedDevice(self.device):
-            model = sm.put(mjw)
-            data = mjw.put_data(m, mujoco.MjData(m), nworld=n, naconmax=buffers.naconmax_per_world * n,
-                                njmax=buffers.njmax_per_world)
-            data.qpos.assign(qpos0.astype(np.float32))
-            data.ctrl.assign(ctrl0.astype(np.float32))
-            mjw.forward(model, data)
-            com0 = data.xipos.numpy()[:, sm.obj_body].astype(np.float64)
+            model, data, com0 = start_worlds(mjw, sm, n, buffers, qpos0, ctrl0)
             s = _State(n, len(sim.hand.links), frames)
             s.upload(items, [len(q) for _, q in checked])
             targets = wp.array(q_all.astype(np.float32), dtype=float)
