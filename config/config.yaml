@@ -151,6 +151,9 @@ simulate:
   require: []                 # cross-engine labels, e.g. [sapien, mujoco]: each labels every trajectory and all must say
                               # success (docs/simulate.md "Cross-engine labels"); empty: backend alone decides
   preview_count: 3            # trajectories per hand in simulate/preview/<hand>.png
+  mujoco:                     # MuJoCo's contacts and steps (the mujoco and mjwarp engines only; docs/configuration.md)
+    substeps: 32              # MuJoCo steps per objects.sim step: 3200 Hz (16 with solref [0.00125, 2.0]: cheaper, agrees less)
+    solref: [0.000625, 2.0]   # contact time constant [s] (2 substeps) and damping ratio
   lift:
     hold_time_s: 0.5          # the last frame is held this long before the verdict
     lift_height_m: 0.4        # success: the object rose this much (less lift_tolerance_m) ...

@@ -280,6 +280,35 @@ properties:
           engines (names of dexdata.physics.available_backends(), backend first, each once), and a trajectory
           succeeds only when every engine listed here says success; empty: backend alone decides
       preview_count: {type: integer, minimum: 1, default: 3}
+      mujoco:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: >-
+          MuJoCo's contact and stepping constants (dexdata.physics.mujoco.MujocoParams), shared by the mujoco and
+          mjwarp engines; read only by jobs that simulate in one of them (docs/simulate.md, "Label agreement study")
+        properties:
+          substeps: {type: integer, minimum: 1, default: 32, description: MuJoCo steps per objects.sim time step}
+          solref:
+            type: array
+            minItems: 2
+            maxItems: 2
+            items: {type: number}
+            default: [0.000625, 2.0]
+            description: contact solref (time constant in s, damping ratio) of every geom
+          solimp:
+            type: array
+            minItems: 5
+            maxItems: 5
+            items: {type: number}
+            default: [0.9, 0.95, 0.001, 0.5, 2.0]
+            description: contact solimp (dmin, dmax, width in m, midpoint, power) of every geom
+          condim: {enum: [1, 3, 4, 6], default: 4, description: contact dimensionality (4 adds torsional friction)}
+          torsional_friction_m: {$ref: "#/$defs/nonneg_number", default: 0.01}
+          rolling_friction: {$ref: "#/$defs/nonneg_number", default: 0.0}
+          margin_m: {$ref: "#/$defs/nonneg_number", default: 0.0}
+          impratio: {type: number, minimum: 1, default: 1.0}
+          noslip_iterations: {type: integer, minimum: 0, default: 0}
       rollout:
         type: object
         additionalProperties: false

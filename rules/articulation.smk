@@ -104,6 +104,7 @@ rule simulate_articulation:
         sim=config["objects"]["sim"],
         backend=config["simulate"]["backend"],
         require=config["simulate"]["require"],
+        engine_options=physics_engine_options(),
     shell:
         cli(
             "sim articulation",

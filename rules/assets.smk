@@ -85,6 +85,7 @@ rule check_object_poses:
         stable=config["objects"]["stable_poses"],
         sim=config["objects"]["sim"],
         backend=config["simulate"]["backend"],
+        engine_options=physics_engine_options(with_require=False),
     shell:
         cli(
             "assets stable",

@@ -11,7 +11,7 @@ import dexdata.resources as job_costs
 from dexdata.objects.sources import enumerate_sources
 from dexdata.cli_util import ConfigValue, NotATrigger, config_values, failed_job_reasons
 from dexdata.config import check_config, hand_rejects
-from dexdata.physics.registry import engines_of
+from dexdata.physics.registry import engine_options, engines_of
 
 # -- validate, then derive ----------------------------------------------------------------------
 # dexdata's own check first: every problem at once, naming keys and files, and every hand of
@@ -109,6 +109,18 @@ def cli(stage_command, **rule_options):
 KERNEL_CACHE = NotATrigger(config["kernel_cache"])
 
 
+def physics_engine_options(with_require=True):
+    """The physics engines' options of a job (dexdata.physics.engine_options): simulate.mujoco for
+    the MuJoCo engines among simulate.backend (and simulate.require when `with_require`); empty for
+    a SAPIEN-only config, so simulate.mujoco reruns only jobs that simulate in MuJoCo.
+    """
+    sim = config["simulate"]
+    engines = (
+        engines_of(sim["backend"], sim["require"]) if with_require else [sim["backend"]]
+    )
+    return engine_options(engines, sim["mujoco"])
+
+
 def gpus():
     """The `gpu` resource of the steps that run on the configured device: 1 on CUDA, else unset."""
     return 1 if config["device"].startswith("cuda") else None
@@ -152,6 +164,7 @@ def _read_or(read, path, bound):
 # every lift and articulation trajectory is rolled out once per engine (simulate.backend first, then
 # simulate.require's others): the simulate jobs' cost grows with them
 SIM_ENGINES = engines_of(config["simulate"]["backend"], config["simulate"]["require"])
+MUJOCO_SUBSTEPS = config["simulate"]["mujoco"]["substeps"]
 
 
 def _job_units(step, wildcards, input):
@@ -180,17 +193,27 @@ def _job_units(step, wildcards, input):
         rows = _read_or(
             job_costs.parquet_rows, input.trajectories, _seed_starts(wildcards.shard)
         )
-        return [(step, job_costs.engine_rollouts(rows, SIM_ENGINES))]
+        return [(step, job_costs.engine_rollouts(rows, SIM_ENGINES, MUJOCO_SUBSTEPS))]
     if step == "simulate_articulation":
         bound = len(ARTICULATED) * config["articulation"]["grasps_per_object"]
         rows = _read_or(job_costs.parquet_rows, input.trajectories, bound)
-        return [("simulate_lift", job_costs.engine_rollouts(rows, SIM_ENGINES))]
+        return [
+            (
+                "simulate_lift",
+                job_costs.engine_rollouts(rows, SIM_ENGINES, MUJOCO_SUBSTEPS),
+            )
+        ]
     if step == "plan_generated":
         rows = _read_or(job_costs.parquet_rows, input.proposals, _round_bound())
         return [("plan_trajectories", rows)]
     if step == "simulate_generated":
         rows = _read_or(job_costs.parquet_rows, input.trajectories, _round_bound())
-        return [("simulate_lift", job_costs.engine_rollouts(rows, SIM_ENGINES))]
+        return [
+            (
+                "simulate_lift",
+                job_costs.engine_rollouts(rows, SIM_ENGINES, MUJOCO_SUBSTEPS),
+            )
+        ]
     if step == "propose":
         gen = config["generate"]
         rows = _read_or(job_costs.parquet_rows, input.dataset, _round_bound())

@@ -184,6 +184,7 @@ rule simulate_generated:
         sim=config["objects"]["sim"],
         backend=config["simulate"]["backend"],
         require=config["simulate"]["require"],
+        engine_options=physics_engine_options(),
     shell:
         cli(
             "sim simulate",

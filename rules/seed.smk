@@ -27,6 +27,7 @@ rule seed_grasps:
         workdir=job_workdir,
         sim=config["objects"]["sim"],
         backend=config["simulate"]["backend"],
+        engine_options=physics_engine_options(with_require=False),
     shell:
         cli("seed seed", out="{output.grasps}", summary="{output.summary}")
 

@@ -24,6 +24,7 @@ rule simulate_lift:
         sim=config["objects"]["sim"],
         backend=config["simulate"]["backend"],
         require=config["simulate"]["require"],
+        engine_options=physics_engine_options(),
     shell:
         cli(
             "sim simulate",

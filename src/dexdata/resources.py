@@ -70,19 +70,24 @@ COSTS: dict[str, dict[str, Cost]] = {
 
 # Rollout time of each physics engine relative to SAPIEN's, whose rollouts the simulate_lift model
 # measured: benchmarks/sim_filter.py on the 61 lifts of a default run, loaded 2-core AMD EPYC, SAPIEN
-# 12.6 and MuJoCo (1600 Hz, its calibrated default) 1.9 rollouts/s (docs/simulate.md, "Calibration").
+# 12.6 and MuJoCo (1600 Hz, 16 substeps) 1.9 rollouts/s (docs/simulate.md, "Calibration").
 # An engine not listed counts as the costliest one listed.
 ENGINE_ROLLOUT_COST = {"sapien": 1.0, "mujoco": 6.6}
+MEASURED_MUJOCO_SUBSTEPS = 16  # the substeps of the mujoco entry above; MuJoCo's cost grows with them
 
 
-def engine_rollouts(rows: float, engines: Sequence[str]) -> float:
+def engine_rollouts(rows: float, engines: Sequence[str], mujoco_substeps: int = MEASURED_MUJOCO_SUBSTEPS) -> float:
     """SAPIEN-equivalent rollouts of a simulate job: each row is rolled out once per engine
     (``simulate.backend`` and ``simulate.require``, :func:`dexdata.physics.engines_of`), each
-    engine at its :data:`ENGINE_ROLLOUT_COST`."""
+    engine at its :data:`ENGINE_ROLLOUT_COST`, MuJoCo's scaled by ``mujoco_substeps``
+    (``simulate.mujoco.substeps``) over the measured :data:`MEASURED_MUJOCO_SUBSTEPS`."""
     if not engines:
         raise ValueError("a simulate job runs at least one engine")
+    if not (isinstance(mujoco_substeps, int) and mujoco_substeps >= 1):
+        raise ValueError(f"simulate.mujoco.substeps must be an integer >= 1, got {mujoco_substeps!r}")
     worst = max(ENGINE_ROLLOUT_COST.values())
-    return float(rows) * sum(ENGINE_ROLLOUT_COST.get(e, worst) for e in dict.fromkeys(engines))
+    cost = {**ENGINE_ROLLOUT_COST, "mujoco": ENGINE_ROLLOUT_COST["mujoco"] * mujoco_substeps / MEASURED_MUJOCO_SUBSTEPS}
+    return float(rows) * sum(cost.get(e, max(worst, cost["mujoco"])) for e in dict.fromkeys(engines))
 
 
 def cost_of(rule: str, device: str = "cpu") -> Cost:

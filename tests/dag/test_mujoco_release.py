@@ -17,13 +17,16 @@ from test_generate import CI, TARGETS, _meshes, _overlay, _release, _run
 
 pytest.importorskip("mujoco")
 
+FAST_MUJOCO = {"substeps": 16, "solref": [0.00125, 2.0]}
+
 
 def test_a_mujoco_build_publishes_a_verified_release_with_demonstrations(tmp_path):
     _meshes(tmp_path)
     overlay = _overlay(tmp_path, "mujoco.yaml", rounds=1)
     cfg = yaml.safe_load(overlay.read_text())
-    # require [mujoco]: the same decisions (mujoco alone), and every engine's label in the tables
-    cfg.setdefault("simulate", {}).update(backend="mujoco", require=["mujoco"])
+    # require [mujoco]: the same decisions (mujoco alone), and every engine's label in the tables;
+    # simulate.mujoco: the first calibration's 16 substeps (half the default's cost), through the config
+    cfg.setdefault("simulate", {}).update(backend="mujoco", require=["mujoco"], mujoco=FAST_MUJOCO)
     overlay.write_text(yaml.safe_dump(cfg))
     _run([CI, overlay], tmp_path, TARGETS)
 
@@ -40,8 +43,11 @@ def test_a_mujoco_build_publishes_a_verified_release_with_demonstrations(tmp_pat
     assert manifest["config"]["simulate"]["backend"] == "mujoco"
     # the lift filter's table: every trajectory labelled, by MuJoCo's rollouts (MuJoCo-specific
     # detail: its steps are SimParams steps, its failure reasons the task's)
-    reasons = [r for f in sorted((work / "simulate" / "inspire").glob("shard-*.parquet"))
-               for r in pq.read_table(f).column("failure_reason").to_pylist()]
+    shards = sorted((work / "simulate" / "inspire").glob("shard-*.parquet"))
+    reasons = [r for f in shards for r in pq.read_table(f).column("failure_reason").to_pylist()]
+    # simulate.mujoco reached the engine: recorded in every lift table
+    options = json.loads(pq.read_schema(shards[0]).metadata[b"dexdata.engine_options"])
+    assert options["mujoco"]["mujoco"]["substeps"] == 16
     assert reasons and set(reasons) <= set(FAILURE_REASONS) and "ok" in reasons
     from dexdata import load_release
 

@@ -40,6 +40,8 @@ COMMANDS = {
         "stable": Opt("value", "objects.stable_poses"),
         "sim": Opt("value", "objects.sim"),
         "backend": Opt("str", "simulate.backend: the physics backend", default="sapien"),
+        "engine_options": Opt("value", "the engines' options: simulate.mujoco for mujoco and mjwarp (physics.engine_options)",
+                              default={}),
         "out": OUT,
     }),
     "articulated": Command("write one articulated object (procedural, or a PartNet-Mobility folder)", {
@@ -97,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
             status = write_articulated(args.family, args.seed, args.out)
     elif args.step == "stable":
         status = asset_stage.check_object_poses(args.prepared, args.coacd_dir, args.scales, args.stable,
-                                          args.sim, args.out, backend=args.backend)
+                                          args.sim, args.out, backend=args.backend,
+                                                engine_options=args.engine_options)
     else:
         from dexdata.assets.index import build_index
 

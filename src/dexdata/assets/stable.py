@@ -17,7 +17,7 @@ import numpy as np
 import trimesh
 
 from dexdata.physics.params import SimParams, StableParams
-from dexdata.physics.registry import DEFAULT_BACKEND, get_backend
+from dexdata.physics.registry import DEFAULT_BACKEND, make_backend
 from dexdata.physics.tasks import pose_is_stable
 from dexdata.physics.types import PoseCheck, SettleItem
 
@@ -46,17 +46,19 @@ def candidate_poses(mesh_obj_m: trimesh.Trimesh, params: StableParams) -> list[t
 def check_stable_poses(
     mesh_obj_m: trimesh.Trimesh, parts_obj_m: list[np.ndarray], params: StableParams, sim: SimParams,
     candidates: list[tuple[np.ndarray, float]] | None = None, backend: str = DEFAULT_BACKEND,
+    engine_options: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[PoseCheck]:
     """Candidate poses of an object at one scale, each simulated (see the module docstring).
 
     ``candidates`` (from :func:`candidate_poses`, e.g. computed once at unit scale and scaled with
     :func:`scale_candidates`) default to the candidates of ``mesh_obj_m``. ``backend``: the physics
-    backend's name (:func:`dexdata.physics.available_backends`); one batch of every candidate.
+    backend's name (:func:`dexdata.physics.available_backends`), made with its entry of ``engine_options``;
+    one batch of every candidate.
     """
     if candidates is None:
         candidates = candidate_poses(mesh_obj_m, params)
     items = [SettleItem(parts_obj_m, t) for t, _ in candidates]
-    settled = get_backend(backend).settle_poses(items, params, sim) if items else []
+    settled = make_backend(backend, engine_options).settle_poses(items, params, sim) if items else []
     return [PoseCheck(pose_id, t, prob, obs.translation_m, obs.rotation_deg, pose_is_stable(obs, params))
             for pose_id, ((t, prob), obs) in enumerate(zip(candidates, settled))]
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 import trimesh
@@ -196,9 +196,11 @@ def sample_object_points(prepared_dir: str | Path, points_cfg: dict[str, Any], s
 # -- stable poses --------------------------------------------------------------------------------
 def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m: list[float],
                        stable_cfg: dict[str, Any], sim_cfg: dict[str, Any],
-                       out_dir: str | Path, backend: str = "sapien") -> dict[str, Any]:
+                       out_dir: str | Path, backend: str = "sapien",
+                       engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
     """Resting poses for every scale, each checked in physics (``stable_poses.parquet``; ``backend``:
-    the physics backend's name, :func:`dexdata.physics.available_backends`)."""
+    the physics backend's name, :func:`dexdata.physics.available_backends`, made with its entry of
+    ``engine_options``, :func:`dexdata.physics.engine_options`)."""
     def body(tmp: Path, upstream: dict[str, Any]) -> dict[str, Any]:
         object_id = upstream["object_id"]
         mesh = load_unit_mesh(prepared_dir)
@@ -208,7 +210,8 @@ def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m
         unit_candidates = candidate_poses(mesh, params)
         for scale in scales_m:
             checks = check_stable_poses(mesh, [p * scale for p in parts], params, sim,
-                                        candidates=scale_candidates(unit_candidates, scale), backend=backend)
+                                        candidates=scale_candidates(unit_candidates, scale), backend=backend,
+                                        engine_options=engine_options)
             per_scale[f"{scale:g}"] = {"candidates": len(checks), "stable": sum(c.stable for c in checks)}
             for c in checks:
                 rows.append({

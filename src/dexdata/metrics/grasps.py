@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 import pandas as pd
@@ -40,7 +40,7 @@ from dexdata.grasp.schema import joint_names_of
 from dexdata.hands.folders import load_model_dir
 from dexdata.metrics import entropy, penetration, q1 as q1m
 from dexdata.objects.folders import load_convex_parts
-from dexdata.physics import DEFAULT_BACKEND, GraspTestItem, SimParams, SimTestParams, get_backend
+from dexdata.physics import DEFAULT_BACKEND, GraspTestItem, SimParams, SimTestParams, make_backend
 from dexdata.tables import column as field_
 from dexdata.transforms import quat_wxyz_to_matrix
 
@@ -149,8 +149,10 @@ class _Objects:
 
 def evaluate_grasps(grasps: pa.Table | pd.DataFrame, workdir: str | Path, cfg: dict, simulate: bool = True,
                     limit: int | None = None, object_rows: list[dict[str, Any]] | None = None,
-                    backend: str = DEFAULT_BACKEND) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """All metrics for every grasp (or the first ``limit``).
+                    backend: str = DEFAULT_BACKEND,
+                    engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """All metrics for every grasp (or the first ``limit``); the grasp test on the physics backend
+    ``backend``, made with its entry of ``engine_options`` (:func:`dexdata.physics.engine_options`).
 
     Objects are looked up in the work folder's objects index, or in ``object_rows`` (dicts with
     the index's ``object_id``, ``scale_m``, ``points_path``, ``coacd_dir`` and
@@ -212,7 +214,7 @@ def evaluate_grasps(grasps: pa.Table | pd.DataFrame, workdir: str | Path, cfg: d
                 tests.append((i, GraspTestItem(root_world, q, obj_world, obj["parts_obj_m"],
                                                (r["object_id"], round(float(r["scale_m"]), 9)))))
         if simulate:
-            results = get_backend(backend).grasp_tests(model_dir, [t for _, t in tests], test_params, sim_params)
+            results = make_backend(backend, engine_options).grasp_tests(model_dir, [t for _, t in tests], test_params, sim_params)
             for (i, _), res in zip(tests, results):
                 hold_dirs[i] = [bool(h) for h in res.holds]
                 all6[i], any_[i] = res.success_all6, res.success_any

@@ -32,9 +32,12 @@ from dexdata.physics.params import (
 from dexdata.physics.registry import (
     DEFAULT_BACKEND,
     available_backends,
+    MUJOCO_ENGINES,
     deciding_engines,
+    engine_options,
     engines_of,
     get_backend,
+    make_backend,
     register_backend,
 )
 from dexdata.physics.types import (
@@ -60,11 +63,12 @@ from dexdata.physics.types import (
 )
 
 __all__ = [
-    "ARTICULATION_FAILURE_REASONS", "DEFAULT_BACKEND", "DIRECTION_NAMES", "FAILURE_REASONS", "GRAVITY_DIRECTIONS",
+    "ARTICULATION_FAILURE_REASONS", "DEFAULT_BACKEND", "DIRECTION_NAMES", "MUJOCO_ENGINES", "FAILURE_REASONS", "GRAVITY_DIRECTIONS",
     "ROOT_DOF", "ArticulatedSimObject", "ArticulationItem", "ArticulationObservation", "ArticulationParams",
     "ArticulationResult", "FloatingHand", "GraspTestItem", "LiftItem", "LiftParams", "LiftResult", "PhysicsBackend",
     "PoseCheck", "RolloutObservation", "RolloutParams", "SettleItem", "SettleObservation", "SimObject",
     "SimParams", "SimTestParams", "SimTestResult", "StableParams", "Trajectory", "available_backends",
-    "deciding_engines", "engines_of", "floating_hand", "get_backend", "register_backend", "simulate_articulation",
+    "deciding_engines", "engine_options", "engines_of", "floating_hand", "get_backend", "make_backend",
+    "register_backend", "simulate_articulation",
     "simulate_articulation_engines", "simulate_lift", "simulate_lift_engines",
 ]

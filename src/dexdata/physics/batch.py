@@ -16,7 +16,7 @@ from typing import Any, Mapping, Sequence
 from dexdata.hands.folders import SIM_FLOATING_URDF
 from dexdata.physics.cache import hand_model
 from dexdata.physics.params import ArticulationParams, LiftParams, RolloutParams, SimParams
-from dexdata.physics.registry import DEFAULT_BACKEND, get_backend
+from dexdata.physics.registry import DEFAULT_BACKEND, make_backend
 from dexdata.physics.tasks import (
     articulation_result,
     articulation_targets,
@@ -90,14 +90,16 @@ def _per_trajectory(objects, kind: type, count: int) -> list:
 def simulate_lift(hand_model_dir: str | Path, trajectories: Sequence[Trajectory | Mapping[str, Any]],
                   objects: SimObject | Sequence[SimObject], params: LiftParams | None = None,
                   rollout: RolloutParams | None = None, sim: SimParams | None = None,
-                  backend: str = DEFAULT_BACKEND) -> list[LiftResult]:
+                  backend: str = DEFAULT_BACKEND,
+                  engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> list[LiftResult]:
     """Label lift trajectories of one hand: one backend batch, one rollout per trajectory (results
     in input order).
 
     ``objects``: one :class:`SimObject` per trajectory, or a single one shared by all. Every
     trajectory is checked before any simulation, so bad input fails fast (ValueError naming the
     trajectory's index and the problem). ``backend``: a name of
-    :func:`dexdata.physics.available_backends`.
+    :func:`dexdata.physics.available_backends`; ``engine_options``: the backends' options
+    (:func:`dexdata.physics.engine_options`, e.g. MuJoCo's contact constants).
     """
     params = params or LiftParams()
     rollout = rollout or RolloutParams()
@@ -109,14 +111,15 @@ def simulate_lift(hand_model_dir: str | Path, trajectories: Sequence[Trajectory 
     for i, (t, o) in enumerate(zip(trajs, objs)):
         items.append(lift_item(t, o, hand.num_actuated, hand.name, params, rollout, f"trajectory {i}"))
         check_object(o)
-    observations = get_backend(backend).lift_rollouts(hand_model_dir, items, rollout, sim)
+    observations = make_backend(backend, engine_options).lift_rollouts(hand_model_dir, items, rollout, sim)
     return [lift_result(obs, t, params, hand.finger_of) for obs, t in zip(observations, trajs)]
 
 
 def simulate_articulation(hand_model_dir: str | Path, trajectories: Sequence[Trajectory | Mapping[str, Any]],
                           objects: ArticulatedSimObject | Sequence[ArticulatedSimObject],
                           params: ArticulationParams | None = None, rollout: RolloutParams | None = None,
-                          sim: SimParams | None = None, backend: str = DEFAULT_BACKEND) -> list[ArticulationResult]:
+                          sim: SimParams | None = None, backend: str = DEFAULT_BACKEND,
+                          engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> list[ArticulationResult]:
     """Label articulation trajectories of one hand: one backend batch, one rollout per trajectory
     (results in input order), each in a fresh scene.
 
@@ -135,20 +138,22 @@ def simulate_articulation(hand_model_dir: str | Path, trajectories: Sequence[Tra
     for i, (t, o) in enumerate(zip(trajs, objs)):
         items.append(articulation_item(t, o, hand.num_actuated, hand.name, params, rollout, f"trajectory {i}"))
         check_articulated_object(o)
-    observations = get_backend(backend).articulation_rollouts(hand_model_dir, items, rollout, sim)
+    observations = make_backend(backend, engine_options).articulation_rollouts(hand_model_dir, items, rollout, sim)
     return [articulation_result(obs, t, params, hand.finger_of) for obs, t in zip(observations, trajs)]
 
 
 def simulate_lift_engines(hand_model_dir: str | Path, trajectories: Sequence[Trajectory | Mapping[str, Any]],
                           objects: SimObject | Sequence[SimObject], params: LiftParams | None = None,
                           rollout: RolloutParams | None = None, sim: SimParams | None = None,
-                          engines: Sequence[str] = (DEFAULT_BACKEND,)) -> dict[str, list[LiftResult]]:
+                          engines: Sequence[str] = (DEFAULT_BACKEND,),
+                          engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, list[LiftResult]]:
     """:func:`simulate_lift` on every engine of ``engines`` (:func:`dexdata.physics.engines_of`),
     one batch each, in that order: engine -> results in input order. A rollout depends on its item
     alone (the backend contract), so each engine's labels are those it gives alone."""
     if not engines:
         raise ValueError("simulate_lift_engines: no engines given")
-    return {e: simulate_lift(hand_model_dir, trajectories, objects, params, rollout, sim, backend=e)
+    return {e: simulate_lift(hand_model_dir, trajectories, objects, params, rollout, sim, backend=e,
+                             engine_options=engine_options)
             for e in dict.fromkeys(engines)}
 
 
@@ -157,10 +162,12 @@ def simulate_articulation_engines(hand_model_dir: str | Path,
                                   objects: ArticulatedSimObject | Sequence[ArticulatedSimObject],
                                   params: ArticulationParams | None = None, rollout: RolloutParams | None = None,
                                   sim: SimParams | None = None,
-                                  engines: Sequence[str] = (DEFAULT_BACKEND,)) -> dict[str, list[ArticulationResult]]:
+                                  engines: Sequence[str] = (DEFAULT_BACKEND,),
+                                  engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, list[ArticulationResult]]:
     """:func:`simulate_articulation` on every engine of ``engines``, in that order (as
     :func:`simulate_lift_engines`)."""
     if not engines:
         raise ValueError("simulate_articulation_engines: no engines given")
-    return {e: simulate_articulation(hand_model_dir, trajectories, objects, params, rollout, sim, backend=e)
+    return {e: simulate_articulation(hand_model_dir, trajectories, objects, params, rollout, sim, backend=e,
+                                     engine_options=engine_options)
             for e in dict.fromkeys(engines)}

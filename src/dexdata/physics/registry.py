@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib
 import warnings
-from typing import Callable, Sequence, TypeVar
+from typing import Any, Callable, Mapping, Sequence, TypeVar
 
 DEFAULT_BACKEND = "sapien"
 ENGINE_MODULES: dict[str, str] = {  # backends of this package, imported lazily by get_backend
@@ -18,6 +18,9 @@ ENGINE_MODULES: dict[str, str] = {  # backends of this package, imported lazily 
     "mujoco": "dexdata.physics.mujoco",
     "mjwarp": "dexdata.physics.mjwarp",
 }
+# the engines built on MuJoCo's model (one model builder, dexdata.physics.mujoco.model): both take
+# MuJoCo's contact and stepping constants, config simulate.mujoco, as their `mujoco` option
+MUJOCO_ENGINES = ("mujoco", "mjwarp")
 _registry: dict[str, type] = {}
 
 T = TypeVar("T", bound=type)
@@ -61,6 +64,28 @@ def get_backend(name: str = DEFAULT_BACKEND, **options):
         if name not in _registry:
             raise ValueError(f"physics backend {name!r}: importing {module} registered no backend of that name")
     return _registry[name](**options)
+
+
+def make_backend(name: str = DEFAULT_BACKEND, engine_options: Mapping[str, Mapping[str, Any]] | None = None):
+    """:func:`get_backend` of ``name`` with its entry of ``engine_options`` (engine name -> the
+    backend's keyword arguments, :func:`engine_options`; an engine without an entry: defaults).
+
+    Raises:
+        ValueError: ``engine_options`` names an unknown engine.
+    """
+    engine_options = engine_options or {}
+    unknown = sorted(set(engine_options) - set(available_backends()))
+    if unknown:
+        raise ValueError(f"engine options for unknown physics backends {unknown}; known: {', '.join(available_backends())}")
+    return get_backend(name, **dict(engine_options.get(name) or {}))
+
+
+def engine_options(engines: Sequence[str], mujoco: Mapping[str, Any] | None = None) -> dict[str, dict[str, Any]]:
+    """The backend options of the config for the engines of ``engines`` (:func:`engines_of`) that
+    take any: ``mujoco`` (config ``simulate.mujoco``, MujocoParams fields) for the MuJoCo engines
+    (:data:`MUJOCO_ENGINES`). Engines not in use get no entry, so a job that runs none of them
+    does not depend on those values (its params, and so its reruns, stay the same)."""
+    return {e: {"mujoco": dict(mujoco or {})} for e in dict.fromkeys(engines) if e in MUJOCO_ENGINES}
 
 
 def engines_of(backend: str = DEFAULT_BACKEND, require: Sequence[str] = ()) -> tuple[str, ...]:

@@ -21,6 +21,8 @@ COMMANDS = {
         "summary": Opt("path", default=None, rule=True),
         "sim": Opt("value", "objects.sim: simulator parameters", default={}),
         "backend": Opt("str", "simulate.backend: the physics backend of the grasp test", default="sapien"),
+        "engine_options": Opt("value", "the engines' options: simulate.mujoco for mujoco and mjwarp (physics.engine_options)",
+                              default={}),
     }),
     "articulation": Command("key poses of one hand on every articulated object", {
         "hand_dir": Opt("path", "assets/hands/<hand>"),
@@ -52,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
 
         init_warp(args.kernel_cache)
         result = run_seed_shard(args.hand_dir, args.object_dirs, args.grasp, args.seed, args.device, args.out,
-                                args.workdir, args.summary, sim_cfg=args.sim, backend=args.backend)
+                                args.workdir, args.summary, sim_cfg=args.sim, backend=args.backend,
+                                engine_options=args.engine_options)
     elif args.step == "articulation":
         from dexdata.seed.stage import run_articulation_seed
         from dexdata.kernels_setup import init_warp

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 import pyarrow as pa
@@ -57,9 +57,11 @@ def object_rows(object_dirs: list[str | Path], workdir: str | Path, scales_m: li
 def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dict[str, Any], seed: int,
                    device: str, out_path: str | Path, workdir: str | Path, summary_path: str | Path | None = None,
                    evaluate: bool = True, sim_cfg: dict[str, Any] | None = None,
-                   backend: str = "sapien") -> dict[str, Any]:
+                   backend: str = "sapien",
+                   engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
     """Seed grasps of one hand for one shard of objects, written to ``out_path`` (Parquet);
-    ``backend``: the physics backend of the grasp test (:func:`dexdata.physics.available_backends`)."""
+    ``backend``: the physics backend of the grasp test (:func:`dexdata.physics.available_backends`),
+    made with its entry of ``engine_options`` (:func:`dexdata.physics.engine_options`)."""
     scene = cfg["scene"]
     hand = HandGeometry.load(hand_dir, device)
     items = shard_items([Path(d) for d in object_dirs], list(cfg["scales"]), scene, int(cfg["poses_per_scale"]))
@@ -83,7 +85,7 @@ def run_seed_shard(hand_dir: str | Path, object_dirs: list[str | Path], cfg: dic
         per_grasp, metric_summary = evaluate_grasps(
             table, Path(workdir), {"metrics": mcfg, "objects": {"sim": sim_cfg or {}}},
             simulate=bool(mcfg.get("simulate", True)), object_rows=object_rows(object_dirs, workdir, cfg["scales"]),
-            backend=backend)
+            backend=backend, engine_options=engine_options)
         table = with_metrics(table, per_grasp)
     errors = grasp_schema.validate_table(table, table.schema)
     if errors:

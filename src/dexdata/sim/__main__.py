@@ -18,6 +18,8 @@ COMMANDS = {
         "sim": Opt("value", "objects.sim: simulator parameters", default={}),
         "backend": Opt("str", "simulate.backend: the physics backend", default="sapien"),
         "require": Opt("strs", "simulate.require: engines whose verdicts must all say success", default=[]),
+        "engine_options": Opt("value", "the engines' options: simulate.mujoco for mujoco and mjwarp (physics.engine_options)",
+                              default={}),
         "out": Opt("path", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
@@ -29,6 +31,8 @@ COMMANDS = {
         "sim": Opt("value", "objects.sim: simulator parameters", default={}),
         "backend": Opt("str", "simulate.backend: the physics backend", default="sapien"),
         "require": Opt("strs", "simulate.require: engines whose verdicts must all say success", default=[]),
+        "engine_options": Opt("value", "the engines' options: simulate.mujoco for mujoco and mjwarp (physics.engine_options)",
+                              default={}),
         "out": Opt("path", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
@@ -64,11 +68,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.step == "simulate":
         result = stage.simulate_shard(args.hand_dir, args.trajectories, args.object_dirs,
                                       {"lift": args.lift, "rollout": args.rollout}, args.out, args.summary, args.sim,
-                                      backend=args.backend, require=args.require)
+                                      backend=args.backend, require=args.require,
+                                      engine_options=args.engine_options)
     elif args.step == "articulation":
         result = stage.simulate_articulation_trajectories(args.hand_dir, args.trajectories, args.object_dirs,
                                                           {"rollout": args.rollout}, args.out, args.summary,
-                                                          args.sim, backend=args.backend, require=args.require)
+                                                          args.sim, backend=args.backend, require=args.require,
+                                                          engine_options=args.engine_options)
     elif args.step == "summary":
         result = stage.combine_simulate_summaries(args.summaries, args.out)
     else:

@@ -19,7 +19,7 @@ import logging
 import time
 from collections import Counter
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pyarrow as pa
@@ -109,10 +109,13 @@ def _with_keys(table: pa.Table, results: pa.Table, metadata: dict[bytes, bytes])
 def simulate_shard(hand_dir: str | Path, trajectories_path: str | Path, object_dirs: list[str | Path],
                    cfg: dict[str, Any], out_path: str | Path, summary_path: str | Path | None = None,
                    sim_cfg: dict[str, Any] | None = None, backend: str = DEFAULT_BACKEND,
-                   require: Sequence[str] = ()) -> dict[str, Any]:
+                   require: Sequence[str] = (),
+                   engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
     """Label the lift trajectories of one shard; write the result table (and a summary JSON).
     ``backend``: the physics backend's name (:func:`dexdata.physics.available_backends`), the
-    primary engine; ``require``: the engines whose verdicts must all say success (module doc)."""
+    primary engine; ``require``: the engines whose verdicts must all say success (module doc);
+    ``engine_options``: the engines' options (:func:`dexdata.physics.engine_options`), recorded in
+    the table's metadata when there are any."""
     hand_dir = Path(hand_dir)
     hand = hand_dir.name
     table, rows, dirs, rollout = _task_rows(trajectories_path, hand, object_dirs, "lift", cfg)
@@ -124,20 +127,29 @@ def simulate_shard(hand_dir: str | Path, trajectories_path: str | Path, object_d
         objects = [SimObject.from_coacd_dir(dirs[r["object_id"]] / "coacd", r["scale_m"], r["object_pos_world_m"],
                                             r["object_quat_wxyz_world"]) for r in rows]
         by_engine = simulate_lift_engines(hand_dir / "model", _trajectories(rows), objects, lift, rollout,
-                                          SimParams.from_config(sim_cfg or {}), engines=engines)
+                                          SimParams.from_config(sim_cfg or {}), engines=engines,
+                                          engine_options=engine_options)
     seconds = time.perf_counter() - t0
     results = by_engine[backend]
     res = results_table(results) if results else lift_results_schema().empty_table()
     res = _labelled(res, "lift", by_engine, backend, require)
     write_parquet(out_path, _with_keys(table, res, {
         b"dexdata.schema": b"simulate", b"dexdata.schema_version": _version(require),
-        b"dexdata.lift_params": json.dumps(lift.__dict__, sort_keys=True).encode()}))
+        b"dexdata.lift_params": json.dumps(lift.__dict__, sort_keys=True).encode(),
+        **_options_metadata(engines, engine_options)}))
     return _summarise(hand, "lift", res, by_engine, require, seconds, summary_path)
 
 
 def _version(require: Sequence[str]) -> bytes:
     """The simulate tables' schema version: 1.0 without engine labels (byte-identical to before), 1.1 with."""
     return (ENGINE_LABELS_VERSION if require else SCHEMA_VERSION).encode()
+
+
+def _options_metadata(engines: Sequence[str], engine_options: Mapping[str, Mapping[str, Any]] | None) -> dict:
+    """``dexdata.engine_options``: the options of the engines that ran (none: no key, so the tables
+    of engines without options stay byte-identical)."""
+    used = {e: dict(o) for e, o in (engine_options or {}).items() if e in engines and o}
+    return {b"dexdata.engine_options": json.dumps(used, sort_keys=True).encode()} if used else {}
 
 
 def _labelled(res: pa.Table, task: str, by_engine: dict[str, list], backend: str, require: Sequence[str]) -> pa.Table:
@@ -175,9 +187,11 @@ def simulate_articulation_trajectories(hand_dir: str | Path, trajectories_path: 
                                        summary_path: str | Path | None = None,
                                        sim_cfg: dict[str, Any] | None = None,
                                        backend: str = DEFAULT_BACKEND,
-                                       require: Sequence[str] = ()) -> dict[str, Any]:
+                                       require: Sequence[str] = (),
+                                       engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
     """Label one hand's articulation trajectories (objects at the world origin, closed) on the
-    physics backend ``backend`` (and every engine of ``require``, as :func:`simulate_shard`)."""
+    physics backend ``backend`` (and every engine of ``require``, with ``engine_options``, as
+    :func:`simulate_shard`)."""
     hand_dir = Path(hand_dir)
     hand = hand_dir.name
     table, rows, dirs, rollout = _task_rows(trajectories_path, hand, object_dirs, "articulation", cfg)
@@ -189,14 +203,16 @@ def simulate_articulation_trajectories(hand_dir: str | Path, trajectories_path: 
         objects = [ArticulatedSimObject(dirs[r["object_id"]], _pose(r["object_pos_world_m"], r["object_quat_wxyz_world"]))
                    for r in rows]
         by_engine = simulate_articulation_engines(hand_dir / "model", _trajectories(rows), objects, params, rollout,
-                                                  SimParams.from_config(sim_cfg or {}), engines=engines)
+                                                  SimParams.from_config(sim_cfg or {}), engines=engines,
+                                          engine_options=engine_options)
     seconds = time.perf_counter() - t0
     results = by_engine[backend]
     res = articulation_results_table(results) if results else articulation_results_schema().empty_table()
     res = _labelled(res, "articulation", by_engine, backend, require)
     write_parquet(out_path, _with_keys(table, res, {
         b"dexdata.schema": b"simulate_articulation", b"dexdata.schema_version": _version(require),
-        b"dexdata.articulation_params": json.dumps(params.__dict__, sort_keys=True).encode()}))
+        b"dexdata.articulation_params": json.dumps(params.__dict__, sort_keys=True).encode(),
+        **_options_metadata(engines, engine_options)}))
     return _summarise(hand, "articulation", res, by_engine, require, seconds, summary_path)
 
 

@@ -21,14 +21,14 @@ Docs: docs/simulate.md, "The mjwarp backend".
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF, SIM_URDF
 from dexdata.kernels_setup import init_warp
 from dexdata.physics.mjwarp.grasp import GraspWorlds
 from dexdata.physics.mjwarp.lift import Buffers, LiftWorlds, overflow_flagged
 from dexdata.physics.cache import per_file_version
-from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
+from dexdata.physics.mujoco.params import MujocoParams, as_mujoco_params
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.mujoco.trials import MujocoGraspTest, settle
 from dexdata.physics.params import RolloutParams, SimParams, SimTestParams, StableParams
@@ -78,7 +78,7 @@ class MjwarpBackend:
     def __init__(self, device: str | None = None, worlds_per_call: int = DEFAULT_WORLDS_PER_CALL,
                  naconmax_per_world: int = 96, njmax_per_world: int = 512, object_slots: int = DEFAULT_OBJECT_SLOTS,
                  overflow_retries: int = 1, kernel_cache: str | Path | None = None,
-                 mujoco: MujocoParams | None = None) -> None:
+                 mujoco: MujocoParams | Mapping[str, Any] | None = None) -> None:
 
         if worlds_per_call < 1 or naconmax_per_world < 1 or njmax_per_world < 1 or object_slots < 1:
             raise ValueError("MjwarpBackend: worlds_per_call, naconmax_per_world, njmax_per_world and object_slots "
@@ -90,7 +90,7 @@ class MjwarpBackend:
         self.njmax_per_world = int(njmax_per_world)
         self.object_slots = int(object_slots)
         self.overflow_retries = int(overflow_retries)
-        self.mujoco = mujoco or DEFAULT_MUJOCO
+        self.mujoco = as_mujoco_params(mujoco)
         self._sims: dict[tuple, object] = {}
 
     def _buffers(self):

@@ -14,11 +14,11 @@ import math
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF, SIM_URDF
 from dexdata.physics.cache import per_file_version
-from dexdata.physics.mujoco.params import DEFAULT_MUJOCO, MujocoParams
+from dexdata.physics.mujoco.params import MujocoParams, as_mujoco_params
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.mujoco.trials import MujocoGraspTest, settle
 from dexdata.physics.params import RolloutParams, SimParams, SimTestParams, StableParams
@@ -54,7 +54,8 @@ class MujocoBackend:
 
     Args:
         mujoco: MuJoCo's contact and stepping constants for every model of this backend
-            (:class:`MujocoParams`; the defaults if None), e.g. for a calibration against SAPIEN.
+            (:class:`MujocoParams` or a mapping of its fields, config ``simulate.mujoco``; the
+            defaults if None), e.g. for a calibration against SAPIEN.
         workers: processes a batch fans out over (1: this process). A worker costs a few seconds
             to start (Python, MuJoCo, torch imports, the hand parsed again), so a batch gets at
             most one worker per :data:`MIN_ITEMS_PER_WORKER` items.
@@ -62,8 +63,8 @@ class MujocoBackend:
 
     name = "mujoco"
 
-    def __init__(self, mujoco: MujocoParams | None = None, workers: int = 1) -> None:
-        self.mujoco = mujoco or DEFAULT_MUJOCO
+    def __init__(self, mujoco: MujocoParams | Mapping[str, Any] | None = None, workers: int = 1) -> None:
+        self.mujoco = as_mujoco_params(mujoco)
         if not (isinstance(workers, int) and workers >= 1):
             raise ValueError(f"MujocoBackend: workers must be an integer >= 1, got {workers!r}")
         self.workers = workers

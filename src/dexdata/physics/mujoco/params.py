@@ -9,7 +9,9 @@ the mapping of docs/simulate.md ("The mujoco backend"); a calibration
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -31,15 +33,16 @@ class MujocoParams:
             post-solve that removes the soft friction constraints' creep (0: off, MuJoCo's default).
     """
 
-    # 16 substeps (1600 Hz) and a time constant of 2 of them: the first calibration against SAPIEN
-    # (docs/simulate.md, "Calibration, first pass"; before: 4 substeps, 0.02 s)
-    solref: tuple[float, float] = (0.00125, 2.0)
+    # 32 substeps (3200 Hz) and a time constant of 2 of them: the label agreement study's setting
+    # (docs/simulate.md, "Label agreement study": 88.6% / kappa 0.77 on 1,108 held-out lifts, against
+    # 16 substeps and 0.00125 s, the first calibration's, with Inspire's kappa 0.43 -> 0.65)
+    solref: tuple[float, float] = (0.000625, 2.0)
     solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
     condim: int = 4
     torsional_friction_m: float = 0.01
     rolling_friction: float = 0.0
     margin_m: float = 0.0
-    substeps: int = 16
+    substeps: int = 32
     impratio: float = 1.0
     noslip_iterations: int = 0
 
@@ -71,3 +74,23 @@ class MujocoParams:
 
 
 DEFAULT_MUJOCO = MujocoParams()
+
+
+def as_mujoco_params(value: MujocoParams | Mapping[str, Any] | None) -> MujocoParams:
+    """``value`` as :class:`MujocoParams`: itself, the defaults (None), or a mapping of its fields
+    (config ``simulate.mujoco``; missing fields keep their defaults, lists become tuples).
+
+    Raises:
+        ValueError: a key that is not a field (the message lists the fields), or a bad value.
+    """
+    if value is None:
+        return DEFAULT_MUJOCO
+    if isinstance(value, MujocoParams):
+        return value
+    if not isinstance(value, Mapping):
+        raise ValueError(f"MuJoCo parameters must be a mapping of MujocoParams fields, got {type(value).__name__}")
+    known = [f.name for f in fields(MujocoParams)]
+    unknown = sorted(set(value) - set(known))
+    if unknown:
+        raise ValueError(f"MuJoCo parameters: unknown keys {unknown}; known: {', '.join(known)}")
+    return MujocoParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
