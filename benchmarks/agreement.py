@@ -43,8 +43,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from agreement_pool import label_items, read_study, select_balanced, sim_inputs, split_halves, study_params  # noqa: E402
 from mujoco_calibration import agreement  # noqa: E402  (agreement, Cohen's kappa of (ref, other) pairs)
 
-# MujocoParams fields over today's defaults (16 substeps, solref (0.00125, 2)); "defaults" first
-GRID: dict[str, dict] = {
+# MujocoParams fields of each setting, over the first calibration's setting (16 substeps, solref
+# (0.00125, 2)): MujocoParams' defaults until 2026-12-18, named "defaults" by the study's grid and its
+# stored results; today's defaults are "substeps32,solref0.000625" (docs/decisions.md). "defaults" first.
+FIRST_CALIBRATION = {"substeps": 16, "solref": (0.00125, 2.0)}
+GRID: dict[str, dict] = {name: {**FIRST_CALIBRATION, **fields} for name, fields in {
     "defaults": {},
     "substeps32,solref0.000625": {"substeps": 32, "solref": (0.000625, 2.0)},
     "impratio10": {"impratio": 10.0},
@@ -52,7 +55,7 @@ GRID: dict[str, dict] = {
     "solref0.0025": {"solref": (0.0025, 2.0)},
     "solimp.95/.99": {"solimp": (0.95, 0.99, 0.001, 0.5, 2.0)},
     "condim6": {"condim": 6, "rolling_friction": 0.001},
-}
+}.items()}
 MUJOCO_FAMILY = ("mujoco", "mjwarp")  # backends that take MujocoParams as mujoco=...
 
 
