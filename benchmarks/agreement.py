@@ -55,6 +55,7 @@ GRID: dict[str, dict] = {name: {**FIRST_CALIBRATION, **fields} for name, fields 
     "solref0.0025": {"solref": (0.0025, 2.0)},
     "solimp.95/.99": {"solimp": (0.95, 0.99, 0.001, 0.5, 2.0)},
     "condim6": {"condim": 6, "rolling_friction": 0.001},
+    "substeps32,solref0.000625,pyramidal": {"substeps": 32, "solref": (0.000625, 2.0), "cone": "pyramidal"},
 }.items()}
 MUJOCO_FAMILY = ("mujoco", "mjwarp")  # backends that take MujocoParams as mujoco=...
 
@@ -258,6 +259,9 @@ def main() -> None:
     p.add_argument("--with-defaults", action="store_true",
                    help="also label the held-out half with MuJoCo C's defaults when the chosen setting differs")
     p.add_argument("--held", type=int, default=0, help="held-out items to label (a stratified subset; 0: all)")
+    p.add_argument("--hands", nargs="+", default=None,
+                   help="only these hands' items (the halves are split over all items first, so an item "
+                        "stays in its half)")
     p.add_argument("--split-seed", type=int, default=2014)
     p.add_argument("--json", type=Path)
     p.add_argument("--stored", nargs="*", default=[], metavar="NAME=JSON",
@@ -279,8 +283,9 @@ def main() -> None:
     meta, rows = read_study(args.study)
     strata = [(r["hand"], r["family"]) for r in rows]
     halves = split_halves(strata, args.split_seed)
-    cal = [i for i, h in enumerate(halves) if h == "cal"]
-    held = [i for i, h in enumerate(halves) if h == "held"]
+    hands = set(args.hands or {r["hand"] for r in rows})
+    cal = [i for i, h in enumerate(halves) if h == "cal" and rows[i]["hand"] in hands]
+    held = [i for i, h in enumerate(halves) if h == "held" and rows[i]["hand"] in hands]
 
     def subset(idx, n):
         """A stratified subset of n of idx (seeded; balanced by SAPIEN label within each stratum)."""
@@ -359,11 +364,13 @@ def main() -> None:
     for spec in args.stored:
         name, _, path = spec.partition("=")
         old = json.loads(Path(path).read_text())
-        if old["labels"]["held_items"] != held_sel:
-            sys.exit(f"{path}: other held-out items than this run's (same study, --split-seed and --held?)")
+        position = {item: j for j, item in enumerate(old["labels"]["held_items"])}
+        if not set(held_sel) <= set(position):
+            sys.exit(f"{path}: does not hold labels of this run's held-out items (same study, --split-seed, "
+                     f"--held?)")
         if name not in old["labels"]:
             sys.exit(f"{path}: no labels of {name!r} (has {[k for k in old['labels'] if k != 'held_items']})")
-        runs[name] = old["labels"][name]
+        runs[name] = [old["labels"][name][position[item]] for item in held_sel]  # this run's items, in its order
         report["rates"][f"{name} (stored: {old['machine']})"] = old["rates"][name]
         print(f"  {name}: {len(runs[name])} labels stored in {path} ({old['machine']})")
     report["load_after"] = os.getloadavg()

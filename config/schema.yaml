@@ -309,6 +309,7 @@ properties:
           margin_m: {$ref: "#/$defs/nonneg_number", default: 0.0}
           impratio: {type: number, minimum: 1, default: 1.0}
           noslip_iterations: {type: integer, minimum: 0, default: 0}
+          cone: {enum: [elliptic, pyramidal], default: elliptic, description: the friction cone (MuJoCo's option.cone)}
       rollout:
         type: object
         additionalProperties: false

@@ -19,7 +19,7 @@ one :class:`mujoco.MjSpec` (the one place that maps dexdata's scene onto MuJoCo)
   drives, sink millimetres into the object in one step and the soft contacts squirt it out of the
   scripted grasp; 200 Hz also failed it, 400 Hz holds it), the implicit-in-velocity integrator
   (the drives' damping is integrated implicitly, as PhysX integrates its drives), elliptic friction
-  cones, the Newton solver, multi-point convex contacts (MuJoCo's default), no automatic reset.
+  cones (``MujocoParams.cone``), the Newton solver, multi-point convex contacts (MuJoCo's default), no automatic reset.
 
 Contact mapping (docs/simulate.md, "The mujoco backend"): ``friction`` on every geom with
 ``condim`` 4 (sliding plus torsional friction ``TORSIONAL_FRICTION_M``: PhysX's patch friction
@@ -290,7 +290,7 @@ def set_options(spec: mujoco.MjSpec, sim: SimParams, mj: MujocoParams = DEFAULT_
     opt.timestep = float(sim.timestep_s) / mj.substeps
     opt.gravity = [0.0, 0.0, -9.81]
     opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    opt.cone = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}[mj.cone]
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     opt.impratio = float(mj.impratio)
     opt.noslip_iterations = int(mj.noslip_iterations)

@@ -14,6 +14,9 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 
+CONES = ("elliptic", "pyramidal")  # MuJoCo's friction cones (option.cone)
+
+
 @dataclass(frozen=True)
 class MujocoParams:
     """Contact and stepping constants of every MuJoCo model the backend builds (hand, object, table).
@@ -31,6 +34,8 @@ class MujocoParams:
             impedance (elliptic cones; > 1 makes friction harder, less slip under the same normal force).
         noslip_iterations: MuJoCo's ``option.noslip_iterations``: iterations of the no-slip
             post-solve that removes the soft friction constraints' creep (0: off, MuJoCo's default).
+        cone: MuJoCo's ``option.cone``, the friction cone: ``"elliptic"`` (the default) or
+            ``"pyramidal"`` (MuJoCo's own default; PhysX's patch friction is a pyramid too).
     """
 
     # 32 substeps (3200 Hz) and a time constant of 2 of them: the label agreement study's setting
@@ -45,6 +50,7 @@ class MujocoParams:
     substeps: int = 32
     impratio: float = 1.0
     noslip_iterations: int = 0
+    cone: str = "elliptic"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "solref", tuple(float(v) for v in self.solref))
@@ -63,6 +69,8 @@ class MujocoParams:
             raise ValueError(f"MujocoParams.impratio must be >= 1, got {self.impratio}")
         if not (isinstance(self.noslip_iterations, int) and self.noslip_iterations >= 0):
             raise ValueError(f"MujocoParams.noslip_iterations must be an integer >= 0, got {self.noslip_iterations!r}")
+        if self.cone not in CONES:
+            raise ValueError(f"MujocoParams.cone must be one of {', '.join(CONES)}, got {self.cone!r}")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise ValueError(f"MujocoParams.substeps must be an integer >= 1, got {self.substeps!r}")
 
