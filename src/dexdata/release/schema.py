@@ -8,6 +8,11 @@ scene (table top z = 0; an articulated object's base at the origin).
 With cross-engine labels (config ``simulate.require``) every row also holds each engine's verdict
 and object displacement (:data:`ENGINE_FIELDS`, from :mod:`dexdata.sim.schema`; one list entry per
 engine, the primary first): format version 1.1. Without them the files are format 1.0, unchanged.
+
+Storage (:func:`write_options`, docs/release.md#storage): every vector is a fixed-size list (one
+hand's widths); floats are BYTE_STREAM_SPLIT without a dictionary, the sorted ``demo_id`` is
+DELTA_BYTE_ARRAY, the low-cardinality columns are dictionary-encoded; zstd; page checksums. All
+lossless: the values read back are bit-identical to the ones written.
 """
 
 from __future__ import annotations
@@ -53,6 +58,8 @@ BASE_FIELDS = [
 ]
 
 
+KEY_JOINTS = [f.name for f in BASE_FIELDS].index("key_joint_pos_rad")
+
 # every engine's label and displacement, both tasks' quantities (NaN where one does not apply)
 ENGINE_FIELDS = [_SIM_ENGINE_FIELDS[c] for c in ENGINE_COLUMNS]
 
@@ -64,14 +71,61 @@ def format_version(engine_labels: bool) -> str:
 
 def release_schema(hand: str, joint_names: list[str], frame_names: list[str], num_frames: int,
                    engine_labels: bool = False) -> pa.Schema:
-    """One task and hand's data file schema; ``engine_labels``: with :data:`ENGINE_FIELDS` last."""
+    """One task and hand's data file schema; ``engine_labels``: with :data:`ENGINE_FIELDS` last.
+    ``key_joint_pos_rad`` is a fixed-size list of the hand's ``len(joint_names)`` joints (like the
+    trajectory's frames), not :data:`BASE_FIELDS`' variable-size list of the hand-neutral contract."""
     frame = pa.list_(pa.float32(), len(frame_names))
+    key_joints = BASE_FIELDS[KEY_JOINTS]
     fields = BASE_FIELDS[:11] + [
         column("trajectory", pa.list_(frame, num_frames), "m | rad",
            "N_frames x N_DOF joint targets: root x, y, z, a, b, c, then the actuated joints"),
-    ] + BASE_FIELDS[11:] + (ENGINE_FIELDS if engine_labels else [])
+    ] + BASE_FIELDS[11:KEY_JOINTS] + [
+        key_joints.with_type(pa.list_(pa.float32(), len(joint_names))),
+    ] + BASE_FIELDS[KEY_JOINTS + 1:] + (ENGINE_FIELDS if engine_labels else [])
     return pa.schema(fields, metadata={
         "dexdata.schema": "release", "dexdata.format_version": format_version(engine_labels),
         "dexdata.joint_names": json.dumps({hand: joint_names}, sort_keys=True),
         "dexdata.frame_names": json.dumps({hand: frame_names}, sort_keys=True),
     })
+
+
+# --- storage: how the data files are encoded (lossless; docs/release.md#storage) ---
+
+ZSTD_LEVEL = 3  # higher levels: about 1% smaller, 4x (9) to 20x (19) slower to write
+# few distinct values per file: dictionary-encoded (RLE indices); every other column is not
+DICTIONARY_COLUMNS = ("task", "hand", "object_id", "object_scale_m", "pose_id", "articulation_joint", "split",
+                      "round", "source", "key_frame", "control_hz", "num_contact_fingers", "engines",
+                      "engine_success", "engine_failure_reason")
+# sorted unique ids share long prefixes: each value stores only what differs from the previous one
+DELTA_BYTE_ARRAY_COLUMNS = ("demo_id",)
+
+
+def leaf_paths(field: pa.Field) -> list[tuple[str, pa.DataType]]:
+    """The Parquet leaf columns of an Arrow field (``name.list.element...``) and their value types:
+    the names pyarrow's per-column writer options match (a top-level name of a list is ignored)."""
+    path, t = field.name, field.type
+    while pa.types.is_list(t) or pa.types.is_fixed_size_list(t) or pa.types.is_large_list(t):
+        path, t = f"{path}.list.element", t.value_type
+    return [(path, t)]
+
+
+def column_encodings(schema: pa.Schema) -> dict[str, str]:
+    """Leaf column -> Parquet encoding, for the columns that are not dictionary-encoded: floating
+    point BYTE_STREAM_SPLIT (the bytes of each value split into streams, so zstd sees the slowly
+    changing sign/exponent bytes together), sorted ids DELTA_BYTE_ARRAY, the rest PLAIN."""
+    out = {}
+    for f in schema:
+        if f.name in DICTIONARY_COLUMNS:
+            continue
+        for path, t in leaf_paths(f):
+            out[path] = ("BYTE_STREAM_SPLIT" if pa.types.is_floating(t) else
+                         "DELTA_BYTE_ARRAY" if f.name in DELTA_BYTE_ARRAY_COLUMNS else "PLAIN")
+    return out
+
+
+def write_options(schema: pa.Schema) -> dict:
+    """``pyarrow.parquet.write_table`` keyword arguments of a release data file (module doc)."""
+    return {"compression": "zstd", "compression_level": ZSTD_LEVEL,
+            "use_dictionary": [p for f in schema if f.name in DICTIONARY_COLUMNS for p, _ in leaf_paths(f)],
+            "column_encoding": column_encodings(schema), "write_page_checksum": True,
+            "write_statistics": True}

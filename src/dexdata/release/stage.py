@@ -118,7 +118,8 @@ def lift_rows(dataset_path: str | Path, splits: dict[str, str]) -> tuple[pa.Tabl
         "object_quat_wxyz_world": t.column("object_quat_wxyz_world"),
         "key_root_pos_world_m": t.column("root_pos_world_m"),
         "key_root_quat_wxyz_world": t.column("root_quat_wxyz_world"),
-        "key_joint_pos_rad": t.column("joint_pos_rad"), "e_task": t.column("e_fc"),
+        "key_joint_pos_rad": _fixed_size(t.column("joint_pos_rad"), len(joint_names), dataset_path),
+        "e_task": t.column("e_fc"),
         **{k: t.column(k) for k in ("e_dis", "e_sdf", "e_self", "e_joint", "lift_height_m", "num_contact_fingers")},
         "opening": _constant(float("nan"), n, pa.float64()),
     }
@@ -130,6 +131,16 @@ def lift_rows(dataset_path: str | Path, splits: dict[str, str]) -> tuple[pa.Tabl
     table = pa.Table.from_arrays([cols[f.name] for f in schema], schema=schema)
     return table, {"hand": hand_name, "joint_names": joint_names, "frame_names": frame_names,
                    "num_frames": num_frames, "engine_labels": labelled}
+
+
+def _fixed_size(col: pa.ChunkedArray, width: int, path: str | Path) -> pa.ChunkedArray:
+    """A list column as a fixed-size list of ``width`` (the release stores every vector so)."""
+    lengths = pc.list_value_length(col)
+    if col.null_count or pc.any(pc.not_equal(lengths, width)).as_py():
+        bad = pc.indices_nonzero(pc.fill_null(pc.not_equal(lengths, width), True))[0].as_py()
+        raise ReleaseError(f"{path}: row {bad}'s {col.type} value is not {width} values long "
+                           "(one per joint of dexdata.joint_names)")
+    return col.cast(pa.list_(col.type.value_type, width))
 
 
 def _nan_lists(engines: pa.ChunkedArray, width: int | None) -> pa.Array:
@@ -163,6 +174,9 @@ def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: st
         if k not in keys or k not in trajs:
             raise ReleaseError(f"{sim_path}: labelled demonstration {k} has no key pose or trajectory")
         g, t = keys[k], trajs[k]
+        if len(g["joint_pos_rad"]) != len(joint_names):
+            raise ReleaseError(f"{seed_path}: key pose {k} has {len(g['joint_pos_rad'])} joint values, not "
+                               f"{len(joint_names)} (one per joint of dexdata.joint_names)")
         cols["demo_id"].append(f"articulation/{hand_name}/{r['object_id']}/1/-1/{r['grasp_id']}")
         cols["task"].append("articulation")
         cols["hand"].append(hand_name)
@@ -202,14 +216,15 @@ def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: st
 
 def write_parts(table: pa.Table, out_dir: Path, rows_per_group: int, rows_per_file: int) -> list[Path]:
     """``part-NNNNN.parquet`` files of at most ``rows_per_file`` rows, row groups of ``rows_per_group``
-    (deterministic: rows sorted by demo_id, zstd, no timestamps)."""
+    (deterministic: rows sorted by demo_id, no timestamps; the per-column encodings, zstd and page
+    checksums of :func:`dexdata.release.schema.write_options`, all lossless)."""
     table = table.sort_by("demo_id")
+    options = rel_schema.write_options(table.schema)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for i, start in enumerate(range(0, max(1, table.num_rows), rows_per_file)):
         path = out_dir / f"part-{i:05d}.parquet"
-        pq.write_table(table.slice(start, rows_per_file), path, compression="zstd", row_group_size=rows_per_group,
-                       write_statistics=True)
+        pq.write_table(table.slice(start, rows_per_file), path, row_group_size=rows_per_group, **options)
         paths.append(path)
     return paths
 

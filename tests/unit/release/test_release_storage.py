@@ -1,0 +1,187 @@
+"""Storage of a release's data files (dexdata.release.schema.write_options, stage.write_parts): the
+chosen encodings are the ones in the files, every column reads back bit-identical to the rows that
+were written (pyarrow, load_release, Hugging Face ``datasets``), vectors are fixed-size lists,
+Parquet page checksums catch a flipped byte, and a key pose of the wrong width is a clear error."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from dexdata.generate import schema as gen_schema
+from dexdata.release import load_release, verify_release
+from dexdata.release import schema as rel_schema
+from dexdata.release.stage import ReleaseError, build_release, lift_rows
+
+JOINTS = ["j1", "j2", "j3"]
+FRAMES = ["x", "y", "z", "a", "b", "c", *JOINTS]
+NUM_FRAMES = 16
+OBJECTS = {"proc-box-0000": "train", "proc-cyl-0001": "test"}
+
+
+def _trajectories(rng: np.random.Generator, rows: int) -> np.ndarray:
+    """(rows, NUM_FRAMES, 9) float32 like the planner's: linear approach, hold, closing, lift, with
+    the float values a bit-exact round trip must keep (-0.0, a subnormal, NaN with a payload, inf)."""
+    start, key = rng.normal(0, 0.2, (rows, 1, len(FRAMES))), rng.normal(0, 0.5, (rows, 1, len(FRAMES)))
+    ramp = np.linspace(0.0, 1.0, NUM_FRAMES // 2)[None, :, None]
+    traj = np.concatenate([start + (key - start) * ramp, np.repeat(key, NUM_FRAMES // 2, axis=1)], axis=1)
+    traj = traj.astype(np.float32)
+    traj[0, -1, 3:6] = -0.0
+    traj[1, 0, 0] = np.float32(1e-40)  # subnormal
+    traj[2, 0, 1] = np.array([0x7FC00123], np.uint32).view(np.float32)[0]  # NaN with a payload
+    traj[3, 0, 2] = np.inf
+    return traj
+
+
+def _round_dataset(path: Path, rows: int, joint_widths: list[int] | None = None, seed: int = 0) -> None:
+    rng = np.random.default_rng(seed)
+    schema = gen_schema.dataset_schema("inspire", JOINTS, FRAMES, NUM_FRAMES)
+    objects = sorted(OBJECTS)
+    widths = joint_widths or [len(JOINTS)] * rows
+    cols = {
+        "object_id": [objects[i % 2] for i in range(rows)], "scale_m": [0.08] * rows,
+        "pose_id": [i % 3 for i in range(rows)], "scene": ["table"] * rows, "hand": ["inspire"] * rows,
+        "grasp_id": [i if i < rows // 2 else gen_schema.GRASP_ID_STRIDE + i for i in range(rows)],
+        "object_pos_world_m": rng.normal(size=(rows, 3)).tolist(),
+        "object_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * rows,
+        "root_pos_world_m": rng.normal(size=(rows, 3)).tolist(),
+        "root_quat_wxyz_world": rng.normal(size=(rows, 4)).tolist(),
+        "joint_pos_rad": [rng.uniform(0, 1, w).astype(np.float32).tolist() for w in widths],
+        "contact_ids": [[0, 1]] * rows,
+        **{k: rng.uniform(0, 0.01, rows).tolist() for k in ("e_fc", "e_dis", "e_sdf", "e_self", "e_joint",
+                                                            "energy")},
+        "round": [0 if i < rows // 2 else 1 for i in range(rows)],
+        "source": ["seed" if i < rows // 2 else "generated" for i in range(rows)],
+        "point_index": list(range(rows)), "frames": _trajectories(rng, rows).tolist(),
+        "key_frame": [NUM_FRAMES // 2] * rows, "base_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * rows,
+        "control_hz": [20.0] * rows, "lift_height_m": rng.uniform(0.4, 0.5, rows).tolist(),
+        "num_contact_fingers": [3] * rows,
+    }
+    cols["lift_height_m"][0] = -0.0
+    cols["demo_id"] = gen_schema.demo_ids(cols)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.Table.from_pydict(cols, schema=schema), path)
+
+
+@pytest.fixture
+def built(tmp_path):
+    work = tmp_path / "work"
+    dataset = work / "generate" / "inspire" / "round-1" / "dataset.parquet"
+    _round_dataset(dataset, 40)
+    index = work / "assets" / "objects.parquet"
+    index.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.table({"object_id": list(OBJECTS), "split": list(OBJECTS.values())}), index)
+    config = {"seed": 0, "device": "cpu", "release": {"name": "storage", "version": "0.1.0"}}
+    receipt = build_release("storage", "0.1.0", tmp_path / "releases", [dataset], [], index, 0.25, work, None,
+                            config, {"inspire": "CC BY-NC-SA 4.0"}, tmp_path / "receipt.json", rows_per_group=16)
+    expected, _ = lift_rows(dataset, OBJECTS)
+    return Path(receipt["path"]), expected.sort_by("demo_id"), dataset, index
+
+
+def _bits(col: pa.ChunkedArray | pa.Array) -> np.ndarray | list:
+    """The leaf values of a column: floats as their bit patterns (NaN payloads, -0.0 compared)."""
+    arr = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
+    while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type):
+        arr = arr.flatten()
+    if pa.types.is_floating(arr.type):
+        values = arr.to_numpy(zero_copy_only=False)
+        return values.view({2: np.uint16, 4: np.uint32, 8: np.uint64}[values.itemsize])
+    return arr.to_pylist()
+
+
+def _assert_bit_identical(got: pa.Table, expected: pa.Table) -> None:
+    assert got.schema.names == expected.schema.names
+    for name in expected.schema.names:
+        assert got.schema.field(name).type == expected.schema.field(name).type, name
+        g, e = _bits(got.column(name)), _bits(expected.column(name))
+        if isinstance(e, np.ndarray):
+            np.testing.assert_array_equal(g, e, err_msg=name)
+        else:
+            assert g == e, name
+
+
+def test_every_column_reads_back_bit_identical(built):
+    rel, expected, _, _ = built
+    part = rel / "data" / "lift" / "inspire" / "part-00000.parquet"
+    _assert_bit_identical(pq.read_table(part), expected)
+    frames = _bits(expected.column("trajectory"))  # the special values are in the files
+    assert np.isin(np.array([0x80000000, 0x7FC00123, 0x7F800000], np.uint32), frames).all()
+    _assert_bit_identical(load_release(rel, task="lift", hand="inspire").to_table(), expected)
+    assert verify_release(rel) == []
+
+
+def test_hugging_face_datasets_reads_the_encoded_files(built):
+    datasets = pytest.importorskip("datasets")
+    rel, expected, _, _ = built
+    ds = datasets.load_dataset("parquet", data_files=str(rel / "data" / "lift" / "inspire" / "*.parquet"),
+                               split="train")
+    got = ds.data.table
+    for name in ("demo_id", "trajectory", "key_joint_pos_rad", "lift_height_m", "e_task", "object_quat_wxyz_world"):
+        g, e = _bits(got.column(name)), _bits(expected.column(name))
+        if isinstance(e, np.ndarray):
+            np.testing.assert_array_equal(g, e, err_msg=name)
+        else:
+            assert g == e, name
+
+
+def test_the_files_use_the_chosen_encodings_and_fixed_size_vectors(built):
+    rel, expected, _, _ = built
+    f = pq.ParquetFile(rel / "data" / "lift" / "inspire" / "part-00000.parquet")
+    schema = f.schema_arrow
+    assert schema.field("key_joint_pos_rad").type == pa.list_(pa.float32(), len(JOINTS))
+    assert schema.field("key_joint_pos_rad").metadata[b"unit"] == b"rad"
+    for field in schema:  # every vector of the release is fixed-size
+        if pa.types.is_list(field.type) or pa.types.is_large_list(field.type):
+            pytest.fail(f"{field.name} is a variable-size list")
+    wanted = rel_schema.column_encodings(schema)
+    dictionary = set(rel_schema.write_options(schema)["use_dictionary"])
+    meta = f.metadata
+    assert meta.num_row_groups == 3  # 40 rows, rows_per_group 16
+    for g in range(meta.num_row_groups):
+        for i in range(meta.num_columns):
+            c = meta.row_group(g).column(i)
+            assert c.compression == "ZSTD", c.path_in_schema
+            if c.path_in_schema in dictionary:
+                assert "RLE_DICTIONARY" in c.encodings, c.path_in_schema
+            else:
+                assert wanted[c.path_in_schema] in c.encodings and "RLE_DICTIONARY" not in c.encodings, \
+                    (c.path_in_schema, c.encodings)
+    assert wanted["trajectory.list.element.list.element"] == "BYTE_STREAM_SPLIT"
+    assert wanted["key_joint_pos_rad.list.element"] == "BYTE_STREAM_SPLIT"
+    assert wanted["demo_id"] == "DELTA_BYTE_ARRAY" and "object_id" in dictionary
+
+
+def test_page_checksums_catch_a_flipped_byte(built, tmp_path):
+    rel, expected, _, _ = built
+    part = rel / "data" / "lift" / "inspire" / "part-00000.parquet"
+    meta = pq.ParquetFile(part).metadata
+    chunk = meta.row_group(0).column(expected.schema.names.index("trajectory"))
+    raw = bytearray(part.read_bytes())
+    raw[chunk.data_page_offset + chunk.total_compressed_size // 2] ^= 0x01
+    broken = tmp_path / "broken.parquet"
+    broken.write_bytes(bytes(raw))
+    with pytest.raises(OSError, match="CRC checksum verification failed"):
+        pq.ParquetFile(broken, page_checksum_verification=True).read()
+
+
+def test_a_key_pose_of_the_wrong_width_names_the_file_and_row(tmp_path):
+    dataset = tmp_path / "dataset.parquet"
+    _round_dataset(dataset, 6, joint_widths=[3, 3, 2, 3, 3, 3])
+    with pytest.raises(ReleaseError, match=r"dataset\.parquet: row \d's list<element: float> value is not 3 "):
+        lift_rows(dataset, OBJECTS)
+
+
+def test_write_options_cover_every_leaf_of_both_format_versions():
+    for labelled in (False, True):
+        schema = rel_schema.release_schema("h", JOINTS, FRAMES, NUM_FRAMES, labelled)
+        options = rel_schema.write_options(schema)
+        leaves = {p for f in schema for p, _ in rel_schema.leaf_paths(f)}
+        assert set(options["column_encoding"]) | set(options["use_dictionary"]) == leaves
+        assert not set(options["column_encoding"]) & set(options["use_dictionary"])
+        assert options["write_page_checksum"] is True
+        assert json.loads(schema.metadata[b"dexdata.joint_names"]) == {"h": JOINTS}
