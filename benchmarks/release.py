@@ -10,6 +10,20 @@ croissant.json, report.html), ``verify_release`` (sha256 of every file, schemas)
 build`` publishes a second version, 10% larger, whose report compares it with the first
 (entropy and nearest-neighbour diversity, the latter on at most 20,000 poses per side).
 Sizes are of the release folder. Peak RSS is the process's (ru_maxrss) after each size.
+
+    python benchmarks/release.py --storage data/releases/dexdata-default/0.1.0 --demos 100000
+
+Storage: bytes per demonstration of each task and hand's data files, before (the writer before
+issue #16: zstd, pyarrow's default dictionary on every column, a variable-size key_joint_pos_rad)
+and after (``dexdata.release.stage.write_parts``: the encodings of
+``dexdata.release.schema.write_options``), first on the given release's own rows, then on
+``--demos`` synthetic demonstrations in the release's task/hand proportions: rows resampled with
+replacement from that task and hand's real rows, each copy moved by one constant offset per DoF
+(root x, y, z: sd 10 mm; angles and key joints: sd 0.02 rad; the object 10 mm; energies x
+lognormal(0.1)), so approach, hold and lift phases keep the planner's piecewise shape. The after
+files are read back and compared bit for bit with the rows written. Two measured alternatives,
+not the release's format: ``joint-major`` (the trajectory stored N_DOF x N_frames, lossless) and
+``float16`` (trajectory and key joints as float16, lossy: max error printed in m and rad).
 """
 
 from __future__ import annotations
@@ -29,6 +43,9 @@ import pyarrow.parquet as pq
 from dexdata.machine import describe as machine
 
 NUM_FRAMES = 64
+# the release writer before issue #16 (dexdata.release.stage.write_parts at commit 28da7b1)
+LEGACY_OPTIONS = {"compression": "zstd", "write_statistics": True}
+ROWS_PER_GROUP = 4096
 
 
 def round_dataset(path: Path, hand: str, dof: int, rows: int, num_objects: int, seed: int = 0) -> None:
@@ -126,11 +143,171 @@ def run(rows: int, dof: int, tmp: Path) -> dict:
             "size_mb": size / 2**20, "report_kb": report / 1024, "rss_gb": rss}
 
 
+def _numpy(col: pa.ChunkedArray | pa.Array) -> np.ndarray:
+    """A (nested) fixed-size list column as one numpy array, shape (rows, *widths)."""
+    arr = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
+    shape = [len(arr)]
+    while pa.types.is_fixed_size_list(arr.type):
+        shape.append(arr.type.list_size)
+        arr = arr.flatten()
+    return arr.to_numpy(zero_copy_only=False).reshape(shape)
+
+
+def _nested(values: np.ndarray, value_type: pa.DataType | None = None) -> pa.Array:
+    """The inverse of :func:`_numpy`: (rows, *widths) -> nested fixed-size lists."""
+    arr = pa.array(values.reshape(-1), value_type)
+    for width in reversed(values.shape[1:]):
+        arr = pa.FixedSizeListArray.from_arrays(arr, width)
+    return arr
+
+
+def _replace(table: pa.Table, name: str, values: pa.Array, field: pa.Field | None = None) -> pa.Table:
+    i = table.schema.get_field_index(name)
+    return table.set_column(i, field or table.schema.field(name), values)
+
+
+def release_tables(release: Path) -> dict[tuple[str, str], pa.Table]:
+    """Each task and hand's rows in the current release schema (key joints fixed-size)."""
+    from dexdata.release import schema as rel_schema
+
+    out = {}
+    for folder in sorted(p for p in (release / "data").glob("*/*") if p.is_dir()):
+        t = pq.read_table(sorted(folder.glob("part-*.parquet")))
+        (hand, joints), = json.loads(t.schema.metadata[b"dexdata.joint_names"]).items()
+        frames = json.loads(t.schema.metadata[b"dexdata.frame_names"])[hand]
+        traj = t.schema.field("trajectory").type
+        schema = rel_schema.release_schema(hand, joints, frames, traj.list_size, "engines" in t.schema.names)
+        out[(folder.parent.name, folder.name)] = t.cast(schema)
+    return out
+
+
+def synthetic(table: pa.Table, n: int, rng: np.random.Generator) -> pa.Table:
+    """``n`` demonstrations resampled from ``table``'s rows, each moved by one offset per DoF (module doc)."""
+    idx = rng.integers(0, table.num_rows, n)
+    t = table.take(pa.array(idx))
+    traj = _numpy(t.column("trajectory"))
+    offset = np.concatenate([rng.normal(0, 0.01, (n, 1, 3)), rng.normal(0, 0.02, (n, 1, traj.shape[2] - 3))], axis=2)
+    t = _replace(t, "trajectory", _nested((traj.astype(np.float64) + offset).astype(np.float32)))
+    key = _numpy(t.column("key_joint_pos_rad")).astype(np.float64) + offset[:, 0, 6:]
+    t = _replace(t, "key_joint_pos_rad", _nested(key.astype(np.float32)))
+    for name, sd in (("key_root_pos_world_m", None), ("object_pos_world_m", 0.01)):
+        v = _numpy(t.column(name))
+        t = _replace(t, name, _nested(v + (offset[:, 0, :3] if sd is None else rng.normal(0, sd, v.shape))))
+    for name in ("e_task", "e_dis", "e_sdf", "e_self", "e_joint"):
+        v = t.column(name).to_numpy()
+        t = _replace(t, name, pa.array(v * np.exp(rng.normal(0, 0.1, n))))
+    ids = [d.rsplit("/", 1)[0] + f"/{10_000_000 + i}" for i, d in enumerate(t.column("demo_id").to_pylist())]
+    return _replace(t, "demo_id", pa.array(ids))
+
+
+def _bits(col: pa.ChunkedArray) -> np.ndarray | list:
+    arr = col.combine_chunks()
+    while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type):
+        arr = arr.flatten()
+    if pa.types.is_floating(arr.type):
+        v = arr.to_numpy(zero_copy_only=False)
+        return v.view({2: np.uint16, 4: np.uint32, 8: np.uint64}[v.itemsize])
+    return arr.to_pylist()
+
+
+def _lossless(written: pa.Table, read: pa.Table) -> bool:
+    if read.schema.names != written.schema.names or read.num_rows != written.num_rows:
+        return False
+    for name in written.schema.names:
+        a, b = _bits(written.column(name)), _bits(read.column(name))
+        if not (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b):
+            return False
+    return True
+
+
+def _legacy(table: pa.Table) -> pa.Table:
+    """The table as the writer before issue #16 stored it (key joints a variable-size list)."""
+    key = table.schema.field("key_joint_pos_rad")
+    return table.cast(table.schema.set(table.schema.get_field_index(key.name),
+                                       key.with_type(pa.list_(pa.float32()))))
+
+
+def measure(table: pa.Table, tmp: Path) -> dict:
+    """Bytes per demonstration of one task and hand's rows: before, after, and the two alternatives."""
+    from dexdata.release import schema as rel_schema
+    from dexdata.release.stage import write_parts
+
+    n = table.num_rows
+    tmp.mkdir(parents=True, exist_ok=True)
+    sorted_rows = table.sort_by("demo_id")
+    before = tmp / "before.parquet"
+    _, t_before = _timed(lambda: pq.write_table(_legacy(sorted_rows), before, row_group_size=ROWS_PER_GROUP,
+                                                **LEGACY_OPTIONS))
+    parts, t_after = _timed(lambda: write_parts(table, tmp / "after", ROWS_PER_GROUP, 100_000))
+    back, t_read = _timed(lambda: pq.read_table(parts))
+    after = sum(p.stat().st_size for p in parts)
+    meta = pq.ParquetFile(parts[0]).metadata
+    traj_col = table.schema.names.index("trajectory")
+    traj_bytes = sum(meta.row_group(g).column(traj_col).total_compressed_size for g in range(meta.num_row_groups))
+    traj = _numpy(sorted_rows.column("trajectory"))
+    # joint-major: (rows, N_DOF, N_frames), same writer options (lossless, another layout)
+    jm = _replace(sorted_rows, "trajectory", _nested(np.ascontiguousarray(traj.transpose(0, 2, 1))),
+                  pa.field("trajectory", pa.list_(pa.list_(pa.float32(), traj.shape[1]), traj.shape[2])))
+    pq.write_table(jm, tmp / "joint-major.parquet", row_group_size=ROWS_PER_GROUP, **rel_schema.write_options(jm.schema))
+    # float16: trajectory and key joints (lossy)
+    key = _numpy(sorted_rows.column("key_joint_pos_rad"))
+    f16 = _replace(sorted_rows, "trajectory", _nested(traj.astype(np.float16), pa.float16()),
+                   pa.field("trajectory", pa.list_(pa.list_(pa.float16(), traj.shape[2]), traj.shape[1])))
+    f16 = _replace(f16, "key_joint_pos_rad", _nested(key.astype(np.float16), pa.float16()),
+                   pa.field("key_joint_pos_rad", pa.list_(pa.float16(), key.shape[1])))
+    pq.write_table(f16, tmp / "float16.parquet", row_group_size=ROWS_PER_GROUP, **rel_schema.write_options(f16.schema))
+    with np.errstate(invalid="ignore"):  # inf - inf: NaN, left out by nanmax
+        err = np.abs(traj.astype(np.float16).astype(np.float64) - traj)
+        err_key = np.abs(key.astype(np.float16).astype(np.float64) - key)
+    out = {"demos": n, "raw_traj": traj[0].nbytes if n else 0, "before": before.stat().st_size / n,
+           "after": after / n, "traj": traj_bytes / n, "footer": meta.serialized_size / n,
+           "joint_major": (tmp / "joint-major.parquet").stat().st_size / n,
+           "float16": (tmp / "float16.parquet").stat().st_size / n,
+           "f16_err_m": float(np.nanmax(err[:, :, :3])), "f16_err_rad": float(max(np.nanmax(err[:, :, 3:]),
+                                                                                  np.nanmax(err_key))),
+           "lossless": _lossless(sorted_rows, back), "write_before_s": t_before, "write_after_s": t_after,
+           "read_after_s": t_read}
+    shutil.rmtree(tmp / "after")
+    return out
+
+
+def storage(release: Path, demos: int, seed: int) -> None:
+    print(f"machine: {machine()}")
+    print(f"release: {release}")
+    real = release_tables(release)
+    total = sum(t.num_rows for t in real.values())
+    header = (f"{'rows':<10} {'task/hand':<19} {'demos':>7} {'raw traj B':>10} {'before B':>9} {'after B':>8} "
+              f"{'saved':>6} {'traj B':>7} {'footer B':>8} {'joint-major B':>13} {'float16 B':>9} "
+              f"{'f16 max m':>9} {'f16 max rad':>11} {'lossless':>8} {'write s before/after':>20} {'read s':>6}")
+    print("bytes per demonstration (B = bytes / demonstration, whole files; traj B: the trajectory column's "
+          "pages; footer B: the Parquet footer)")
+    print(header)
+    print("-" * len(header))
+    rng = np.random.default_rng(seed)
+    for label, tables in (("release", real), (f"synthetic", None)):
+        for key, t in sorted(real.items()):
+            if tables is None:
+                t = synthetic(t, max(1, round(demos * t.num_rows / total)), rng)
+            with tempfile.TemporaryDirectory(prefix="dexdata-bench-storage-") as d:
+                r = measure(t, Path(d))
+            print(f"{label:<10} {'/'.join(key):<19} {r['demos']:>7} {r['raw_traj']:>10} {r['before']:>9.0f} "
+                  f"{r['after']:>8.0f} {1 - r['after'] / r['before']:>6.0%} {r['traj']:>7.0f} {r['footer']:>8.0f} "
+                  f"{r['joint_major']:>13.0f} {r['float16']:>9.0f} {r['f16_err_m']:>9.1e} {r['f16_err_rad']:>11.1e} "
+                  f"{str(r['lossless']):>8} {r['write_before_s']:>9.2f}/{r['write_after_s']:<10.2f} "
+                  f"{r['read_after_s']:>6.2f}", flush=True)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rows", type=int, nargs="+", default=[1000, 10000, 100000])
     p.add_argument("--hand-dof", type=int, default=24, help="actuated joints (Shadow: 24 in dexdata's model)")
+    p.add_argument("--storage", type=Path, help="a published release: measure bytes per demonstration (module doc)")
+    p.add_argument("--demos", type=int, default=100_000, help="--storage: synthetic demonstrations in all")
+    p.add_argument("--seed", type=int, default=0, help="--storage: the resampling's seed")
     args = p.parse_args()
+    if args.storage:
+        storage(args.storage, args.demos, args.seed)
+        return
     print(f"machine: {machine()}")
     print(f"one hand, {NUM_FRAMES} frames x {6 + args.hand_dof} DoF float32 per demonstration")
     header = f"{'demos':>8} {'build s':>8} {'v2 build s':>10} {'verify s':>9} {'load s':>7} {'export s':>9} {'MB':>8} {'report KB':>10} {'peak RSS GB':>12}"

@@ -91,7 +91,7 @@ def release_schema(hand: str, joint_names: list[str], frame_names: list[str], nu
 
 # --- storage: how the data files are encoded (lossless; docs/release.md#storage) ---
 
-ZSTD_LEVEL = 3  # higher levels: about 1% smaller, 4x (9) to 20x (19) slower to write
+ZSTD_LEVEL = 3  # measured: level 9 0.6% smaller at 2.7x the write time, 19 1.5% smaller at 20x
 # few distinct values per file: dictionary-encoded (RLE indices); every other column is not
 DICTIONARY_COLUMNS = ("task", "hand", "object_id", "object_scale_m", "pose_id", "articulation_joint", "split",
                       "round", "source", "key_frame", "control_hz", "num_contact_fingers", "engines",

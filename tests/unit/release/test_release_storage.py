@@ -1,11 +1,14 @@
 """Storage of a release's data files (dexdata.release.schema.write_options, stage.write_parts): the
 chosen encodings are the ones in the files, every column reads back bit-identical to the rows that
 were written (pyarrow, load_release, Hugging Face ``datasets``), vectors are fixed-size lists,
-Parquet page checksums catch a flipped byte, and a key pose of the wrong width is a clear error."""
+Parquet page checksums catch a flipped byte, and a key pose of the wrong width is a clear error;
+the storage benchmark's resampling and lossless check (benchmarks/release.py --storage)."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -185,3 +188,33 @@ def test_write_options_cover_every_leaf_of_both_format_versions():
         assert not set(options["column_encoding"]) & set(options["use_dictionary"])
         assert options["write_page_checksum"] is True
         assert json.loads(schema.metadata[b"dexdata.joint_names"]) == {"h": JOINTS}
+
+
+def _bench():
+    bench = Path(__file__).resolve().parents[3] / "benchmarks" / "release.py"
+    spec = importlib.util.spec_from_file_location("_bench_release", bench)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_storage_benchmark_measures_lossless_files_and_keeps_the_planner_shape(built, tmp_path):
+    bench = _bench()
+    rel, expected, _, _ = built
+    (key, table), = bench.release_tables(rel).items()
+    assert key == ("lift", "inspire")
+    _assert_bit_identical(table, expected)
+    syn = bench.synthetic(table, 300, np.random.default_rng(0))
+    assert syn.num_rows == 300 and len(set(syn.column("demo_id").to_pylist())) == 300
+    assert syn.schema == table.schema
+    traj = bench._numpy(syn.column("trajectory"))
+    held = traj[:, NUM_FRAMES // 2:-1]  # the hold phase stays constant (its last frame: a -0.0 in row 0)
+    assert (held == held[:, :1]).all() and len(np.unique(traj[:, -1, 6])) == 300
+    r = bench.measure(syn, tmp_path / "m")
+    assert r["lossless"] and r["demos"] == 300 and r["after"] < r["before"]
+    assert r["raw_traj"] == NUM_FRAMES * len(FRAMES) * 4 and 0 < r["traj"] < r["after"]
+    assert 0 < r["f16_err_m"] < 1e-2 and r["float16"] < r["after"]
+    changed = syn.set_column(syn.schema.get_field_index("e_dis"), "e_dis",
+                             pa.array(np.nextafter(syn.column("e_dis").to_numpy(), 1.0)))
+    assert not bench._lossless(syn, changed) and bench._lossless(syn, syn)
