@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# The last call of a GPU session for issue #14 (after the calls that stage the offline parts,
+# `python3 environments/offline.py plan`): install, then every measurement, each under its own time
+# limit so that one slow step leaves the others' results; everything lands in $OUT.
+#
+#   carry: .device/offline/manifest.json, the last part, data/agreement-study
+#   run:   bash benchmarks/gpu_session.sh
+#
+# 1. the label agreement study's MuJoCo Warp column (held-out half, the default MuJoCo setting,
+#    against SAPIEN and the stored MuJoCo C labels): $OUT/agreement-mjwarp.{json,txt}
+# 2. lift and grasp-test throughput per hand at 1k / 4k / 16k worlds: $OUT/throughput-<hand>.txt
+set -uo pipefail  # (warp's default kernel cache: the steps share its compiled kernels)
+cd "$(dirname "$0")/.."
+OUT=${OUT:-/tmp/gpu-out}
+mkdir -p "$OUT"
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > "$OUT/gpu.csv" 2>&1
+if ! bash benchmarks/gpu_install.sh > "$OUT/install.log" 2>&1; then
+    tail -20 "$OUT/install.log"
+    exit 1
+fi
+export PYTHONPATH=/tmp/site:$PWD/src
+step() {  # step <seconds> <log name> <command...>
+    local limit=$1 name=$2
+    shift 2
+    local t0=$SECONDS
+    timeout "$limit" "$@" > "$OUT/$name.txt" 2>&1
+    echo "$name: exit $? after $((SECONDS - t0)) s" | tee -a "$OUT/steps.txt"
+}
+step "${T_AGREEMENT:-300}" agreement-mjwarp python3 benchmarks/agreement.py data/agreement-study --backends mjwarp \
+    --setting substeps32,solref0.000625 --stored mujoco=data/agreement-study/results/mujoco-c.json \
+    --json "$OUT/agreement-mjwarp.json"
+for hand in shadow inspire ability; do
+    step "${T_THROUGHPUT:-90}" "throughput-$hand" python3 benchmarks/mjwarp_throughput.py \
+        --hand-dir "data/agreement-study/hands/$hand" --worlds 1024 4096 16384
+done
+tail -5 "$OUT"/agreement-mjwarp.txt "$OUT"/throughput-*.txt
