@@ -370,9 +370,10 @@ def main() -> None:
                      f"--held?)")
         if name not in old["labels"]:
             sys.exit(f"{path}: no labels of {name!r} (has {[k for k in old['labels'] if k != 'held_items']})")
-        runs[name] = [old["labels"][name][position[item]] for item in held_sel]  # this run's items, in its order
-        report["rates"][f"{name} (stored: {old['machine']})"] = old["rates"][name]
-        print(f"  {name}: {len(runs[name])} labels stored in {path} ({old['machine']})")
+        key = f"{name} (stored, {old.get('chosen', '?')})" if name in runs else name  # beside this run's own
+        runs[key] = [old["labels"][name][position[item]] for item in held_sel]  # this run's items, in its order
+        report["rates"][f"{key} (stored: {old['machine']})"] = old["rates"][name]
+        print(f"  {key}: {len(runs[key])} labels stored in {path} ({old['machine']})")
     report["load_after"] = os.getloadavg()
     print_report(report, sub, ref, runs, chosen)
     print(f"SAPIEN (the study's pool, {meta['machine']}): {meta.get('sapien_rollouts_per_s') or float('nan'):.1f} "
