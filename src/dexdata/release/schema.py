@@ -18,15 +18,21 @@ lossless: the values read back are bit-identical to the ones written.
 from __future__ import annotations
 
 import json
+import logging
+import re
 
 import pyarrow as pa
 
+from dexdata.errors import ReleaseError
 from dexdata.sim.schema import ENGINE_COLUMNS
 from dexdata.sim.schema import ENGINE_FIELDS as _SIM_ENGINE_FIELDS
 from dexdata.tables import QUAT, VEC3, column
 
 FORMAT_VERSION = "1.0"  # the release without engine labels
 ENGINE_LABELS_FORMAT_VERSION = "1.1"  # 1.0's columns, then ENGINE_FIELDS (simulate.require)
+READ_MAJOR, READ_MINOR = 1, 1  # the newest format this code reads in full (check_format_version)
+
+log = logging.getLogger(__name__)
 
 BASE_FIELDS = [
     column("demo_id", pa.string(), "", "unique id: <task>/<hand>/<object>/<scale>/<pose>/<grasp_id>"),
@@ -67,6 +73,27 @@ ENGINE_FIELDS = [_SIM_ENGINE_FIELDS[c] for c in ENGINE_COLUMNS]
 def format_version(engine_labels: bool) -> str:
     """The release format of files with (1.1) or without (1.0) the engine label columns."""
     return ENGINE_LABELS_FORMAT_VERSION if engine_labels else FORMAT_VERSION
+
+
+def check_format_version(version: object, where: str) -> tuple[int, int]:
+    """LeRobot's ``check_version_compatibility`` for a release's ``format_version`` (``where``: the
+    file it comes from). Another major version is an error: a newer one asks for a newer dexdata,
+    an older one predates what this code reads; a newer minor version (columns added at the end)
+    is read with a warning. Returns ``(major, minor)``."""
+    m = re.fullmatch(r"(\d+)\.(\d+)", str(version))
+    if m is None:
+        raise ReleaseError(f"{where}: format_version {version!r} is not MAJOR.MINOR")
+    major, minor = int(m.group(1)), int(m.group(2))
+    if major > READ_MAJOR:
+        raise ReleaseError(f"{where}: release format {version} is newer than this dexdata reads "
+                           f"({READ_MAJOR}.x, up to {READ_MAJOR}.{READ_MINOR}): upgrade dexdata to read it")
+    if major < READ_MAJOR:
+        raise ReleaseError(f"{where}: release format {version} is older than this dexdata reads "
+                           f"({READ_MAJOR}.x): read it with the dexdata version that wrote it")
+    if minor > READ_MINOR:
+        log.warning("%s: release format %s is newer than this dexdata knows (%d.%d): columns it does not know "
+                    "are read as they are", where, version, READ_MAJOR, READ_MINOR)
+    return major, minor
 
 
 def release_schema(hand: str, joint_names: list[str], frame_names: list[str], num_frames: int,

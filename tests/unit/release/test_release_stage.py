@@ -94,7 +94,7 @@ def test_release_layout_counts_and_loading(tmp_path, inputs):
     assert rel == tmp_path / "releases" / "test-release" / "0.1.0" and receipt["written"]
     assert verify_release(rel) == []
     names = sorted(p.relative_to(rel).as_posix() for p in rel.rglob("*") if p.is_file())
-    assert names == ["README.md", "croissant.json", "data/lift/ability/part-00000.parquet",
+    assert names == ["README.md", "SHA256SUMS", "croissant.json", "data/lift/ability/part-00000.parquet",
                      "data/lift/inspire/part-00000.parquet", "meta/info.json", "meta/manifest.json", "report.html"]
     info = release_info(rel)
     assert info["counts"]["by_task_hand"] == {"lift/ability": 6, "lift/inspire": 8}
@@ -114,7 +114,7 @@ def test_release_layout_counts_and_loading(tmp_path, inputs):
     assert part.metadata.num_row_groups == 2  # rows_per_group 4
     assert json.loads(part.schema_arrow.metadata[b"dexdata.joint_names"]) == {"inspire": ["j1", "j2"]}
     manifest = json.loads((rel / "meta" / "manifest.json").read_text())
-    assert set(manifest["files_sha256"]) == set(names) - {"meta/manifest.json"}
+    assert set(manifest["files_sha256"]) == set(names) - {"meta/manifest.json", "SHA256SUMS"}
     assert manifest["rounds"][0]["hand"] == "ability" and manifest["seed"] == 0
 
 
@@ -123,7 +123,8 @@ def test_dataset_card_front_matter(tmp_path, inputs):
     text = (rel / "README.md").read_text()
     assert text.startswith("---\n")
     front = yaml.safe_load(text.split("---\n")[1])
-    assert front["license"] == "other" and "inspire: CC BY-NC-SA 4.0" in front["license_details"]
+    # the strictest part: the ability hand's licence text is not recognised, so no licence
+    assert front["license"] == "unknown" and "inspire hand model: CC BY-NC-SA 4.0" in front["license_details"]
     assert front["configs"] == [
         {"config_name": "lift-ability", "default": True,
          "data_files": [{"split": "full", "path": "data/lift/ability/part-*.parquet"}]},
