@@ -7,7 +7,8 @@
 - ``dexdata evaluate [--hands H ...] [--steps N] [--out-root DIR]``: grasp synthesis on the test split
   (DexSimple trained on the train split's seed grasps; docs/results.md)
 - ``dexdata verify RELEASE``: every checksum and the schema of a release folder (docs/release.md)
-- ``dexdata info RELEASE``: a release's counts per task/hand, split and round
+- ``dexdata info RELEASE [--no-verify]``: a release's counts per task/hand, split and round (the
+  metadata checked against the checksums, the counts against the data files' row counts first)
 - ``dexdata export lerobot RELEASE --out DIR [--hand H] [--overwrite]``: the release as LeRobot
   datasets (v3.0 layout), one per hand (docs/export.md)
 """
@@ -104,7 +105,15 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 def _cmd_info(args: argparse.Namespace) -> int:
     from dexdata.release import release_info
+    from dexdata.release.verify import count_problems, format_of, metadata_problems
 
+    format_of(args.release)
+    problems = [] if args.no_verify else metadata_problems(args.release) + count_problems(args.release)
+    for p in problems:
+        print(f"warning: {p}", file=sys.stderr)
+    if problems:
+        print(f"warning: {args.release}: the release does not verify; the counts below are as meta/info.json "
+              "states them (`dexdata verify` lists every problem)", file=sys.stderr)
     info = release_info(args.release)
     counts = info["counts"]
     print(f"{info['name']} {info['version']} (format {info['format_version']}, {info['fps']} Hz): "
@@ -113,7 +122,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print(f"  {key.removeprefix('by_').replace('_', '/')}:")
         for k, v in sorted(counts[key].items()):
             print(f"    {k:<32} {v:>8}")
-    return 0
+    return 1 if problems else 0
 
 
 def _cmd_export_lerobot(args: argparse.Namespace) -> int:
@@ -162,6 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.set_defaults(func=_cmd_verify)
     i = sub.add_parser("info", help="counts of a release per task/hand, split and round")
     i.add_argument("release", type=Path)
+    i.add_argument("--no-verify", action="store_true",
+                   help="print meta/info.json as it is, without checking it against the checksums and data files")
     i.set_defaults(func=_cmd_info)
 
     x = sub.add_parser("export", help="export a release into another dataset layout")

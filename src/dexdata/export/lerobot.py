@@ -35,14 +35,14 @@ import pyarrow.parquet as pq
 from dexdata import __version__
 from dexdata.errors import DexdataError, ReleaseError
 from dexdata.io import atomic_dir
-from dexdata.release.schema import ENGINE_FIELDS
+from dexdata.release.card import citation, licence_parts, licence_text, overall
+from dexdata.release.schema import ENGINE_FIELDS, check_format_version
 from dexdata.release.verify import release_info, release_manifest, verify_release
 
 log = logging.getLogger(__name__)
 
 CODEBASE_VERSION = "v3.0"  # LeRobot's dataset format version (lerobot.datasets CODEBASE_VERSION)
 EXPORT_FORMAT_VERSION = "1.0"  # this exporter's conventions (meta/dexdata.json)
-RELEASE_FORMAT_MAJOR = "1"  # release format versions this exporter reads
 
 DEFAULT_CHUNK_SIZE = 1000  # files per chunk-NNN folder
 DEFAULT_DATA_FILE_SIZE_IN_MB = 100  # a data (or episodes) file is closed before it passes this size
@@ -236,10 +236,7 @@ def _check_release(release: Path, verify: bool) -> tuple[dict[str, Any], dict[st
         raise ReleaseError(f"{release}: no such release folder")
     info = release_info(release)
     manifest = release_manifest(release)
-    fmt = str(info.get("format_version", ""))
-    if fmt.split(".")[0] != RELEASE_FORMAT_MAJOR:
-        raise ReleaseError(f"{release / 'meta' / 'info.json'}: release format {fmt or '(none)'} is not supported "
-                           f"(this exporter reads {RELEASE_FORMAT_MAJOR}.x)")
+    check_format_version(info.get("format_version"), str(release / "meta" / "info.json"))
     if verify:
         problems = verify_release(release)
         if problems:
@@ -495,10 +492,25 @@ def _write_tasks(path: Path, tasks: list[str]) -> None:
     pq.write_table(table, path, compression="snappy")
 
 
+def _yaml_str(text: str) -> str:
+    return json.dumps(text, ensure_ascii=False)  # a JSON string is a YAML double-quoted scalar
+
+
 def _dataset_card(hand: str, summary: dict[str, Any], release_meta: dict[str, Any]) -> str:
-    lines = ["---", "license: other", f"license_name: dexdata-{release_meta['name']}", "task_categories:",
-             "- robotics", "tags:", "- LeRobot", "- dexdata", "- dexterous-manipulation", "configs:",
-             "- config_name: default", "  data_files: data/*/*.parquet", "---", "",
+    """README.md: the hand's licence terms (the generated data's and the hand model's, the
+    strictest applies; from the release manifest) and the release's citation, in the front matter
+    (``license``, ``dataset_info``) and in the text."""
+    parts = licence_parts(release_meta["licences"], release_meta["object_sources"], [hand])
+    hf, sentence = overall(parts)
+    terms = licence_text(parts)
+    description = (f"LeRobot dataset ({CODEBASE_VERSION}) of hand {hand}, exported by dexdata from the release "
+                   f"{release_meta['name']} {release_meta['version']}.")
+    lines = ["---", f"license: {hf}", *([f"license_name: {release_meta['name']}-{hand}-terms",
+                                        "license_link: README.md"] if hf == "other" else []),
+             "task_categories:", "- robotics", "tags:", "- LeRobot", "- dexdata", "- dexterous-manipulation",
+             "configs:", "- config_name: default", "  data_files: data/*/*.parquet", "dataset_info:",
+             "- config_name: default", f"  description: {_yaml_str(description)}",
+             f"  citation: {_yaml_str(release_meta['citation'])}", f"  license: {_yaml_str(terms)}", "---", "",
              f"# {release_meta['name']} {release_meta['version']}: {hand}", "",
              f"LeRobot dataset ({CODEBASE_VERSION}) exported by dexdata from the release {release_meta['name']} "
              f"{release_meta['version']} (content sha256 {release_meta['content_sha256']}): "
@@ -506,8 +518,10 @@ def _dataset_card(hand: str, summary: dict[str, Any], release_meta: dict[str, An
              f"{summary['tasks']} tasks, hand {hand}.", "",
              "`observation.state` is frame t of the release trajectory (joint targets: root x, y, z, a, b, c, then "
              "the actuated joints; names in `meta/info.json`), `action` is frame t + 1 (the last frame repeats). "
-             "The release's `demo_id`, `object_id` and `split` are columns of `meta/episodes/`. Licences: see the "
-             "source release's README.md (hand models keep their own licences).", ""]
+             "The release's `demo_id`, `object_id` and `split` are columns of `meta/episodes/`.", "",
+             "## Licence", "", sentence, "", "| part | licence (as stated) | terms |", "|---|---|---|",
+             *[f"| {n} | {t.text.replace('|', '/')} | {t.summary} |" for n, t in parts.items()], "",
+             "## Citation", "", "```bibtex", release_meta["citation"], "```", ""]
     return "\n".join(lines)
 
 
@@ -590,6 +604,11 @@ def export_lerobot(release: str | Path, out: str | Path, hand: str | None = None
 
     release_meta = {"name": info.get("name"), "version": info.get("version"),
                     "format_version": info.get("format_version"), "content_sha256": manifest.get("content_sha256")}
+    # a release written before the manifest recorded licences: no licence known for its hands
+    card_meta = {**release_meta, "licences": manifest.get("licences", {}).get("hands", {}),
+                 "object_sources": manifest.get("config", {}).get("objects", {}).get("sources", []),
+                 "citation": manifest.get("citation") or citation(str(info.get("name")), str(info.get("version")),
+                                                                  None, content_sha256=manifest.get("content_sha256"))}
     datasets: dict[str, dict[str, Any]] = {}
     with atomic_dir(out) as tmp:
         for h in sorted(set(hands) - set(skipped)):
@@ -604,7 +623,7 @@ def export_lerobot(release: str | Path, out: str | Path, hand: str | None = None
                 "action": "trajectory frame t + 1; the last frame repeats",
                 "timestamp": "frame_index / fps, fps = the release's control_hz",
             })
-            (root / CARD_PATH).write_text(_dataset_card(h, summary, release_meta))
+            (root / CARD_PATH).write_text(_dataset_card(h, summary, card_meta))
             summary["path"] = str(out if hand is not None else out / h)
             datasets[h] = summary
         for p in [tmp, *tmp.rglob("*")]:  # mkdtemp makes 0700: the export is world-readable like a release

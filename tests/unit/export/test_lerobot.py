@@ -19,6 +19,7 @@ import pytest
 from dexdata.export import ExportError, export_lerobot
 from dexdata.export import lerobot as lr
 from dexdata.release import load_release, verify_release
+from dexdata.release.checksums import write_checksums
 from dexdata.release.stage import ReleaseError, content_digest, sha256_file
 from dexdata.release.schema import FORMAT_VERSION, release_schema
 
@@ -27,6 +28,7 @@ HANDS = {"shadow": ["ffj0", "ffj1", "ffj2", "thj0"], "inspire": ["index", "thumb
 # (task, hand): (episodes, frames per episode, rows per part file)
 GROUPS = {("lift", "shadow"): (5, 6, 3), ("articulation", "shadow"): (3, 4, 10), ("lift", "inspire"): (4, 6, 10)}
 FPS = 25.0
+LICENCES = {"shadow": "Apache-2.0 (MuJoCo Menagerie)", "inspire": "CC BY-NC-SA 4.0 (Inspire Robotics)"}
 
 
 def _rows(task: str, hand: str, n: int, frames: int, rng: np.random.Generator) -> list[dict]:
@@ -85,14 +87,19 @@ def write_release(root: Path, groups=GROUPS, seed: int = 0, engine_labels: bool 
             p = out / f"part-{i:05d}.parquet"
             pq.write_table(table.slice(start, per_file), p, compression="zstd")
             files[p.relative_to(rel).as_posix()] = sha256_file(p)
-    info = {"format_version": "1.1" if engine_labels else FORMAT_VERSION, "name": "tiny", "version": "0.0.1",
-            "fps": FPS, "counts": {"total": sum(g[0] for g in groups.values())}, "features": {}}
+    fmt = "1.1" if engine_labels else FORMAT_VERSION
+    info = {"format_version": fmt, "name": "tiny", "version": "0.0.1", "fps": FPS,
+            "counts": {"total": sum(g[0] for g in groups.values()),
+                       "by_task_hand": {f"{t}/{h}": g[0] for (t, h), g in sorted(groups.items())}}, "features": {}}
     (rel / "meta").mkdir()
     (rel / "meta" / "info.json").write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
     files["meta/info.json"] = sha256_file(rel / "meta" / "info.json")
-    manifest = {"format_version": FORMAT_VERSION, "name": "tiny", "version": "0.0.1",
-                "content_sha256": content_digest(files), "files_sha256": files}
+    manifest = {"format_version": fmt, "name": "tiny", "version": "0.0.1",
+                "content_sha256": content_digest(files), "files_sha256": files,
+                "licences": {"data": "Apache-2.0", "hands": LICENCES},
+                "citation": "@misc{tiny-0_0_1,\n  title = {{tiny}},\n  year = {2026}\n}"}
     (rel / "meta" / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    write_checksums(rel)
     return rel
 
 
