@@ -58,7 +58,7 @@ def classify_licence(text: str) -> Terms:
         return Terms(t, f"CC-{m.group(1)}-{m.group(2)}", f"cc-{m.group(1).lower()}-{m.group(2)}", rank, summary)
     for spdx, hf in _PERMISSIVE.items():
         if re.search(rf"(?<![\w-]){re.escape(spdx)}(?![\w-])", t):
-            return Terms(t, spdx, hf, 0, "permissive (attribution, keep the licence notice)")
+            return Terms(t, spdx, hf, 0, "attribution, keep the licence notice")
     return Terms(t, None, "unknown", 3, "unrecognised licence text: treated as no licence; ask the rights holder")
 
 
@@ -108,8 +108,14 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def _type(field: Any) -> str:
+    if field.name == "trajectory":  # its widths differ per task/hand (listed below the table)
+        return "fixed_size_list<fixed_size_list<float>[N_DOF]>[N_frames]"
+    return str(field.type).replace("item: ", "")
+
+
 def _field_rows(fields: Sequence[Any]) -> list[str]:
-    return [f"| `{f.name}` | `{f.type}` | {_cell(f.metadata[b'unit'].decode())} | {_cell(f.metadata[b'doc'].decode())} |"
+    return [f"| `{f.name}` | `{_type(f)}` | {_cell(f.metadata[b'unit'].decode())} | {_cell(f.metadata[b'doc'].decode())} |"
             for f in fields]
 
 
@@ -176,7 +182,7 @@ def dataset_card(name: str, version: str, info: dict[str, Any], licences: dict[s
     for group in groups:
         terms = licence_text(licence_parts(licences, object_sources, [group.split("/")[1]]))
         lines += [f"- config_name: {group.replace('/', '-')}",
-                  f"  description: {_yaml_str(f'{DESCRIPTION} This config: task {group}.')}",
+                  f"  description: {_yaml_str(f'{DESCRIPTION} This config: task/hand {group}.')}",
                   f"  citation: {_yaml_str(cite)}", f"  license: {_yaml_str(terms)}",
                   *([f"  homepage: {_yaml_str(url)}"] if url else [])]
     lines += ["tags:", "- robotics", "- dexterous-manipulation", "---", "",

@@ -7,7 +7,8 @@
   A module imported by the source that no installed distribution provides is recorded as
   ``null`` under its module name.
 - :func:`code_hashes`: one sha256 per top-level unit of the package tree (every file below
-  ``src/dexdata/<unit>/``, or the module ``src/dexdata/<unit>.py``), plus the workflow files:
+  ``src/dexdata/<unit>/``, key ``<unit>``, or the module ``src/dexdata/<unit>.py``, key
+  ``<unit>.py``), plus the workflow files:
   ``Snakefile``, each ``rules/*.smk``, ``config/schema.yaml``, ``pyproject.toml``.
 - :func:`source_hashes`: the original inputs: each built hand's description file and every file
   it references (meshes, includes), each object's source files (procedural objects: their
@@ -110,8 +111,9 @@ def _tree_digest(root: Path, files: list[Path]) -> str:
 
 
 def code_hashes(src: Path, repo: Path | None) -> dict[str, str]:
-    """``unit -> sha256`` of the package tree ``src`` (keys ``dexdata/<unit>``, every file but
-    bytecode) and of the workflow files of the checkout ``repo`` (keys: their paths)."""
+    """``unit -> sha256`` of the package tree ``src`` (keys: the subpackage or module name, e.g.
+    ``metrics``, ``seeding.py``; every file but bytecode) and of the workflow files of the checkout
+    ``repo`` (keys: their paths, e.g. ``rules/release.smk``)."""
     out = {}
     files = sorted(p for p in src.rglob("*") if p.is_file() and "__pycache__" not in p.parts
                    and p.suffix not in (".pyc", ".pyo"))
@@ -120,7 +122,7 @@ def code_hashes(src: Path, repo: Path | None) -> dict[str, str]:
         rel = f.relative_to(src)
         units.setdefault(rel.parts[0] if len(rel.parts) > 1 else rel.name, []).append(f)
     for unit, fs in sorted(units.items()):
-        out[f"{src.name}/{unit}"] = _tree_digest(src.parent, fs)
+        out[unit] = _tree_digest(src.parent, fs)
     if repo is not None:
         wf = [repo / p for p in WORKFLOW_FILES] + [p for g in WORKFLOW_GLOBS for p in sorted(repo.glob(g))]
         for f in wf:

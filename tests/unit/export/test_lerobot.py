@@ -15,6 +15,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+import yaml
 
 from dexdata.export import ExportError, export_lerobot
 from dexdata.export import lerobot as lr
@@ -507,3 +508,29 @@ def test_engine_labels_are_episode_columns(release, tmp_path):
     export_lerobot(release, plain)
     assert _data(plain / "shadow").equals(_data(ds))
     assert not set(names) & set(_episodes(plain / "shadow").column_names)
+
+
+def test_cards_carry_the_hands_licence_and_the_release_citation(exported, release, tmp_path):
+    out, _ = exported
+    manifest = json.loads((release / "meta" / "manifest.json").read_text())
+    for hand, hf in (("shadow", "apache-2.0"), ("inspire", "cc-by-nc-sa-4.0")):
+        text = (out / hand / "README.md").read_text()
+        front = yaml.safe_load(text.split("---\n")[1])
+        assert front["license"] == hf, hand
+        assert LICENCES[hand] in text[text.index("## Licence"):] and manifest["citation"] in text
+        info = front["dataset_info"][0]
+        assert info["citation"] == manifest["citation"] and LICENCES[hand] in info["license"]
+    datasets = pytest.importorskip("datasets")
+    ds = datasets.load_dataset(str(out / "inspire"), split="train", cache_dir=str(tmp_path / "hf-cache"))
+    assert "non-commercial" in ds.info.license and ds.info.citation == manifest["citation"]
+    assert ds.info.description.startswith("LeRobot dataset (v3.0) of hand inspire")
+
+
+def test_a_newer_release_format_is_refused(tmp_path):
+    rel = write_release(tmp_path / "newer")
+    info = rel / "meta" / "info.json"
+    doc = json.loads(info.read_text())
+    doc["format_version"] = "2.0"
+    info.write_text(json.dumps(doc))
+    with pytest.raises(ReleaseError, match=rf"{info}: release format 2.0 is newer than this dexdata reads"):
+        export_lerobot(rel, tmp_path / "out", verify=False)

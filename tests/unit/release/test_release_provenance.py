@@ -45,7 +45,7 @@ def test_a_change_to_any_package_or_workflow_file_changes_the_code_hashes(tmp_pa
     repo = _checkout(tmp_path)
     src = repo / "src" / "dexdata"
     base = provenance.code_hashes(src, repo)
-    for key in ("dexdata/metrics", "dexdata/seeding.py", "dexdata/io.py", "dexdata/release", "Snakefile",
+    for key in ("metrics", "seeding.py", "io.py", "release", "model", "Snakefile",
                 "rules/release.smk", "rules/common.smk", "config/schema.yaml"):
         assert key in base, key
     files = [p for p in sorted(src.rglob("*")) if p.is_file()]
@@ -57,12 +57,12 @@ def test_a_change_to_any_package_or_workflow_file_changes_the_code_hashes(tmp_pa
         changed = {k for k, v in provenance.code_hashes(src, repo).items() if base.get(k) != v}
         f.write_bytes(original)
         rel = f.relative_to(src) if src in f.parents else None
-        want = (f"dexdata/{rel.parts[0] if len(rel.parts) > 1 else rel.name}" if rel is not None
+        want = ((rel.parts[0] if len(rel.parts) > 1 else rel.name) if rel is not None
                 else f.relative_to(repo).as_posix())
         assert changed == {want}, f
     new = src / "metrics" / "added.py"  # a new module counts too
     new.write_text("X = 1\n")
-    assert provenance.code_hashes(src, repo)["dexdata/metrics"] != base["dexdata/metrics"]
+    assert provenance.code_hashes(src, repo)["metrics"] != base["metrics"]
 
 
 def _git(repo: Path, *args: str) -> None:
