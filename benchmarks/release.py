@@ -134,12 +134,14 @@ def run(rows: int, dof: int, tmp: Path) -> dict:
     assert problems == [], problems
     frame, t_load = _timed(lambda: load_release(rel, task="lift", hand=hand, as_pandas=True))
     assert len(frame) == rows
+    _, t_load_unverified = _timed(lambda: load_release(rel, task="lift", hand=hand, as_pandas=True, verify=False))
     _, t_export = _timed(lambda: export_lerobot(rel, tmp / f"lerobot-{rows}", hand=hand))
     size = sum(p.stat().st_size for p in rel.rglob("*") if p.is_file())
     report = (rel / "report.html").stat().st_size
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     shutil.rmtree(work)
-    return {"rows": rows, "build_s": t_build, "build2_s": t_build2, "verify_s": t_verify, "load_s": t_load, "export_s": t_export,
+    return {"rows": rows, "build_s": t_build, "build2_s": t_build2, "verify_s": t_verify, "load_s": t_load,
+            "load_unverified_s": t_load_unverified, "export_s": t_export,
             "size_mb": size / 2**20, "report_kb": report / 1024, "rss_gb": rss}
 
 
@@ -310,14 +312,14 @@ def main() -> None:
         return
     print(f"machine: {machine()}")
     print(f"one hand, {NUM_FRAMES} frames x {6 + args.hand_dof} DoF float32 per demonstration")
-    header = f"{'demos':>8} {'build s':>8} {'v2 build s':>10} {'verify s':>9} {'load s':>7} {'export s':>9} {'MB':>8} {'report KB':>10} {'peak RSS GB':>12}"
+    header = f"{'demos':>8} {'build s':>8} {'v2 build s':>10} {'verify s':>9} {'load s':>7} {'load -v s':>9} {'export s':>9} {'MB':>8} {'report KB':>10} {'peak RSS GB':>12}"
     print(header)
     print("-" * len(header))
     with tempfile.TemporaryDirectory(prefix="dexdata-bench-release-") as d:
         for rows in args.rows:
             r = run(rows, args.hand_dof, Path(d))
             print(f"{r['rows']:>8} {r['build_s']:>8.2f} {r['build2_s']:>10.2f} {r['verify_s']:>9.2f} {r['load_s']:>7.2f} "
-                  f"{r['export_s']:>9.2f} {r['size_mb']:>8.1f} {r['report_kb']:>10.0f} {r['rss_gb']:>12.2f}", flush=True)
+                  f"{r['load_unverified_s']:>9.2f} {r['export_s']:>9.2f} {r['size_mb']:>8.1f} {r['report_kb']:>10.0f} {r['rss_gb']:>12.2f}", flush=True)
 
 
 if __name__ == "__main__":
