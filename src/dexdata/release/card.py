@@ -145,9 +145,15 @@ def licence_section(licences: dict[str, str], object_sources: Sequence[dict[str,
              "| part | licence (as stated) | terms |", "|---|---|---|"]
     lines += [f"| {name} | {_cell(t.text)} | {RANKS[t.rank]}: {t.summary} |" for name, t in parts.items()]
     lines += ["", "Each config (one task and hand) carries only its hand's terms:", ""]
+    commercial = []
     for g in groups:
-        hf, sentence = overall(licence_parts(licences, object_sources, [g.split("/")[1]]))
+        config_parts = licence_parts(licences, object_sources, [g.split("/")[1]])
+        hf, sentence = overall(config_parts)
         lines.append(f"- `{g.replace('/', '-')}` ({hf}): {sentence}")
+        if max(t.rank for t in config_parts.values()) < RANKS.index("non-commercial"):
+            commercial.append(f"`{g.replace('/', '-')}`")
+    lines += ["", "Commercial use: " + (f"the terms of {', '.join(commercial)} allow it; the other configs' do not."
+                                        if commercial else "no config's terms allow it.")]
     return lines + [""]
 
 

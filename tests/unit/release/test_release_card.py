@@ -14,7 +14,7 @@ import yaml
 from _release_inputs import build, make_inputs
 from dexdata.config import load_config
 from dexdata.release import schema as rel_schema
-from dexdata.release.card import classify_licence, licence_parts, overall
+from dexdata.release.card import classify_licence, licence_parts, licence_section, overall
 
 
 def test_the_configured_hand_licences_are_classified():
@@ -34,6 +34,8 @@ def test_the_configured_hand_licences_are_classified():
     assert overall(licence_parts(lic))[0] == "cc-by-nc-sa-4.0"
     assert overall(licence_parts(lic, hands=["shadow"]))[0] == "apache-2.0"
     assert overall(licence_parts(lic, [{"type": "mesh_dir", "name": "mine"}], ["shadow"]))[0] == "unknown"
+    section = "\n".join(licence_section(lic, [], ["lift/shadow", "lift/inspire"]))
+    assert "Commercial use: the terms of `lift-shadow` allow it; the other configs' do not." in section
 
 
 @pytest.fixture
@@ -53,6 +55,7 @@ def test_the_card_states_the_licences_fields_and_a_complete_citation(rel):
     assert "| inspire hand model | CC BY-NC-SA 4.0 | non-commercial:" in licence
     assert "| ability hand model | see vendor | no licence:" in licence
     assert "- `lift-inspire` (cc-by-nc-sa-4.0)" in licence
+    assert "Commercial use: no config's terms allow it." in licence
     fields = text[text.index("## Fields"):text.index("## Citation")]
     schema = rel_schema.release_schema("inspire", ["j1", "j2"], list("xyzabc") + ["j1", "j2"], 5)
     for f in schema:  # every column, with its doc from the schema module
