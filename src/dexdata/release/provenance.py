@@ -177,20 +177,30 @@ def _common_root(paths: set[Path]) -> Path:
 
 def source_hashes(config: dict[str, Any], repo: Path) -> dict[str, Any]:
     """The original inputs (module doc): ``{"hands": {hand: {"description", "files": {rel: sha256}}},
-    "objects": {object_id: {"source", "files": {path: sha256}}}}``."""
-    hands = {}
+    "objects": {object_id: {"source", "files": {path: sha256}}}}``. A hand description or an object
+    source that cannot be read now (a hand skipped by ``hands.on_invalid: skip``, a moved folder) is
+    recorded with its ``error`` instead of failing the release."""
+    hands: dict[str, Any] = {}
     registry = config.get("hands", {}).get("registry", {})
     for h in config.get("hands", {}).get("build", []):
         uri = registry.get(h, {}).get("description")
         if uri is None:
             continue
-        files = description_files(resolve_description(uri, repo))
+        try:
+            files = description_files(resolve_description(uri, repo))
+        except (DexdataError, OSError, ElementTree.ParseError) as exc:
+            hands[h] = {"description": uri, "files": {}, "error": str(exc)}
+            continue
         root = _common_root(files)
         hands[h] = {"description": uri, "files": {p.relative_to(root).as_posix(): sha256_file(p)
                                                   for p in sorted(files)}}
-    objects = {}
+    objects: dict[str, Any] = {}
     if "objects" in config:
-        for spec in enumerate_objects(config["objects"], int(config.get("seed", 0)), repo):
+        try:
+            specs = enumerate_objects(config["objects"], int(config.get("seed", 0)), repo)
+        except (DexdataError, OSError) as exc:
+            return {"hands": hands, "objects": {}, "objects_error": str(exc)}
+        for spec in specs:
             files = [*spec.files, *spec.extra.get("companion_files", [])]
             objects[spec.object_id] = {"source": spec.source, "files": {str(f): sha256_file(f) for f in files}}
     return {"hands": hands, "objects": objects}

@@ -105,3 +105,9 @@ def test_the_manifest_records_sources_code_git_and_platform(tmp_path):
     m2 = json.loads((Path(second["path"]) / "meta" / "manifest.json").read_text())
     assert {k for k in m["code_sha256"] if m["code_sha256"][k] != m2["code_sha256"][k]} == {"rules/release.smk"}
     assert m2["git"]["dirty"] is True
+
+
+def test_an_unreadable_hand_description_is_recorded_not_fatal(tmp_path):
+    config = {"hands": {"build": ["gone"], "registry": {"gone": {"description": str(tmp_path / "gone.urdf")}}}}
+    out = provenance.source_hashes(config, tmp_path)
+    assert out["hands"]["gone"]["files"] == {} and "gone.urdf" in out["hands"]["gone"]["error"]
