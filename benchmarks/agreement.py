@@ -56,6 +56,7 @@ GRID: dict[str, dict] = {name: {**FIRST_CALIBRATION, **fields} for name, fields 
     "solimp.95/.99": {"solimp": (0.95, 0.99, 0.001, 0.5, 2.0)},
     "condim6": {"condim": 6, "rolling_friction": 0.001},
     "substeps32,solref0.000625,pyramidal": {"substeps": 32, "solref": (0.000625, 2.0), "cone": "pyramidal"},
+    "substeps64,solref0.0003125": {"substeps": 64, "solref": (0.0003125, 2.0)},
 }.items()}
 MUJOCO_FAMILY = ("mujoco", "mjwarp")  # backends that take MujocoParams as mujoco=...
 
