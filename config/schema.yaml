@@ -270,7 +270,7 @@ properties:
       backend:
         enum: [mjwarp, mujoco, sapien]
         default: sapien
-        description: the physics backend of every simulation (dexdata.physics.available_backends(), sapien, mujoco, mjwarp; mjwarp simulates no articulated objects yet, issue #14)
+        description: the physics backend of every simulation (dexdata.physics.available_backends(), sapien, mujoco, mjwarp; every backend simulates lifts, articulated objects and grasp tests)
       require:
         type: array
         default: []

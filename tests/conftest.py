@@ -21,7 +21,7 @@ def repo_root() -> Path:
     return REPO_ROOT
 
 
-NOT_BUILT = {"mjwarp": {"articulation_rollouts": "issue #14: the mjwarp backend builds no articulated objects yet"}}
+NOT_BUILT: dict[str, dict[str, str]] = {}  # backend -> {protocol call: why it is not built}; every call is built now
 SLOW_ON_CPU = {"mjwarp"}  # backends that step ~100x slower on a CPU than their GPU: their cases are slow
 
 

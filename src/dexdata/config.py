@@ -37,7 +37,7 @@ from dexdata.params import REPO_ROOT, resolve_path  # noqa: F401 (re-exported fo
 SCHEMA_PATH = REPO_ROOT / "config" / "schema.yaml"
 # backends whose articulation_rollouts are not built: the one list the check before any job reads
 # (articulation_engine_problems, for simulate.backend and simulate.require); name -> why
-ARTICULATION_UNBUILT: dict[str, str] = {"mjwarp": "does not simulate articulated objects yet (issue #14)"}
+ARTICULATION_UNBUILT: dict[str, str] = {}  # every backend builds the task now (mjwarp since issue #14)
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
 
 

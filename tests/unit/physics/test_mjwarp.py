@@ -68,11 +68,6 @@ def test_bad_items_raise_before_anything_runs(hand):
         backend.lift_rollouts(hand.model_dir, [LiftItem(good.targets[:4], obj, 9)], RolloutParams(), SimParams())
 
 
-def test_articulation_is_not_built():
-    with pytest.raises(NotImplementedError, match="issue #14"):
-        _backend().articulation_rollouts("nowhere", [], RolloutParams(), SimParams())
-
-
 # -- slow: real MuJoCo Warp ---------------------------------------------------------------------
 @pytest.mark.slow
 def test_labels_and_com_agree_with_the_mujoco_backend(hand):

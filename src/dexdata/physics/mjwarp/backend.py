@@ -10,7 +10,9 @@ The mujoco backend's model (:mod:`dexdata.physics.mujoco.model`, the same hand, 
   of every item as a world, then items x 6 directions as worlds;
 * :meth:`MjwarpBackend.settle_poses`: delegated to the CPU mujoco settle (the same model; a settle
   is ~0.1 s of CPU and not where the time goes);
-* :meth:`MjwarpBackend.articulation_rollouts`: not built (issue #14), NotImplementedError.
+* :meth:`MjwarpBackend.articulation_rollouts`: :class:`~dexdata.physics.mjwarp.articulated.ArticulationWorlds`,
+  one MuJoCo Warp model per articulated object version (the mujoco backend's compiled model of
+  it), that object's items as its worlds in chunks of ``worlds_per_call``.
 
 A world depends on its item only: contacts and constraints are per world, the shared contact pool
 (``naconmax``) is sized ``naconmax_per_world`` x worlds, and a full buffer labels every affected
@@ -25,6 +27,7 @@ from typing import Sequence
 
 from dexdata.hands.folders import MODEL_JSON, SIM_FLOATING_URDF, SIM_URDF
 from dexdata.kernels_setup import init_warp
+from dexdata.physics.mjwarp.articulated import ArticulationWorlds, model_groups
 from dexdata.physics.mjwarp.grasp import GraspWorlds
 from dexdata.physics.mjwarp.lift import Buffers, LiftWorlds, overflow_flagged
 from dexdata.physics.cache import per_file_version
@@ -136,10 +139,31 @@ class MjwarpBackend:
             out.extend(results)
         return out
 
+    # -- articulation ---------------------------------------------------------------------------
+    def articulation_worlds(self, hand_model_dir: str | Path, rollout: RolloutParams, sim: SimParams):
+        """The articulation worlds of a hand, made once per hand file version and parameters."""
+
+        model_dir = Path(hand_model_dir)
+
+        def make():
+            return ArticulationWorlds(MujocoRollout(model_dir, rollout, sim, self.mujoco), self.worlds_per_call,
+                                      self.device)
+
+        return per_file_version(self._sims, (model_dir / SIM_FLOATING_URDF, model_dir / MODEL_JSON),
+                                ("articulation", rollout, sim), make)
+
     def articulation_rollouts(self, hand_model_dir: str | Path, items: Sequence[ArticulationItem],
                               rollout: RolloutParams, sim: SimParams) -> list[ArticulationObservation]:
-        raise NotImplementedError("the mjwarp backend does not build articulated objects yet (issue #14); "
-                                  "use backend='sapien' for the articulation task")
+        """One MuJoCo Warp model per articulated object version (:func:`model_groups`), its items
+        as worlds in chunks of ``worlds_per_call``; the results in item order."""
+        worlds = self.articulation_worlds(hand_model_dir, rollout, sim)
+        checked = [worlds.check(it, i) for i, it in enumerate(items)]  # every item before any runs
+        out: list = [None] * len(items)
+        for group in model_groups(checked):
+            results = self._chunked([(items[i], checked[i]) for i in group], worlds.run, self.worlds_per_call)
+            for i, r in zip(group, results):
+                out[i] = r
+        return out
 
     # -- grasp test -----------------------------------------------------------------------------
     def grasp_worlds(self, hand_model_dir: str | Path, params: SimTestParams, sim: SimParams):

@@ -149,7 +149,7 @@ class LiftWorlds:
         p = sim.params
         with wp.ScopedDevice(self.device):
             model, data, com0 = start_worlds(mjw, sm, n, buffers, qpos0, ctrl0)
-            s = _State(n, len(sim.hand.links), frames)
+            s = WorldState(n, len(sim.hand.links), frames)
             s.upload(items, [len(q) for _, q in checked])
             targets = wp.array(q_all.astype(np.float32), dtype=float)
             act_wp = wp.array(act.astype(np.int32), dtype=int)
@@ -283,7 +283,7 @@ def run_frames(frame, frames: int, device: str) -> None:
         frame()
 
 
-class _State:
+class WorldState:
     """The per-world reduction arrays of a call (on the current warp device)."""
 
     def __init__(self, n: int, nlink: int, frames: int):

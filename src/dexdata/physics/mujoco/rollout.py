@@ -205,11 +205,18 @@ class MujocoRollout:
             c = remember(self._models, key, _Compiled(model, self.hand, self.joint_names))
         return c
 
+    @staticmethod
+    def articulated_key(obj: ArticulatedSimObject, meta: dict) -> tuple:
+        """The model key of ``obj``: one compiled model per version of its folder's URDF and
+        ``articulation.json`` (objects with the same key share a model; the root pose is per rollout)."""
+        folder = Path(obj.folder)
+        return ("articulated", file_key(folder / meta["urdf"]), file_key(folder / "articulation.json"))
+
     def compiled_articulated(self, obj: ArticulatedSimObject, meta: dict) -> _CompiledArticulated:
         """The compiled model for ``obj``'s folder (cached per version of its URDF and
         ``articulation.json``); the root's pose is written into the model per rollout."""
         folder = Path(obj.folder)
-        key = ("articulated", file_key(folder / meta["urdf"]), file_key(folder / "articulation.json"))
+        key = self.articulated_key(obj, meta)
         c = self._models.get(key)
         if c is None:
             spec = self.build_spec(None)
