@@ -24,11 +24,13 @@ from dexdata.physics import floating_hand  # noqa: E402
 from dexdata.physics.batch import articulation_item  # noqa: E402
 from dexdata.physics.mjwarp import MjwarpBackend  # noqa: E402
 from dexdata.physics.mjwarp.articulated import model_groups, posed_fields  # noqa: E402
+from dexdata.physics.mjwarp.worlds import static_geom_poses  # noqa: E402
 from dexdata.physics.mjwarp.lift import Buffers  # noqa: E402
 from dexdata.physics.mujoco import MujocoBackend  # noqa: E402
 from dexdata.physics.mujoco import model as mjm  # noqa: E402
 from dexdata.physics.tasks import articulation_result  # noqa: E402
 from dexdata.physics.types import ArticulationItem  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
 
 pytestmark = pytest.mark.physics
 WORLDS = 8
@@ -72,6 +74,21 @@ def test_one_model_per_object_version_and_each_world_posed(hand, folders, tmp_pa
         others = [b for b in range(c.model.nbody) if b not in (c.base_body, c.root_body)]
         np.testing.assert_array_equal(fields["body_pos"][w, others], c.model.body_pos[others])
     assert not np.allclose(fields["body_pos"][0, c.root_body], fields["body_pos"][1, c.root_body])
+    # MuJoCo Warp poses the geoms welded to the world once for all worlds: they are posed per world
+    static, pos, mat = static_geom_poses(c.model, fields, 2)
+    m = c.model
+    root_geoms = np.nonzero(m.geom_bodyid == c.root_body)[0]
+    table = m.geom(mjm.TABLE_NAME).id
+    assert set(root_geoms) < set(static) and table in static
+    for w, obj in enumerate([drawer, moved]):
+        pose = np.asarray(obj.pose_world, np.float64)
+        for k, g in enumerate(static):
+            if g in root_geoms:  # the root at the identity in the model: the geom's local pose moved
+                local = Rotation.from_quat(m.geom_quat[g], scalar_first=True).as_matrix()
+                np.testing.assert_allclose(pos[w, k], pose[:3, :3] @ m.geom_pos[g] + pose[:3, 3], atol=1e-12)
+                np.testing.assert_allclose(mat[w, k], pose[:3, :3] @ local, atol=1e-12)
+    t = list(static).index(table)
+    np.testing.assert_allclose(pos[0, t], pos[1, t])
     with pytest.raises(ValueError, match="share one object version"):
         worlds.run([(items[0], checked[0]), (items[1], checked[1])], Buffers(96, 512))
 
@@ -115,7 +132,7 @@ def test_scripted_openings_agree_with_mujoco_c(hand, folders):
         assert len(a.joint_values) == len(b.joint_values) and oa.frames_run == ob.frames_run
         assert oa.steps_run == ob.steps_run and a.sim_seconds == pytest.approx(b.sim_seconds)
         assert oa.start_penetrating_links == ob.start_penetrating_links == [] and oa.unstable is None
-        assert a.touched_other_links == b.touched_other_links
+        assert a.touched_other_links == b.touched_other_links, (a.object_name, a.touched_other_links)
         assert abs(a.key_frame_opening - b.key_frame_opening) < tol
         assert abs(a.max_link_speed_m_s - b.max_link_speed_m_s) < 0.05
     assert got[0].num_contact_fingers >= 2 and set(got[0].contact_fingers) <= set(info.finger_of.values())

@@ -8,8 +8,10 @@ compiled model of the hand, the table and that object
 :func:`~dexdata.physics.mujoco.articulated.add_articulated`; copied, MuJoCo Warp's flags set on
 the copy), its worlds the items of that object. Per world only two bodies' ``body_pos`` /
 ``body_quat`` differ (batched fields): the hand's base (the item's base pose) and the object's
-root (welded to the world at the item's object pose). Every other value is the CPU model's, so
-world w is the model ``MujocoRollout.run_articulated`` steps for its item.
+root (welded to the world at the item's object pose). MuJoCo Warp poses the geoms of bodies welded
+to the world once, when the data is made, and never again, so the root's geoms are posed per world
+on the host (:func:`~dexdata.physics.mjwarp.lift.put_worlds`) and written into the data. Every other value is the CPU
+model's, so world w is the model ``MujocoRollout.run_articulated`` steps for its item.
 
 The observation has the fields and semantics of ``MujocoRollout.run_articulated``, reduced on the
 device after every MuJoCo step (:mod:`dexdata.physics.mjwarp.kernels`' ``check_state``,
@@ -32,13 +34,13 @@ import numpy as np
 import warp as wp
 
 from dexdata.physics.mjwarp import kernels as K
-from dexdata.physics.mjwarp.lift import Buffers, WorldState, clear_autoreset, overflow_text, run_frames
+from dexdata.physics.mjwarp.lift import Buffers, WorldState, clear_autoreset, overflow_text, put_worlds, run_frames
+from dexdata.physics.mjwarp.worlds import POSED_FIELDS
 from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.types import ArticulationItem, ArticulationObservation, base_pose, check_articulated_object
 
 ROLE_MOVING, ROLE_TABLE, ROLE_OTHER = -1, -2, -4  # geom roles of ``_CompiledArticulated.role``
-POSED_FIELDS = ("body_pos", "body_quat")  # batched: the hand base's and the object root's pose per world
 
 
 @wp.kernel
@@ -241,11 +243,7 @@ class ArticulationWorlds:
             model = mjw.put_model(m, batch_sizes={f: self.batch for f in fields})
             for name, value in fields.items():
                 getattr(model, name).assign(value)
-            data = mjw.put_data(m, mujoco.MjData(m), nworld=n, naconmax=buffers.naconmax_per_world * n,
-                                njmax=buffers.njmax_per_world)
-            data.qpos.assign(qpos0.astype(np.float32))
-            data.ctrl.assign(ctrl0.astype(np.float32))
-            mjw.forward(model, data)
+            data = put_worlds(mjw, m, model, fields, n, buffers, qpos0, ctrl0)  # the root's geoms posed per world
             s = WorldState(n, nlink, frames)
             s.upload([_KeyOnly(it.key_frame) for it in items], [len(k.joint_targets) for k in checked])
             start_values = np.zeros((n, frames + 1), np.float32)

@@ -30,7 +30,7 @@ import numpy as np
 import warp as wp
 
 from dexdata.physics.mjwarp import kernels as K
-from dexdata.physics.mjwarp.worlds import ObjectModel, distinct_objects, slot_model
+from dexdata.physics.mjwarp.worlds import ObjectModel, distinct_objects, slot_model, static_geom_poses, static_geoms
 from dexdata.physics.mujoco import model as mjm
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.types import LiftItem, RolloutObservation, base_pose, check_object
@@ -101,14 +101,31 @@ def start_worlds(mjw, sm, n: int, buffers: "Buffers", qpos: np.ndarray, ctrl: np
     """(model, data, start centre of mass per world) of ``n`` worlds of the slot model ``sm`` on the
     current warp device: the call's contact and constraint buffers, every world's ``qpos`` and
     ``ctrl`` set and forwarded (the lift and the grasp-test calls start the same way)."""
-    m = sm.model
     model = sm.put(mjw)
+    data = put_worlds(mjw, sm.model, model, sm.fields, n, buffers, qpos, ctrl)
+    return model, data, data.xipos.numpy()[:, sm.obj_body].astype(np.float64)
+
+
+def put_worlds(mjw, m: mujoco.MjModel, model, fields: dict[str, np.ndarray], n: int, buffers: "Buffers",
+               qpos: np.ndarray, ctrl: np.ndarray):
+    """The data of ``n`` worlds of ``model`` (the MuJoCo Warp model of ``m`` with the batched
+    ``fields``): the call's buffers, the geoms welded to the world posed per world
+    (:func:`~dexdata.physics.mjwarp.worlds.static_geom_poses`: MuJoCo Warp poses them once, alike
+    in every world, so a per-world ``body_pos`` / ``body_quat`` of a welded body would not move
+    them), every world's ``qpos`` and ``ctrl`` set and forwarded."""
     data = mjw.put_data(m, mujoco.MjData(m), nworld=n, naconmax=buffers.naconmax_per_world * n,
                         njmax=buffers.njmax_per_world)
+    static = static_geoms(m)
+    if np.any(m.geom_bodyid[static] != 0):  # geoms of the world body itself are never moved
+        static, pos, mat = static_geom_poses(m, fields, n)
+        geom_xpos, geom_xmat = data.geom_xpos.numpy(), data.geom_xmat.numpy()
+        geom_xpos[:, static], geom_xmat[:, static] = pos, mat
+        data.geom_xpos.assign(geom_xpos)
+        data.geom_xmat.assign(geom_xmat)
     data.qpos.assign(qpos.astype(np.float32))
     data.ctrl.assign(ctrl.astype(np.float32))
     mjw.forward(model, data)
-    return model, data, data.xipos.numpy()[:, sm.obj_body].astype(np.float64)
+    return data
 
 
 class LiftWorlds:

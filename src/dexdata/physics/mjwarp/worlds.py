@@ -25,6 +25,7 @@ them once.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -37,7 +38,7 @@ from dexdata.physics.mujoco import model as mjm
 BODY_FIELDS = ("body_mass", "body_ipos", "body_iquat", "body_inertia", "body_invweight0")
 SLOT_FIELDS = ("geom_dataid", "geom_pos", "geom_quat", "geom_size", "geom_aabb", "geom_rbound")
 DOF_FIELDS = ("dof_invweight0",)
-BASE_FIELDS = ("body_pos", "body_quat")
+BASE_FIELDS = POSED_FIELDS = ("body_pos", "body_quat")  # per-world body poses (a base, a welded root)
 BATCHED_FIELDS = BODY_FIELDS + SLOT_FIELDS + DOF_FIELDS + BASE_FIELDS
 MESH_PREFIX = "dexdata_slot_object"
 FILLER_PART_M = np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.01]], np.float64)  # an unused slot's mesh
@@ -180,3 +181,30 @@ def _check_meshes(m: mujoco.MjModel, ids: Sequence[int], o: ObjectModel, what: s
         vb = o.model.mesh_vert[o.model.mesh_vertadr[b]:o.model.mesh_vertadr[b] + o.model.mesh_vertnum[b]]
         if va.shape != vb.shape or not np.array_equal(va, vb):
             raise RuntimeError(f"{what}: mesh {a} of the combined model differs from the CPU model's mesh {b}")
+
+
+def static_geoms(m: mujoco.MjModel) -> np.ndarray:
+    """The geoms MuJoCo Warp treats as static (``smooth._geom_local_to_global``): on a body welded
+    to the world and not below a mocap body."""
+    return np.nonzero((m.body_weldid[m.geom_bodyid] == 0) & (m.body_mocapid[m.body_rootid[m.geom_bodyid]] < 0))[0]
+
+
+def static_geom_poses(m: mujoco.MjModel, fields: dict[str, np.ndarray],
+                      n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(the static geoms, their (n, G, 3) world positions, (n, G, 3, 3) orientations) in each of the
+    first ``n`` worlds of the batched pose ``fields``: MuJoCo Warp poses a geom of a body welded to
+    the world once, in ``put_data`` (from the one ``MjData`` it is given, every world alike), and
+    never again, so the welded root's geoms are posed here per world (``mj_kinematics``) and
+    written into the data."""
+    static = static_geoms(m)
+    scratch = copy.deepcopy(m)
+    d = mujoco.MjData(scratch)
+    pos = np.zeros((n, len(static), 3))
+    mat = np.zeros((n, len(static), 3, 3))
+    for w in range(n):
+        for f in POSED_FIELDS:
+            getattr(scratch, f)[:] = fields[f][w]
+        mujoco.mj_kinematics(scratch, d)  # static geoms do not depend on qpos
+        pos[w] = d.geom_xpos[static]
+        mat[w] = d.geom_xmat[static].reshape(-1, 3, 3)
+    return static, pos, mat
