@@ -135,6 +135,8 @@ def test_scripted_openings_agree_with_mujoco_c(hand, folders):
         assert a.touched_other_links == b.touched_other_links, (a.object_name, a.touched_other_links)
         assert abs(a.key_frame_opening - b.key_frame_opening) < tol
         assert abs(a.max_link_speed_m_s - b.max_link_speed_m_s) < 0.05
-    assert got[0].num_contact_fingers >= 2 and set(got[0].contact_fingers) <= set(info.finger_of.values())
+    assert got[0].num_contact_fingers >= 2 and set(got[0].contact_fingers) <= set(info.finger_of)
     alone = _backend().articulation_rollouts(hand.model_dir, [items[3]], rollout, sim)[0]
     assert _fields(alone) == _fields(gpu[3])  # a world does not depend on the other worlds of its call
+    print("contact fingers mjwarp / mujoco:", [(a.contact_fingers, b.contact_fingers) for a, b in zip(got, want)])
+    assert [a.contact_fingers for a in got] == [b.contact_fingers for b in want]
