@@ -13,6 +13,8 @@ OBJECT_DIRS = Opt("paths", "assets/objects/<id>", default=[])
 KERNEL_CACHE = Opt("path", "warp kernel cache folder", default=None)
 THREADS = Opt("int", "torch CPU threads (the rule's threads)", default=1, rule=True)
 ROUND = Opt("int", "the round (the rule's wildcard)", rule=True)
+ARTI_DIRS = Opt("paths", "assets/articulated/<id>", default=[])
+ARTI_POINTS = Opt("int", "generate.articulation.num_points")
 
 COMMANDS = {
     "seed-dataset": Command("round 0: the seed grasps whose lift succeeded in the simulator", {
@@ -74,7 +76,66 @@ COMMANDS = {
         "out": Opt("path", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
-    "summary": Command("per round and hand counts, success rates, entropy; debias figures", {
+    "arti-seed-dataset": Command("articulation round 0: the seed key poses whose opening succeeded", {
+        "hand_dir": HAND_DIR,
+        "seed_grasps": Opt("path", "articulation/seed/<hand>.parquet", rule=True),
+        "trajectories": Opt("path", "articulation/trajectories/<hand>.parquet", rule=True),
+        "results": Opt("path", "articulation/simulate/<hand>.parquet", rule=True),
+        "object_dirs": ARTI_DIRS,
+        "num_points": ARTI_POINTS,
+        "seed": Opt("int"),
+        "out": Opt("paths+", "the round's keys, trajectories and simulate tables", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "arti-train": Command("train DexSimple on articulation round r-1", {
+        "hand_dir": HAND_DIR,
+        "dataset": Opt("path", "round r-1's keys table", rule=True),
+        "object_dirs": ARTI_DIRS,
+        "model": Opt("value", "generate.model"),
+        "train": Opt("value", "generate.train with generate.articulation.train over it"),
+        "num_points": ARTI_POINTS,
+        "seed": Opt("int"),
+        "round": ROUND,
+        "device": Opt("str", default="cpu"),
+        "kernel_cache": KERNEL_CACHE,
+        "out": Opt("path", "checkpoint", rule=True),
+        "curves_csv": Opt("path", rule=True),
+        "curves_png": Opt("path", rule=True),
+        "threads": THREADS,
+    }),
+    "arti-propose": Command("debiased DexSimple articulation proposals, post-optimised with E_tws", {
+        "hand_dir": HAND_DIR,
+        "checkpoint": Opt("path", rule=True),
+        "dataset": Opt("path", "round r-1's keys table", rule=True),
+        "object_dirs": ARTI_DIRS,
+        "articulation": Opt("value", "the articulation block (weights, keep, num_targets, torque_scale_m)"),
+        "scaling_ratio": Opt("value", "generate.scaling_ratio"),
+        "block": Opt("value", "generate.articulation"),
+        "debias": Opt("value", "generate.debias"),
+        "post_opt": Opt("value", "generate.post_opt"),
+        "threads": THREADS,
+        "seed": Opt("int"),
+        "round": ROUND,
+        "device": Opt("str", default="cpu"),
+        "kernel_cache": KERNEL_CACHE,
+        "out": Opt("path", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "arti-merge": Command("articulation round r = round r-1 + the new successes, capped per object", {
+        "hand_dir": HAND_DIR,
+        "previous": Opt("paths+", "round r-1's keys, trajectories and simulate tables", rule=True),
+        "proposals": Opt("path", rule=True),
+        "trajectories": Opt("path", rule=True),
+        "results": Opt("path", rule=True),
+        "object_dirs": ARTI_DIRS,
+        "num_points": ARTI_POINTS,
+        "max_per_object": Opt("value", "generate.articulation.max_per_object (None: no cap)"),
+        "seed": Opt("int"),
+        "round": ROUND,
+        "out": Opt("paths+", "the round's keys, trajectories and simulate tables", rule=True),
+        "summary": Opt("path", default=None, rule=True),
+    }),
+    "summary": Command("per task, round and hand counts, success rates, entropy; debias figures", {
         "hand_dirs": Opt("paths+"),
         "datasets": Opt("paths+", rule=True),
         "round_summaries": Opt("paths", default=[], rule=True),
@@ -84,6 +145,10 @@ COMMANDS = {
         "out": Opt("path", rule=True),
         "csv": Opt("path", rule=True),
         "report_dir": Opt("path", rule=True),
+        "articulation_keys": Opt("paths", "generate/articulation/<hand>/round-<r>/keys.parquet", default=[],
+                                 rule=True),
+        "articulation_round_summaries": Opt("paths", default=[], rule=True),
+        "articulation_proposal_summaries": Opt("paths", default=[], rule=True),
     }),
 }
 
@@ -95,6 +160,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     log = setup_logging()
+    from dexdata.generate import articulation as arti_rounds
     from dexdata.generate import stage
     from dexdata.kernels_setup import init_warp
 
@@ -120,10 +186,28 @@ def main(argv: list[str] | None = None) -> int:
         result = stage.merge_round(args.hand_dir, args.previous, args.proposals, args.trajectories, args.results,
                                    args.object_dirs, {"rebalance": args.rebalance}, args.seed, args.round, args.out,
                                    args.summary)
+    elif args.step == "arti-seed-dataset":
+        result = arti_rounds.seed_round(args.hand_dir, args.seed_grasps, args.trajectories, args.results,
+                                        args.object_dirs, args.num_points, args.seed, args.out, args.summary)
+    elif args.step == "arti-train":
+        result = arti_rounds.train_round(args.hand_dir, args.dataset, args.object_dirs, args.model, args.train,
+                                         args.num_points, args.seed, args.round, args.device, args.out,
+                                         args.curves_csv, args.curves_png)
+    elif args.step == "arti-propose":
+        gen_cfg = {"articulation": args.block, "debias": args.debias, "post_opt": args.post_opt,
+                   "scaling_ratio": args.scaling_ratio}
+        result = arti_rounds.propose_round(args.hand_dir, args.checkpoint, args.dataset, args.object_dirs,
+                                           args.articulation, gen_cfg, args.seed, args.round, args.device, args.out,
+                                           args.summary)
+    elif args.step == "arti-merge":
+        result = arti_rounds.merge_round(args.hand_dir, args.previous, args.proposals, args.trajectories,
+                                         args.results, args.object_dirs, args.num_points, args.max_per_object,
+                                         args.seed, args.round, args.out, args.summary)
     else:
         result = stage.summarise_rounds(args.hand_dirs, args.datasets, args.round_summaries,
                                         args.proposal_summaries, args.object_dirs, args.out, args.csv,
-                                        args.report_dir)
+                                        args.report_dir, args.articulation_keys, args.articulation_round_summaries,
+                                        args.articulation_proposal_summaries)
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])
     return 0
 

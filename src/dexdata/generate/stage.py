@@ -31,6 +31,7 @@ from dexdata.debias.conditions import conditions_from_counts, DebiasParams
 from dexdata.debias.frequency import point_counts_table
 from dexdata.debias.objects import PointClouds, scene_rows
 from dexdata.debias.report import write_debias_report
+from dexdata.generate import articulation as arti_rounds
 from dexdata.generate import schema as gen_schema
 from dexdata.generate.postopt import post_optimise
 from dexdata.grasp import schema as grasp_schema
@@ -423,15 +424,17 @@ def merge_round(hand_dir: str | Path, previous_path: str | Path, proposals_path:
 
 
 # -- summary -------------------------------------------------------------------------------------
-SUMMARY_COLUMNS = ("hand", "round", "size", "new", "proposals", "proposals_kept", "rollouts", "success_rate",
+SUMMARY_COLUMNS = ("task", "hand", "round", "size", "new", "proposals", "proposals_kept", "rollouts", "success_rate",
                    "h_mean", "h_std", "h_mean_100", "h_std_100")
 
 
 def summarise_rounds(hand_dirs: Sequence[str | Path], dataset_paths: Sequence[str | Path],
                      round_summaries: Sequence[str | Path], proposal_summaries: Sequence[str | Path],
                      object_dirs: Sequence[str | Path], out_json: str | Path, out_csv: str | Path,
-                     report_dir: str | Path) -> dict[str, Any]:
-    """Per (hand, round): dataset size, new rows, proposals, success rate of the round's rollouts and
+                     report_dir: str | Path, articulation_keys: Sequence[str | Path] = (),
+                     articulation_round_summaries: Sequence[str | Path] = (),
+                     articulation_proposal_summaries: Sequence[str | Path] = ()) -> dict[str, Any]:
+    """Per (task, hand, round): dataset size, new rows, proposals, success rate of the round's rollouts and
     the dataset's joint entropy (10,000 bins, which saturates at log(size) on small sets, and 100
     bins); the debias report (joint histograms round 0 vs last, coverage,
     entropy per round) per hand under ``report_dir/<hand>/``."""
@@ -456,13 +459,21 @@ def summarise_rounds(hand_dirs: Sequence[str | Path], dataset_paths: Sequence[st
         hm, hs = entropy_summary(q, lo, hi) if t.num_rows else (0.0, 0.0)
         hm100, hs100 = entropy_summary(q, lo, hi, 100) if t.num_rows else (0.0, 0.0)
         s = stats.get((hand_name, rnd), {})
-        rows.append({"hand": hand_name, "round": rnd, "size": t.num_rows, "new": int(s.get("new", t.num_rows)),
+        rows.append({"task": "lift", "hand": hand_name, "round": rnd, "size": t.num_rows, "new": int(s.get("new", t.num_rows)),
                      "proposals": int(s.get("proposals", 0)), "proposals_kept": int(s.get("proposals_kept", 0)),
                      "rollouts": int(s.get("rollouts", 0)), "success_rate": float(s.get("success_rate", 0.0)),
                      "h_mean": float(hm), "h_std": float(hs), "h_mean_100": float(hm100),
                      "h_std_100": float(hs100)})
         by_hand.setdefault(hand_name, {})[rnd] = t.select(GRASP_COLUMNS)
     rows.sort(key=lambda r: (r["hand"], r["round"]))
+    limits = {}
+    for p in articulation_keys:
+        name = Path(p).parent.parent.name
+        if name not in joints:
+            joints[name] = HandJoints.load(hands[name])
+        limits[name] = (joints[name].lower, joints[name].upper)
+    rows += arti_rounds.summary_rows(articulation_keys, articulation_round_summaries,
+                                     articulation_proposal_summaries, limits)
     reports = {}
     Path(report_dir).mkdir(parents=True, exist_ok=True)  # the rule's output, even when every round is empty
     for hand_name, rounds in sorted(by_hand.items()):

@@ -99,6 +99,73 @@ def load_articulated_scene(folder: str | Path) -> ArticulatedScene:
     return ArticulatedScene(folder.name, folder, meta, inter, meshes)
 
 
+@dataclass(frozen=True)
+class ArticulatedCloud:
+    """Surface points of an articulated object (closed, object frame = world frame), the moving
+    part told apart: even rows lie on the interactable link, odd rows on the other links, each
+    half in farthest-point order, so the first K rows are an even subsample of both."""
+    points_obj_m: np.ndarray  # (N, 3)
+    normals_obj: np.ndarray  # (N, 3) outward unit normals
+    on_part: np.ndarray  # (N,) bool, True on the moving part
+
+    @property
+    def part_index(self) -> np.ndarray:
+        """Rows of the moving part's points (N/2,)."""
+        return np.flatnonzero(self.on_part)
+
+    def features(self) -> np.ndarray:
+        """(N, 4) float32 network input: x, y, z and the part label (1 on the moving part, 0 else)."""
+        return np.concatenate([self.points_obj_m, self.on_part[:, None].astype(float)], 1).astype(np.float32)
+
+
+def _farthest_order(points: np.ndarray, k: int) -> np.ndarray:
+    """Indices of ``k`` farthest-point samples of ``points`` (M, 3), starting at row 0."""
+    chosen = np.zeros(k, np.int64)
+    d = np.full(len(points), np.inf)
+    for i in range(1, k):
+        d = np.minimum(d, np.linalg.norm(points - points[chosen[i - 1]], axis=1))
+        chosen[i] = int(np.argmax(d))
+    return chosen
+
+
+def articulated_cloud(scene: ArticulatedScene, num_points: int, seed: int, oversample: int = 4) -> ArticulatedCloud:
+    """``num_points`` (even) surface points, half on the moving part, half on the rest (the
+    :class:`ArticulatedCloud` layout); area-uniform samples from ``derive_seed(seed,
+    "arti_cloud", object)`` thinned by farthest-point order."""
+    if num_points < 2 or num_points % 2:
+        raise ValueError(f"articulated cloud: num_points must be even and >= 2, got {num_points}")
+    half = num_points // 2
+    static = scene.static_meshes()
+    if not static:
+        raise ValueError(f"{scene.folder}: no static link mesh to sample the base from")
+    rng = make_rng(seed, "arti_cloud", scene.object_id)
+    parts = []
+    for mesh in (scene.moving_mesh, trimesh.util.concatenate(static)):
+        pts, faces = trimesh.sample.sample_surface(mesh, half * oversample, seed=int(rng.integers(2**31)))
+        order = _farthest_order(pts, half)
+        parts.append((pts[order], mesh.face_normals[faces[order]]))
+    points = np.empty((num_points, 3))
+    normals = np.empty((num_points, 3))
+    points[0::2], points[1::2] = parts[0][0], parts[1][0]
+    normals[0::2], normals[1::2] = parts[0][1], parts[1][1]
+    on_part = np.zeros(num_points, bool)
+    on_part[0::2] = True
+    return ArticulatedCloud(points, normals, on_part)
+
+
+JOINT_TYPES = ("revolute", "prismatic")
+
+
+def task_condition(interactable: dict) -> np.ndarray:
+    """(5,) the articulation condition of an object: one-hot joint type (revolute, prismatic), then
+    the target direction (``handle_pull_dir_obj``: where the handle moves as the part opens)."""
+    kind = interactable["type"]
+    if kind not in JOINT_TYPES:
+        raise ValueError(f"interactable joint type {kind!r} is not one of {JOINT_TYPES}")
+    u = np.asarray(interactable["handle_pull_dir_obj"], float)
+    return np.concatenate([[float(kind == t) for t in JOINT_TYPES], u / np.linalg.norm(u)])
+
+
 def handle_starts(hand: HandGeometry, handle_world: np.ndarray, pull_dir_world: np.ndarray, n: int,
                   rng: np.random.Generator, distance_m: tuple[float, float], theta_max_rad: float,
                   closed_fraction: float, jitter: float, num_contacts: int) -> dict[str, torch.Tensor]:
@@ -107,6 +174,26 @@ def handle_starts(hand: HandGeometry, handle_world: np.ndarray, pull_dir_world: 
     u = u / np.linalg.norm(u)
     approach = tilted_inward(np.repeat(u[None], n, axis=0), rng, -theta_max_rad, theta_max_rad)
     return palm_facing_starts(hand, handle_world, approach, rng, distance_m, closed_fraction, jitter, num_contacts)[0]
+
+
+def articulated_energy(hand: HandGeometry, scene: ArticulatedScene, n: int, weights: EnergyWeights,
+                       cfg: dict[str, Any], seed: int, table: trimesh.Trimesh) -> GraspEnergy:
+    """E_arti of ``n`` poses on one articulated object (the module doc): the moving part is the
+    object of the contacts and the task wrench, the other links and the table the scene. ``cfg``:
+    ``num_targets``, ``torque_scale_m``, ``max_dist_m`` (the articulation block's)."""
+    inter = scene.interactable
+    meshes = [scene.moving_mesh] + scene.static_meshes() + [table]
+    bank = MeshBank.from_trimesh(meshes, hand.device)
+    dev = hand.device
+    obj = torch.zeros(n, device=dev, dtype=torch.int32)
+    scene_idx = torch.arange(1, len(meshes), device=dev, dtype=torch.int32)
+    origin = torch.as_tensor(np.asarray(inter["origin_obj_m"], float), device=dev, dtype=torch.float32).expand(n, 3)
+    targets = target_wrenches(inter["type"], inter["axis_obj"], inter["origin_obj_m"], float(inter["opening_sign"]),
+                              int(cfg.get("num_targets", 32)), rng=derive_seed(seed, "tws", scene.object_id),
+                              device=dev)
+    # the targets' torques are about origin_obj; the energy takes points relative to it
+    return GraspEnergy(hand, bank, obj, scene_idx, origin.contiguous(), weights, float(cfg.get("max_dist_m", 1.0)),
+                       task_wrenches=(targets[None], float(cfg.get("torque_scale_m", 0.1))))
 
 
 def optimise_articulated(hand: HandGeometry, scene: ArticulatedScene, cfg: dict[str, Any], seed: int,
@@ -120,19 +207,8 @@ def optimise_articulated(hand: HandGeometry, scene: ArticulatedScene, cfg: dict[
                            rng, (float(init.get("distance_lower_m", 0.03)), float(init.get("distance_upper_m", 0.06))),
                            float(init.get("theta_upper", np.pi / 6)), float(init.get("closed_fraction", 0.1)),
                            float(init.get("jitter_strength", 0.1)), int(init.get("num_contacts", 4)))
-    meshes = [scene.moving_mesh] + scene.static_meshes() + [table]
-    bank = MeshBank.from_trimesh(meshes, hand.device)
     dev = hand.device
-    obj = torch.zeros(n, device=dev, dtype=torch.int32)
-    scene_idx = torch.arange(1, len(meshes), device=dev, dtype=torch.int32)
-    origin = torch.as_tensor(np.asarray(inter["origin_obj_m"], float), device=dev, dtype=torch.float32).expand(n, 3)
-    targets = target_wrenches(inter["type"], inter["axis_obj"], inter["origin_obj_m"], float(inter["opening_sign"]),
-                              int(cfg.get("num_targets", 32)), rng=derive_seed(seed, "tws", scene.object_id),
-                              device=dev)
-    # the targets' torques are about origin_obj; the energy takes points relative to it
-    energy = GraspEnergy(hand, bank, obj, scene_idx, origin.contiguous(),
-                         EnergyWeights.from_config(cfg.get("weights", {})), float(cfg.get("max_dist_m", 1.0)),
-                         task_wrenches=(targets[None], float(cfg.get("torque_scale_m", 0.1))))
+    energy = articulated_energy(hand, scene, n, EnergyWeights.from_config(cfg.get("weights", {})), cfg, seed, table)
     anneal = AnnealingParams.from_config({**cfg.get("annealing", {}), "steps": int(cfg["steps"])})
     gen = torch.Generator(device=dev)
     gen.manual_seed(derive_seed(seed, "arti_opt", hand.name, scene.object_id) % (2**63))

@@ -8,7 +8,8 @@
 Optional conditions (``ModelSpec.conditions``): ``rotation`` (6D), ``translation`` and ``joints``
 of the pose's key frame (normalised as :mod:`dexdata.model.pose` does) and ``point`` (the local
 feature f_p of the pose's associated object point, the debias condition). At sampling time the
-caller gives the same conditions; z is drawn from N(0, I).
+caller gives the same conditions; z is drawn from N(0, I). ``task`` (articulation) is the object's
+joint type and target direction (:func:`dexdata.grasp.articulation.task_condition`, 5 numbers).
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from torch import nn
 
 from dexdata.model.pointnet import PointNet
 
-CONDITIONS = ("rotation", "translation", "joints", "point")
+CONDITIONS = ("rotation", "translation", "joints", "point", "task")
+TASK_DIM = 5  # one-hot joint type (revolute, prismatic) + unit target direction
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,7 @@ class Conditions:
     obj_index: torch.Tensor  # (B,) long
     point_index: torch.Tensor | None = None  # (B,) long, associated point
     key_pose: torch.Tensor | None = None  # (B, pose_dim) normalised key-frame pose (for R/T/theta)
+    task: torch.Tensor | None = None  # (B, TASK_DIM) joint type and target direction (articulation)
     extra: dict = field(default_factory=dict)
 
 
@@ -89,7 +92,7 @@ class DexSimple(nn.Module):
 
     def _optional_dim(self) -> int:
         sizes = {"rotation": 6, "translation": 3, "joints": self.spec.pose_dim - 9,
-                 "point": self.pointnet.feature_dim}
+                 "point": self.pointnet.feature_dim, "task": TASK_DIM}
         return sum(sizes[k] for k in self.spec.conditions)
 
     def condition(self, points: torch.Tensor, cond: Conditions) -> tuple[torch.Tensor, torch.Tensor]:
@@ -102,6 +105,11 @@ class DexSimple(nn.Module):
                 if cond.point_index is None:
                     raise ValueError("this model is conditioned on an associated point: give point_index")
                 parts.append(self.pointnet.point_features(points, glob, cond.obj_index, cond.point_index))
+                continue
+            if k == "task":
+                if cond.task is None:
+                    raise ValueError("this model is conditioned on the joint type and target direction: give task")
+                parts.append(cond.task)
                 continue
             if cond.key_pose is None:
                 raise ValueError(f"this model is conditioned on the key pose's {k}: give key_pose")

@@ -127,16 +127,19 @@ def smooth_loss(x: torch.Tensor) -> torch.Tensor:
 
 def dexsimple_losses(hand: HandGeometry, codec: PoseCodec, x: torch.Tensor, x_hat: torch.Tensor,
                      mu: torch.Tensor, logvar: torch.Tensor, points: torch.Tensor, weights: LossWeights,
-                     contact_threshold_m: float = 0.005, data_contact_mask: torch.Tensor | None = None
-                     ) -> dict[str, torch.Tensor]:
+                     contact_threshold_m: float = 0.005, data_contact_mask: torch.Tensor | None = None,
+                     contact_points: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
     """Every term (batch means) and the weighted ``loss``. ``x``, ``x_hat`` (B, F, D); ``points``
-    (B, N, 3) each pose's object points in the object-centred frame; ``data_contact_mask``
-    (B*F, C) the data poses' contacts when precomputed (:func:`contact_mask`)."""
+    (B, N, 3) each pose's object points in the object-centred frame (the SDF's); ``data_contact_mask``
+    (B*F, C) the data poses' contacts when precomputed (:func:`contact_mask`); ``contact_points``
+    (B, N', 3) the points the contact distance is measured to (default ``points``; articulation:
+    the moving part's, while the SDF keeps part and base)."""
     b, f, _ = x.shape
     out = {"recon": (x_hat - x).square().mean(), "kl": kl_loss(mu, logvar).mean(),
            "smooth": smooth_loss(x_hat).mean()}
     zero = x_hat.new_zeros(())
     pts = points.repeat_interleave(f, dim=0) if f > 1 else points
+    cpts = pts if contact_points is None else (contact_points.repeat_interleave(f, dim=0) if f > 1 else contact_points)
     if weights.sdf or weights.dis:
         need_contacts = bool(weights.dis)
         pred = hand_points(hand, codec, x_hat, contact=need_contacts)
@@ -144,8 +147,8 @@ def dexsimple_losses(hand: HandGeometry, codec: PoseCodec, x: torch.Tensor, x_ha
         out["sdf"] = sdf_loss(spheres, hand.sphere_radius, pts).reshape(b, f).sum(-1).mean() if weights.sdf else zero
         if need_contacts:
             mask = data_contact_mask if data_contact_mask is not None else contact_mask(
-                hand, codec, x, pts, contact_threshold_m)
-            out["dis"] = contact_loss(pred[1], mask, pts).reshape(b, f).sum(-1).mean()
+                hand, codec, x, cpts, contact_threshold_m)
+            out["dis"] = contact_loss(pred[1], mask, cpts).reshape(b, f).sum(-1).mean()
         else:
             out["dis"] = zero
     else:

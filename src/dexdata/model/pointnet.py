@@ -6,6 +6,9 @@ a linear map of [p's 128-d feature, the 1024-d global vector] (the segmentation 
 so it knows both the point's neighbourhood in feature space and the whole object. ``f_p`` is only
 computed for the points asked for (the debias condition needs one point per pose), not all 1024.
 
+The input is (x, y, z), or (x, y, z, part label) for articulated objects (``layers[0]`` = 4: the
+label is 1 on the moving part, 0 on the base; :class:`dexdata.grasp.articulation.ArticulatedCloud`).
+
 ``global_points`` (default: all) pools the global vector over the first that many points only.
 Object clouds are stored in farthest-point order (:func:`dexdata.assets.stage.farthest_point_sample`),
 so their first K points are an even K-point subsample; the 128 -> 1024 layer is the cost of the
@@ -22,10 +25,11 @@ from torch import nn
 class PointNet(nn.Module):
     def __init__(self, layers: tuple[int, ...] = (3, 64, 128, 1024, 256)):
         super().__init__()
-        if len(layers) != 5 or layers[0] != 3:
-            raise ValueError(f"PointNet layers must be (3, a, b, c, d), got {tuple(layers)}")
-        _, h1, h2, h3, out = layers
-        self.local = nn.Sequential(nn.Linear(3, h1), nn.ReLU(), nn.Linear(h1, h2), nn.ReLU())
+        if len(layers) != 5 or layers[0] not in (3, 4):
+            raise ValueError(f"PointNet layers must be (3 or 4, a, b, c, d), got {tuple(layers)}")
+        c_in, h1, h2, h3, out = layers
+        self.in_channels = c_in
+        self.local = nn.Sequential(nn.Linear(c_in, h1), nn.ReLU(), nn.Linear(h1, h2), nn.ReLU())
         self.lift = nn.Sequential(nn.Linear(h2, h3), nn.ReLU())
         self.obj_head = nn.Linear(h3, out)
         self.point_head = nn.Linear(h2 + h3, out)
@@ -33,10 +37,10 @@ class PointNet(nn.Module):
 
     def forward(self, points: torch.Tensor, global_points: int | None = None
                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``points`` (O, N, 3) -> f_obj (O, d), local features of the pooled points (O, K, h2),
+        """``points`` (O, N, C) -> f_obj (O, d), local features of the pooled points (O, K, h2),
         global vectors (O, h3)."""
-        if points.dim() != 3 or points.shape[-1] != 3:
-            raise ValueError(f"PointNet expects (objects, points, 3), got {tuple(points.shape)}")
+        if points.dim() != 3 or points.shape[-1] != self.in_channels:
+            raise ValueError(f"PointNet expects (objects, points, {self.in_channels}), got {tuple(points.shape)}")
         local = self.local(points[:, :global_points] if global_points else points)
         glob = self.lift(local).amax(dim=1)
         return self.obj_head(glob), local, glob

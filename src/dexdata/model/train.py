@@ -60,7 +60,7 @@ def config_hash(cfg: Any) -> str:
 def _batch(data: PoseSet, idx: torch.Tensor) -> tuple[torch.Tensor, Conditions]:
     obj = data.item_index[idx]
     cond = Conditions(obj_index=obj, point_index=None if data.point_index is None else data.point_index[idx],
-                      key_pose=data.x[idx, -1])
+                      key_pose=data.x[idx, -1], task=None if data.task is None else data.task[obj])
     return data.x[idx], cond
 
 
@@ -81,16 +81,17 @@ def train_dexsimple(model: DexSimple, hand: HandGeometry, codec: PoseCodec, data
     masks = None
     if params.weights.dis:  # the data poses' contacts, once: (M, F, C)
         masks = torch.cat([contact_mask(hand, codec, data.x[s:s + 256],
-                                        data.points_objc_m[data.item_index[s:s + 256]].repeat_interleave(frames, 0),
+                                        data.contact_points[data.item_index[s:s + 256]].repeat_interleave(frames, 0),
                                         params.contact_threshold_m).reshape(-1, frames, hand.num_contacts)
                            for s in range(0, n, 256)])
     for step in range(params.steps):
         idx = torch.randint(0, n, (params.batch_size,), generator=gen).to(device)
         x, cond = _batch(data, idx)
-        x_hat, mu, logvar = model(data.points_objc_m, x, cond, generator=dev_gen)
+        x_hat, mu, logvar = model(data.net_points, x, cond, generator=dev_gen)
         terms = dexsimple_losses(hand, codec, x, x_hat, mu, logvar, data.points_objc_m[cond.obj_index],
                                  params.weights, params.contact_threshold_m,
-                                 None if masks is None else masks[idx].reshape(-1, hand.num_contacts))
+                                 None if masks is None else masks[idx].reshape(-1, hand.num_contacts),
+                                 None if data.contact_points_objc_m is None else data.contact_points[cond.obj_index])
         if not torch.isfinite(terms["loss"]):
             raise FloatingPointError(f"DexSimple training diverged at step {step}: "
                                      f"{ {k: float(v) for k, v in terms.items()} }")
