@@ -199,6 +199,12 @@ generate:
     max_e_joint: 0.001
   rebalance:
     max_per_item: 64          # demonstrations per (object, scale, pose) at most (new rows only are dropped)
+  articulation:               # articulation rounds beside the lift's (docs/generate.md "Articulation rounds")
+    max_proposals: 32         # cap per hand and round (kept cheap: each proposal is post-optimised, planned, simulated)
+    num_points: 512           # articulated cloud: half on the moving part, half on the base (part label channel)
+    handle_radius_m: 0.06     # condition points: moving-part points this close to the handle point
+    max_per_object: 64        # demonstrations per articulated object at most
+    train: {steps: 200}       # over generate.train (fewer steps: a few dozen poses per hand)
   debias:
     point_smoothing: 1.0      # condition point weight 1 / (count + this)
     object_smoothing: 1.0     # object weight 1 / (successes + this)

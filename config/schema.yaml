@@ -532,6 +532,36 @@ properties:
         default: {}
         properties:
           max_per_item: {type: [integer, "null"], minimum: 1, default: 64}
+      articulation:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: the articulation rounds (docs/generate.md, Articulation rounds), beside the lift's
+        properties:
+          max_proposals:
+            type: [integer, "null"]
+            minimum: 1
+            default: 32
+            description: articulation proposals per hand and round at most (null means no cap)
+          num_points:
+            type: integer
+            minimum: 2
+            multipleOf: 2
+            default: 512
+            description: points of an articulated object's cloud, half on the moving part
+          handle_radius_m:
+            $ref: "#/$defs/pos_number"
+            default: 0.06
+            description: condition points are the moving part's points this close to the handle point
+          max_per_object:
+            type: [integer, "null"]
+            minimum: 1
+            default: 64
+            description: demonstrations per articulated object at most (new rows only are dropped)
+          train:
+            type: object
+            default: {}
+            description: generate.train keys that differ for the articulation model (merged over it)
       debias:
         type: object
         additionalProperties: false

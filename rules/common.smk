@@ -727,11 +727,118 @@ def get_generate_summary_input(wildcards):
         "hands": [work(paths.HAND_SPHERES_DIR, hand=h) for h in HANDS],
         "models": [work(paths.HAND_MODEL_DIR, hand=h) for h in HANDS],
         "points": get_object_step_dirs("points"),
+        "articulation_keys": get_articulation_rounds(),
+        "articulation_round_summaries": [
+            arti_round_summary(h, r) for h in HANDS for r in range(ROUNDS + 1)
+        ],
+        "articulation_proposal_summaries": [
+            work(paths.GEN_ARTI_PROPOSALS_SUMMARY, hand=h, round=r)
+            for h in HANDS
+            for r in range(1, ROUNDS + 1)
+        ],
     }
 
 
 def job_hand_dirs(wildcards):
     return job_paths(work(paths.HAND_DIR, hand=h) for h in HANDS)
+
+
+# -- generate: articulation rounds (docs/generate.md "Articulation rounds") ----------------------
+def arti_round(hand, r):
+    """The three tables of a hand's articulation round r (keys, trajectories, simulate)."""
+    if int(r) == 0:
+        return [
+            work(p, hand=hand)
+            for p in (
+                paths.GEN_ARTI_SEED_KEYS,
+                paths.GEN_ARTI_SEED_TRAJ,
+                paths.GEN_ARTI_SEED_SIM,
+            )
+        ]
+    return [
+        work(p, hand=hand, round=r)
+        for p in (paths.GEN_ARTI_KEYS, paths.GEN_ARTI_TRAJ, paths.GEN_ARTI_SIM)
+    ]
+
+
+def get_arti_seed_dataset_input(wildcards):
+    h = wildcards.hand
+    return {
+        "model": work(paths.HAND_MODEL_DIR, hand=h),
+        "seed": work(paths.ARTI_SEED, hand=h),
+        "trajectories": work(paths.ARTI_TRAJ, hand=h),
+        "results": work(paths.ARTI_SIM, hand=h),
+        "objects": articulated_dirs(),
+    }
+
+
+def get_train_articulation_input(wildcards):
+    return {
+        **hand_dirs(wildcards.hand),
+        "dataset": arti_round(wildcards.hand, int(wildcards.round) - 1)[0],
+        "objects": articulated_dirs(),
+    }
+
+
+def get_propose_articulation_input(wildcards):
+    h, r = wildcards.hand, wildcards.round
+    return {
+        **get_train_articulation_input(wildcards),
+        "checkpoint": work(paths.GEN_ARTI_MODEL, hand=h, round=r),
+    }
+
+
+def get_plan_articulation_generated_input(wildcards):
+    h, r = wildcards.hand, wildcards.round
+    return {
+        **hand_dirs(h),
+        "proposals": work(paths.GEN_ARTI_PROPOSALS, hand=h, round=r),
+        "objects": articulated_dirs(),
+    }
+
+
+def get_simulate_articulation_generated_input(wildcards):
+    h, r = wildcards.hand, wildcards.round
+    return {
+        "trajectories": work(paths.GEN_ARTI_PROP_TRAJ, hand=h, round=r),
+        "model": work(paths.HAND_MODEL_DIR, hand=h),
+        "objects": articulated_dirs(),
+    }
+
+
+def get_merge_articulation_input(wildcards):
+    h, r = wildcards.hand, wildcards.round
+    return {
+        "model": work(paths.HAND_MODEL_DIR, hand=h),
+        "previous": arti_round(h, int(r) - 1),
+        "proposals": work(paths.GEN_ARTI_PROPOSALS, hand=h, round=r),
+        "trajectories": work(paths.GEN_ARTI_PROP_TRAJ, hand=h, round=r),
+        "results": work(paths.GEN_ARTI_PROP_SIM, hand=h, round=r),
+        "objects": articulated_dirs(),
+    }
+
+
+def arti_round_summary(hand, r):
+    if int(r) == 0:
+        return work(paths.GEN_ARTI_SEED_SUMMARY, hand=hand)
+    return work(paths.GEN_ARTI_SUMMARY, hand=hand, round=r)
+
+
+def get_articulation_rounds():
+    """Every hand's articulation keys table of every round."""
+    return [arti_round(h, r)[0] for h in HANDS for r in range(ROUNDS + 1)]
+
+
+def articulation_post_block():
+    """What the articulation proposals' E_post and keep read of the articulation block."""
+    keys = ("weights", "keep", "num_targets", "torque_scale_m", "max_dist_m")
+    return ConfigValue({k: v for k, v in config["articulation"].items() if k in keys})
+
+
+def articulation_train_block():
+    """generate.train with generate.articulation.train over it (the articulation rounds' training)."""
+    gen = config["generate"]
+    return ConfigValue({**gen["train"], **gen["articulation"].get("train", {})})
 
 
 # -- release -------------------------------------------------------------------------------------
@@ -743,11 +850,8 @@ def release_receipt():
 def get_release_input(wildcards):
     return {
         "lift": [work(paths.GEN_DATASET, hand=h, round=ROUNDS) for h in HANDS],
-        "articulation": [
-            work(p, hand=h)
-            for h in HANDS
-            for p in (paths.ARTI_SEED, paths.ARTI_TRAJ, paths.ARTI_SIM)
-        ],
+        # the last articulation round of every hand (keys, trajectories, simulate)
+        "articulation": [p for h in HANDS for p in arti_round(h, ROUNDS)],
         "index": work(paths.OBJECTS_INDEX),
         "summary": work(paths.GEN_SUMMARY),
     }
