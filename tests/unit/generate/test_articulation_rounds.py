@@ -1,0 +1,150 @@
+"""Articulation rounds: the part-labelled cloud, the handle-region debias, and one round's steps on a
+real procedural drawer and the inspire hand (train, propose with E_tws, merge; the empty round)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import torch
+import trimesh
+
+from dexdata.debias.articulated import ArticulationDebiasParams, articulation_conditions, handle_candidates
+from dexdata.generate import articulation as arti
+from dexdata.grasp.articulation import (
+    articulated_cloud, handle_starts, load_articulated_scene, task_condition,
+)
+from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz, rot6d_to_matrix
+from dexdata.objects import articulated as art
+from dexdata.seed.schema import articulation_schema
+
+
+@pytest.fixture(scope="module")
+def drawer(tmp_path_factory):
+    d = tmp_path_factory.mktemp("arti") / "art-drawer-0000"
+    art.write_articulated("drawer", 3, d)
+    return d
+
+
+def _distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    return np.abs(trimesh.proximity.signed_distance(mesh, points))
+
+
+def test_cloud_tells_the_moving_part_apart(drawer):
+    scene = load_articulated_scene(drawer)
+    cloud = articulated_cloud(scene, 128, seed=0)
+    assert cloud.points_obj_m.shape == (128, 3) and cloud.on_part.sum() == 64
+    assert (cloud.on_part[0::2]).all() and not cloud.on_part[1::2].any()
+    part, base = cloud.points_obj_m[cloud.on_part], cloud.points_obj_m[~cloud.on_part]
+    assert _distance(scene.moving_mesh, part).max() < 1e-4
+    static = trimesh.util.concatenate(scene.static_meshes())
+    assert _distance(static, base).max() < 1e-4
+    assert cloud.features().shape == (128, 4) and (cloud.features()[:, 3] == cloud.on_part).all()
+    again = articulated_cloud(scene, 128, seed=0)
+    assert np.array_equal(again.points_obj_m, cloud.points_obj_m)
+    task = task_condition(scene.interactable)
+    assert task[:2].tolist() == [0.0, 1.0] and np.isclose(np.linalg.norm(task[2:]), 1.0)  # prismatic
+    with pytest.raises(ValueError, match="even"):
+        articulated_cloud(scene, 7, seed=0)
+
+
+def test_conditions_are_handle_points_inverse_to_their_counts(drawer):
+    scene = load_articulated_scene(drawer)
+    cloud = articulated_cloud(scene, 256, seed=0)
+    clouds = {"a": cloud, "b": cloud}
+    inter = {"a": scene.interactable, "b": scene.interactable}
+    params = ArticulationDebiasParams(handle_radius_m=0.05)
+    cand = handle_candidates(cloud, scene.interactable["handle_pos_obj_m"], 0.05)
+    assert cand.any() and (cloud.on_part[cand]).all()
+    hot = int(np.flatnonzero(cand)[0])
+    stored = {"a": np.full(40, hot)}  # object a: 40 successes, all at one point; b: none
+    rows = articulation_conditions(stored, clouds, inter, 200, np.random.default_rng(0), params)
+    assert len(rows) == 200 and [r["proposal_id"] for r in rows] == list(range(200))
+    per = {o: sum(r["object_id"] == o for r in rows) for o in ("a", "b")}
+    assert per["b"] > 5 * per["a"]  # fewest successes, most proposals
+    assert all(cand[r["point_index"]] for r in rows)  # on the moving part, near the handle
+    a_points = [r["point_index"] for r in rows if r["object_id"] == "a"]
+    assert hot not in a_points or a_points.count(hot) < len(a_points) / cand.sum() + 1
+    again = articulation_conditions(stored, clouds, inter, 200, np.random.default_rng(0), params)
+    assert again == rows
+
+
+def _keys_table(hand: HandGeometry, scene, n: int) -> pa.Table:
+    """Key poses facing the drawer's handle (the seed's starts, not optimised) as a round's keys table."""
+    inter = scene.interactable
+    s = handle_starts(hand, np.asarray(inter["handle_pos_obj_m"]), np.asarray(inter["handle_pull_dir_obj"]), n,
+                      np.random.default_rng(0), (0.0, 0.01), 0.2, 0.3, 0.05, 4)
+    rot = rot6d_to_matrix(s["root_rot6d"]).numpy()
+    rows = [{"object_id": scene.object_id, "family": "drawer", "hand": hand.name, "grasp_id": i,
+             "joint_type": inter["type"], "joint_value": 0.0,
+             "root_pos_world_m": s["root_pos_world"][i].tolist(),
+             "root_quat_wxyz_world": matrix_to_quat_wxyz(rot[i][None].astype(float))[0].tolist(),
+             "joint_pos_rad": s["q"][i].tolist(), "contact_ids": s["contact_ids"][i].tolist(),
+             "e_tws": 0.1, "e_dis": 0.0, "e_sdf": 0.0, "e_self": 0.0, "e_joint": 0.0, "energy": 0.1,
+             "round": 0, "source": "seed", "point_index": 0} for i in range(n)]
+    return pa.Table.from_pylist(rows, schema=arti.keys_schema(hand.name, hand.joint_names))
+
+
+MODEL = {"pointnet_layers": [3, 16, 32, 64, 32], "cvae_layers": [32, 32], "latent_dim": 8, "global_points": 64}
+TRAIN = {"steps": 20, "batch_size": 8, "lr": 1e-3}
+
+
+def test_empty_round_writes_an_untrained_checkpoint_and_proposes_nothing(hand_assets, drawer, tmp_path):
+    hand_dir = hand_assets("inspire")
+    hand = HandGeometry.load(hand_dir)
+    empty = tmp_path / "keys.parquet"
+    pq.write_table(arti.keys_schema(hand.name, hand.joint_names).empty_table(), empty)
+    ckpt = tmp_path / "m.pt"
+    arti.train_round(hand_dir, empty, [drawer], MODEL, TRAIN, 128, 0, 1, "cpu", ckpt, tmp_path / "c.csv",
+                     tmp_path / "c.png")
+    assert torch.load(ckpt, weights_only=False)["trained"] is False
+    gen = {"articulation": {"max_proposals": 8, "num_points": 128}, "scaling_ratio": 10,
+           "post_opt": {"steps": 5, "batch_size": 64}}
+    s = arti.propose_round(hand_dir, ckpt, empty, [drawer], {}, gen, 0, 1, "cpu", tmp_path / "p.parquet")
+    assert s["proposals"] == 0 and pq.read_table(tmp_path / "p.parquet").num_rows == 0
+
+
+def test_a_round_proposes_on_the_moving_part_and_merges(hand_assets, drawer, tmp_path):
+    """Train on key poses at the handle, propose conditioned on the drawer's handle region: the
+    post-optimised proposals' contacts lie on the drawer (the moving part), not the carcass; the
+    merge adds the simulator's successes (here: labels written for every planned proposal)."""
+    hand_dir = hand_assets("inspire")
+    hand = HandGeometry.load(hand_dir)
+    scene = load_articulated_scene(drawer)
+    keys = _keys_table(hand, scene, 8)
+    cloud = articulated_cloud(scene, 128, 0)
+    from dexdata.debias.associate import HandHeading
+    from dexdata.debias.articulated import associate_articulated
+    points = associate_articulated(keys, {scene.object_id: cloud}, HandHeading.load(hand_dir))
+    assert cloud.on_part[points].all()  # associated points are on the moving part
+    keys = keys.set_column(keys.schema.get_field_index("point_index"), keys.schema.field("point_index"),
+                           pa.array(points.astype(np.int32), pa.int32()))
+    keys_path = tmp_path / "r0-keys.parquet"
+    pq.write_table(keys, keys_path)
+    ckpt = tmp_path / "m.pt"
+    arti.train_round(hand_dir, keys_path, [drawer], MODEL, TRAIN, 128, 0, 1, "cpu", ckpt, tmp_path / "c.csv",
+                     tmp_path / "c.png")
+    state = torch.load(ckpt, weights_only=False)
+    assert state["trained"] and state["spec"]["pointnet_layers"][0] == 4 and "task" in state["spec"]["conditions"]
+    gen = {"articulation": {"max_proposals": 6, "num_points": 128, "handle_radius_m": 0.05}, "scaling_ratio": 1,
+           "post_opt": {"steps": 30, "batch_size": 64, "weights": {"dis": 100.0, "sdf": 100.0, "self": 10.0,
+                                                                    "joint": 1.0}}}
+    keep = {"max_e_dis": 1.0}
+    out = tmp_path / "proposals.parquet"
+    s = arti.propose_round(hand_dir, ckpt, keys_path, [drawer], {"keep": keep}, gen, 0, 1, "cpu", out)
+    props = pq.read_table(out)
+    assert s["proposals"] == 6 and props.num_rows >= 1
+    assert set(props.column("grasp_id").to_pylist()) <= set(range(1_000_000, 1_000_006))
+    rows = props.to_pylist()
+    static = trimesh.util.concatenate(scene.static_meshes())
+    pos = torch.tensor([r["root_pos_world_m"] for r in rows], dtype=torch.float32)
+    quat = np.array([r["root_quat_wxyz_world"] for r in rows])
+    from dexdata.model.data import quat_wxyz_to_matrix
+    rot = torch.tensor(quat_wxyz_to_matrix(quat), dtype=torch.float32)
+    q = torch.tensor([r["joint_pos_rad"] for r in rows], dtype=torch.float32)
+    link_pos, link_rot = hand.links(pos, rot, q)
+    contacts, _ = hand.contacts_world(link_pos, link_rot, torch.tensor([r["contact_ids"] for r in rows]))
+    c = contacts.reshape(-1, 3).numpy().astype(float)
+    assert np.median(_distance(scene.moving_mesh, c)) < np.median(_distance(static, c))
+    assert all(cloud.on_part[r["point_index"]] for r in rows)  # conditioned on the handle region
