@@ -205,6 +205,9 @@ generate:
     handle_radius_m: 0.06     # condition points: moving-part points this close to the handle point
     max_per_object: 64        # demonstrations per articulated object at most
     train: {steps: 200}       # over generate.train (fewer steps: a few dozen poses per hand)
+    # over generate.post_opt: E_arti needs the seed's annealing (contact switching, 300 steps) to bring
+    # e_tws under articulation.keep; the lift's gentle 100 steps keep none (docs/generate.md)
+    post_opt: {steps: 300, annealing: {stepsize_period: 3, annealing_period: 2}}
   debias:
     point_smoothing: 1.0      # condition point weight 1 / (count + this)
     object_smoothing: 1.0     # object weight 1 / (successes + this)

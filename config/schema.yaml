@@ -562,6 +562,10 @@ properties:
             type: object
             default: {}
             description: generate.train keys that differ for the articulation model (merged over it)
+          post_opt:
+            type: object
+            default: {steps: 300, annealing: {stepsize_period: 3, annealing_period: 2}}
+            description: generate.post_opt keys that differ for the articulation E_post (whole values replace the lift's)
       debias:
         type: object
         additionalProperties: false

@@ -835,6 +835,13 @@ def articulation_post_block():
     return ConfigValue({k: v for k, v in config["articulation"].items() if k in keys})
 
 
+def articulation_post_opt_block():
+    """generate.post_opt with generate.articulation.post_opt's keys over it (whole values: its
+    annealing replaces the lift's gentle one)."""
+    gen = config["generate"]
+    return ConfigValue({**gen["post_opt"], **gen["articulation"].get("post_opt", {})})
+
+
 def articulation_train_block():
     """generate.train with generate.articulation.train over it (the articulation rounds' training)."""
     gen = config["generate"]

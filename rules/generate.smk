@@ -379,7 +379,7 @@ rule propose_articulation:
         scaling_ratio=config["generate"]["scaling_ratio"],
         block=config["generate"]["articulation"],
         debias=config["generate"].get("debias", {}),
-        post_opt=config["generate"]["post_opt"],
+        post_opt=articulation_post_opt_block(),
         seed=config["seed"],
         device=config["device"],
         kernel_cache=KERNEL_CACHE,

@@ -25,6 +25,7 @@ from pathlib import Path
 import pytest
 
 import pyarrow.parquet as pq
+import torch
 import trimesh
 import yaml
 from snakemake.api import SnakemakeApi
@@ -119,10 +120,26 @@ def test_one_round_grows_the_dataset_and_the_release_verifies(built):
     ckpt = work / "inspire" / "round-1" / "dexsimple.pt"
     assert ckpt.stat().st_size > 10_000 and (work / "inspire" / "round-1" / "training_curves.png").is_file()
     summary = json.loads((work / "summary.json").read_text())
-    rows = {(r["hand"], r["round"]): r for r in summary["rounds"]}
+    rows = {(r["hand"], r["round"]): r for r in summary["rounds"] if r["task"] == "lift"}
     assert rows[("inspire", 0)]["size"] == r0.num_rows and rows[("inspire", 1)]["size"] == r1.num_rows
-    assert (work / "summary.csv").read_text().startswith("hand,round,size")
+    assert (work / "summary.csv").read_text().startswith("task,hand,round,size")
     assert (work / "report" / "inspire" / "entropy.png").is_file()
+
+    # the articulation round beside it: it grows the articulation dataset, or, when the seed found no
+    # articulation success (usual on this tiny config), trains nothing and proposes nothing
+    arti = work / "articulation" / "inspire"
+    a0, a1 = (pq.read_table(arti / f"round-{r}" / "keys.parquet") for r in (0, 1))
+    state = torch.load(arti / "round-1" / "dexsimple.pt", weights_only=False)
+    arti_proposals = json.loads((arti / "round-1" / "r1-proposals.json").read_text())
+    if a0.num_rows == 0:
+        assert state["trained"] is False and arti_proposals["proposals"] == 0 and a1.num_rows == 0
+    else:
+        assert state["trained"] and arti_proposals["proposals"] == min(32, 10 * a0.num_rows)
+        assert a1.slice(0, a0.num_rows).select(["grasp_id"]).equals(a0.select(["grasp_id"]))
+        assert set(a1.slice(a0.num_rows).column("round").to_pylist()) <= {1}
+    assert rows[("inspire", 1)]["task"] == "lift"
+    arti_rows = {(r["hand"], r["round"]): r for r in summary["rounds"] if r["task"] == "articulation"}
+    assert arti_rows[("inspire", 0)]["size"] == a0.num_rows and arti_rows[("inspire", 1)]["size"] == a1.num_rows
 
     # the release: every accepted demonstration, checksums, counts, loadable
     from dexdata import load_release
@@ -132,6 +149,7 @@ def test_one_round_grows_the_dataset_and_the_release_verifies(built):
     assert verify_release(rel) == []
     info = release_info(rel)
     assert info["counts"]["by_task_hand"]["lift/inspire"] == r1.num_rows
+    assert info["counts"]["by_task_hand"]["articulation/inspire"] == a1.num_rows  # the last articulation round
     # articulation rows are listed even when none succeeded (often on this tiny config; the LeRobot
     # and release unit tests cover articulation rows)
     assert "articulation/inspire" in info["counts"]["by_task_hand"]
@@ -197,19 +215,22 @@ def test_nothing_to_do_after_a_full_build_and_a_new_round_plans_only_itself(buil
     planned = _planned([CI, overlay2], tmp_path, ("generate",))
     rules = {name for name, _ in planned}
     assert rules == {"train_dexsimple", "propose", "plan_generated", "simulate_generated", "merge_round",
-                     "generate_summary", "generate"}
+                     "generate_summary", "generate"} | ARTI_ROUND_RULES
     assert {r for name, r in planned if name not in ("generate_summary", "generate")} == {"2"}
 
 
 DOWNSTREAM_OF_TRAINING = {"train_dexsimple", "propose", "plan_generated", "simulate_generated", "merge_round",
                           "generate_summary", "generate", "release"}
+# the articulation rounds' jobs (generate.train is theirs too, under generate.articulation.train)
+ARTI_ROUND_RULES = {"train_articulation", "propose_articulation", "plan_articulation_generated",
+                    "simulate_articulation_generated", "merge_articulation_round"}
 
 
 def test_a_model_hyperparameter_reruns_from_training_on(built):
     tmp_path, _ = built
     overlay = _overlay(tmp_path, "lr.yaml", train={"lr": 5e-4}, rounds=1)
     planned = _planned_jobs([CI, overlay], tmp_path, TARGETS)
-    assert {rule for rule, _ in planned} == DOWNSTREAM_OF_TRAINING
+    assert {rule for rule, _ in planned} == DOWNSTREAM_OF_TRAINING | ARTI_ROUND_RULES
     assert sorted(dict(wc)["round"] for rule, wc in planned if rule == "train_dexsimple") == ["1"]
 
 
@@ -278,10 +299,11 @@ def test_a_rollout_key_reruns_only_the_simulation_and_what_follows(built):
     friction = _edited(tmp_path, overlay, "friction.yaml",
                        lambda c: c.setdefault("simulate", {}).setdefault("rollout", {}).update(friction=0.9))
     rules = {rule for rule, _ in _planned_jobs([CI, friction], tmp_path, TARGETS)}
-    assert {"simulate_lift", "simulate_articulation", "simulate_generated", "seed_dataset"} <= rules
+    assert {"simulate_lift", "simulate_articulation", "simulate_generated", "seed_dataset",
+            "arti_seed_dataset"} <= rules
     assert not rules & ASSET_SEED_TRAJECTORY_RULES, rules & ASSET_SEED_TRAJECTORY_RULES
-    assert rules <= {"simulate_lift", "simulate_articulation", "simulate_generated", "seed_dataset"} | (
-        DOWNSTREAM_OF_TRAINING), rules
+    assert rules <= {"simulate_lift", "simulate_articulation", "simulate_generated", "seed_dataset",
+                     "arti_seed_dataset"} | DOWNSTREAM_OF_TRAINING | ARTI_ROUND_RULES, rules
     # another key of the same block reruns none of them: the preview count is the previews' only
     # (not built here), where the whole block passed to the simulation reran it all; the release
     # does rerun, as on any key: its manifest records the resolved config

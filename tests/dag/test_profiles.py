@@ -31,13 +31,15 @@ PLUGINS = {
 
 # the rules that run on config["device"], so ask for a GPU when it is cuda
 DEVICE_RULES = {"seed_grasps", "plan_trajectories", "seed_articulation", "plan_articulation",
-                "train_dexsimple", "propose", "plan_generated"}
+                "train_dexsimple", "propose", "plan_generated", "train_articulation", "propose_articulation",
+                "plan_articulation_generated"}
 # the rules that carry their own scheduler resources (the others take the profile's defaults)
 HEAVY_RULES = DEVICE_RULES | {"prepare_object", "decompose_object", "sample_object_points",
                               "check_object_poses", "hand_model", "fit_hand_spheres",
                               "find_hand_contacts", "simulate_lift", "preview_trajectories",
                               "simulate_articulation", "seed_dataset", "simulate_generated",
-                              "merge_round", "generate_summary"}
+                              "merge_round", "generate_summary", "arti_seed_dataset",
+                              "simulate_articulation_generated", "merge_articulation_round"}
 
 # the rules whose declared runtime and mem_mb come from an input file (dexdata.resources)
 INPUT_SIZED_RULES = {"decompose_object", "plan_trajectories", "simulate_lift", "simulate_articulation",
@@ -118,6 +120,9 @@ def _expected_counts(overlay: Path) -> dict[str, int]:
                                   "simulate_articulation", "seed_dataset")}
     counts |= {r: hands * shards for r in ("seed_grasps", "plan_trajectories", "simulate_lift")}
     counts |= {r: hands * rounds for r in ("train_dexsimple", "propose", "merge_round")}
+    counts["arti_seed_dataset"] = hands
+    counts |= {r: hands * rounds for r in ("train_articulation", "propose_articulation", "plan_articulation_generated",
+                                           "simulate_articulation_generated", "merge_articulation_round")}
     round_size = cfg["generate"].get("shard_size") or objects
     round_shards = math.ceil(objects / round_size)
     counts |= {r: hands * rounds * round_shards for r in ("plan_generated", "simulate_generated")}

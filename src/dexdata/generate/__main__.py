@@ -112,7 +112,7 @@ COMMANDS = {
         "scaling_ratio": Opt("value", "generate.scaling_ratio"),
         "block": Opt("value", "generate.articulation"),
         "debias": Opt("value", "generate.debias"),
-        "post_opt": Opt("value", "generate.post_opt"),
+        "post_opt": Opt("value", "generate.post_opt with generate.articulation.post_opt over it"),
         "threads": THREADS,
         "seed": Opt("int"),
         "round": ROUND,

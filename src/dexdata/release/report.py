@@ -247,8 +247,9 @@ def _grid(n: int, max_cols: int) -> tuple[int, int]:
 
 def _rounds_by_hand(rounds: Sequence[dict]) -> dict[str, list[dict]]:
     out: dict[str, list[dict]] = {}
-    for r in rounds:
-        out.setdefault(str(r.get("hand", "")), []).append(r)
+    for r in rounds:  # one panel per hand and task (the articulation rounds: "articulation/<hand>")
+        task = r.get("task", "lift")
+        out.setdefault(str(r.get("hand", "")) if task == "lift" else f"{task}/{r.get('hand', '')}", []).append(r)
     return {h: sorted(rs, key=lambda r: int(r.get("round", 0))) for h, rs in sorted(out.items())}
 
 
