@@ -11,6 +11,8 @@
   metadata checked against the checksums, the counts against the data files' row counts first)
 - ``dexdata export lerobot RELEASE --out DIR [--hand H] [--overwrite]``: the release as LeRobot
   datasets (v3.0 layout), one per hand (docs/export.md)
+- ``dexdata view RELEASE [--port P]`` / ``dexdata view --static RELEASE --out DIR --sample N``: the
+  browser viewer of a release (docs/viewer.md)
 """
 
 from __future__ import annotations
@@ -137,6 +139,15 @@ def _cmd_export_lerobot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from dexdata.view.app import run
+
+    if args.static and args.out is None:
+        raise SystemExit("dexdata view --static: --out DIR is required")
+    return run(args.release, port=args.port, host=args.host, static_out=args.out if args.static else None,
+               sample=args.sample, seed=args.seed, work=args.work, overwrite=args.overwrite)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dexdata", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"dexdata {__version__}")
@@ -184,6 +195,19 @@ def build_parser() -> argparse.ArgumentParser:
     xl.add_argument("--hand", default=None, help="export only this hand, into --out itself")
     xl.add_argument("--overwrite", action="store_true", help="replace an existing non-empty --out (a previous export)")
     xl.set_defaults(func=_cmd_export_lerobot)
+
+    w = sub.add_parser("view", help="browse and play a release's demonstrations in 3D (docs/viewer.md)")
+    w.add_argument("release", type=Path, help="<root>/<name>/<version> folder")
+    w.add_argument("--port", type=int, default=8765, help="port of the local server (0: any free port)")
+    w.add_argument("--host", default="127.0.0.1", help="address to bind")
+    w.add_argument("--static", action="store_true", help="write the viewer as static files instead of serving")
+    w.add_argument("--out", type=Path, default=None, help="--static: output folder")
+    w.add_argument("--sample", type=int, default=20, help="--static: number of sampled demonstrations")
+    w.add_argument("--seed", type=int, default=0, help="--static: seed of the sample")
+    w.add_argument("--work", type=Path, default=None,
+                   help="the work folder with the meshes (default: the one the release's manifest names)")
+    w.add_argument("--overwrite", action="store_true", help="--static: replace a non-empty --out")
+    w.set_defaults(func=_cmd_view)
     return p
 
 

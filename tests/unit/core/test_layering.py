@@ -36,7 +36,7 @@ LAYERS = [
     {"seed", "sim", "model", "debias"},
     {"generate", "evaluate"},
     {"release"},
-    {"export", "cli", "__init__"},
+    {"export", "view", "cli", "__init__"},
 ]
 # engine -> the backend packages that may import it (MuJoCo Warp steps the mujoco package's MjModel)
 ENGINES = {"sapien": ("physics.sapien",), "mujoco": ("physics.mujoco", "physics.mjwarp"),
