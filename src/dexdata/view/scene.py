@@ -58,7 +58,8 @@ def _glb(meshes: dict[str, trimesh.Trimesh], color: tuple[int, int, int, int]) -
     scene = trimesh.Scene()
     for name, mesh in meshes.items():
         m = mesh.copy()
-        m.visual = trimesh.visual.ColorVisuals(m, face_colors=np.tile(np.array(color, np.uint8), (len(m.faces), 1)))
+        m.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+            baseColorFactor=list(color), metallicFactor=0.0, roughnessFactor=0.7))
         scene.add_geometry(m, node_name=name, geom_name=name)
     return scene.export(file_type="glb")
 
