@@ -4,7 +4,8 @@ with matplotlib's Agg canvas, no JavaScript, no external resources); docs/releas
 Sections: counts per task/hand, split and round; per hand, counts per object and round; the engine
 rounds (the generate summary: success rate, dataset size, joint entropy per round); key-pose joint
 histograms per hand; diversity against the previous published version of the same release name
-(:func:`previous_release`), defined in :func:`diversity`.
+(:func:`previous_release`), defined in :func:`diversity`; grasp pictures (rendered key poses per
+hand, successes and failures: :mod:`dexdata.release.pictures`, from the work folder's meshes).
 
 The page is a function of its inputs alone: no timestamps, no paths (the release may still sit in
 its temporary folder), sorted keys, PNGs without matplotlib's ``Software`` chunk. The same inputs
@@ -31,6 +32,7 @@ import pyarrow.parquet as pq
 from dexdata.errors import ReleaseError
 from dexdata.io import atomic_path
 from dexdata.metrics.entropy import COARSE_BINS, joint_entropy
+from dexdata.release.pictures import key_pose_grid
 
 READ_COLUMNS = ("demo_id", "object_id", "split", "round", "key_joint_pos_rad")
 ROUND_COLUMNS = ("hand", "round", "size", "new", "proposals", "proposals_kept", "rollouts", "success_rate",
@@ -512,8 +514,19 @@ def _section_diversity(groups: dict[tuple[str, str], KeyPoses], previous_dir: Pa
     return out, result
 
 
+def _section_pictures(release_dir: Path, groups: dict[tuple[str, str], KeyPoses],
+                      workdir: Path | None) -> tuple[list[str], int]:
+    """The grid of rendered key poses per hand (dexdata.release.pictures), or the reason it is missing."""
+    hands = sorted({h for _, h in groups})
+    b64, note = key_pose_grid(release_dir, workdir, hands)
+    out = ['<h2 id="pictures-section">Grasp pictures</h2>', f'<p id="pictures-note">{_e(note)}</p>']
+    if b64 is not None:
+        out.append(_img(b64, "key poses (hand and object) per hand: successes and failures"))
+    return out, int(b64 is not None)
+
+
 def write_report(release_dir: Path, out_html: Path, info: dict, rounds: list[dict],
-                 previous_dir: Path | None = None) -> dict:
+                 previous_dir: Path | None = None, workdir: Path | None = None) -> dict:
     """Write ``out_html`` (module doc) for the release in ``release_dir`` (``data/`` only is read;
     ``info`` is its ``meta/info.json``), the generate summary rows ``rounds`` (may be empty) and the
     previous published version ``previous_dir`` (or None). Returns a summary for the manifest:
@@ -531,6 +544,7 @@ def write_report(release_dir: Path, out_html: Path, info: dict, rounds: list[dic
     rounds_html, n_rounds_fig = _section_rounds(list(rounds or []))
     hist_html, n_hist_fig = _section_histograms(groups)
     div_html, div = _section_diversity(groups, previous_dir, previous_version)
+    pic_html, n_pic_fig = _section_pictures(Path(release_dir), groups, workdir)
     title = f"{name} {version}"
     fps = info.get("fps")
     body = [
@@ -543,13 +557,15 @@ def write_report(release_dir: Path, out_html: Path, info: dict, rounds: list[dic
         "provenance: meta/manifest.json.</p>",
         '<p>Sections: <a href="#counts-section">demonstrations</a> · <a href="#objects-section">per object</a> · '
         '<a href="#rounds-section">engine rounds</a> · <a href="#histograms-section">joint histograms</a> · '
-        '<a href="#diversity-section">diversity</a></p>',
+        '<a href="#diversity-section">diversity</a> · <a href="#pictures-section">grasp pictures</a></p>',
         *_section_counts(groups, info), *_section_objects(groups), *rounds_html, *hist_html, *div_html,
+        *pic_html,
         "</body>", "</html>", "",
     ]
     text = "\n".join(body)
     out_html = Path(out_html)
     with atomic_path(out_html) as tmp:
         tmp.write_bytes(text.encode("utf-8"))
-    return {"figures": n_rounds_fig + n_hist_fig, "total": counts["total"], "by_task_hand": counts["by_task_hand"],
+    return {"figures": n_rounds_fig + n_hist_fig + n_pic_fig, "total": counts["total"],
+            "by_task_hand": counts["by_task_hand"],
             "previous_version": previous_version, "diversity": div}

@@ -351,7 +351,7 @@ def build_release(name: str, version: str, root: str | Path, lift_datasets: Sequ
             {k: len(lay["joint_names"]) for k, lay in layouts.items()}, cite, date, url))
         files["croissant.json"] = sha256_file(tmp / "croissant.json")
         previous = previous_release(Path(root), name, version)
-        report = write_report(tmp, tmp / "report.html", info, summary.get("rounds", []), previous)
+        report = write_report(tmp, tmp / "report.html", info, summary.get("rounds", []), previous, Path(workdir))
         files["report.html"] = sha256_file(tmp / "report.html")
         if target.exists():
             receipt = _published_as_is(target, version, digest, files)

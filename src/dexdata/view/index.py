@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -97,6 +98,13 @@ class Release:
     def num_demos(self) -> int:
         return self.index.num_rows
 
+    @cached_property
+    def choices(self) -> dict[str, list[str]]:
+        """The values each filter column takes (computed once: the page's drop-downs)."""
+        t = self.index
+        return {c: sorted(str(v) for v in pc.unique(t.column(c)).to_pylist()) if t.num_rows else []
+                for c in FILTER_COLUMNS if c in t.column_names}
+
 
 def open_release(path: str | Path, cache_dir: Path | None = None) -> Release:
     """Check that ``path`` is a release of a format this dexdata reads, then load (or build and cache)
@@ -144,9 +152,7 @@ def list_demos(release: Release, filters: dict[str, str], offset: int = 0, limit
             t = t.filter(mask)
     page = t.slice(offset, limit)
     cols = [c for c in ("demo_id", "task", "hand", "object_id", "split", "round", "outcome") if c in page.column_names]
-    choices = {c: sorted({str(v) for v in release.index.column(c).to_pylist()}) if release.index.num_rows else []
-               for c in FILTER_COLUMNS if c in release.index.column_names}
-    return {"total": t.num_rows, "offset": offset, "rows": page.select(cols).to_pylist(), "choices": choices}
+    return {"total": t.num_rows, "offset": offset, "rows": page.select(cols).to_pylist(), "choices": release.choices}
 
 
 def read_demo(release: Release, demo_id: str) -> dict[str, Any]:
