@@ -11,7 +11,7 @@ The meshes come from the given release's work folder. Measured: the first open (
 the small columns and cached), a second open (the cached index), then ``--loads`` demonstrations
 drawn at random, each loaded cold (first time its hand and object meshes are needed: GLB written)
 or warm, in process (``Viewer.scene``: index lookup, one row group read, forward kinematics of
-every frame) and through the HTTP server (``GET /api/demo``, JSON included).
+every frame; the hands' meshes are loaded before, as ``dexdata view`` does, so cold means a new object) and through the HTTP server (``GET /api/demo``, JSON included).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from release import release_tables, synthetic  # noqa: E402
 
 from dexdata.machine import describe as machine  # noqa: E402
 from dexdata.release.stage import write_parts  # noqa: E402
-from dexdata.view.app import open_viewer  # noqa: E402
+from dexdata.view.app import open_viewer, preload_hands  # noqa: E402
 from dexdata.view.scene import work_folder  # noqa: E402
 from dexdata.view.server import make_server  # noqa: E402
 
@@ -84,6 +84,9 @@ def main() -> None:
         viewer = open_viewer(rel, work=work, cache_dir=d / "cache")
         again = time.perf_counter() - t0
         print(f"open, index built: {first:.2f} s ({viewer.release.num_demos} rows); open, cached index: {again:.2f} s")
+        t0 = time.perf_counter()
+        preload_hands(viewer)
+        print(f"hand meshes loaded before serving (dexdata view does this): {time.perf_counter() - t0:.2f} s")
         ids = viewer.release.index.column("demo_id").to_pylist()
         rng = np.random.default_rng(args.seed + 1)
         picks = [ids[i] for i in rng.choice(len(ids), args.loads, replace=False)]
@@ -97,7 +100,7 @@ def main() -> None:
             (cold if new_assets else warm).append(dt)
         print(f"load one demonstration in process, warm meshes: {_stats(warm)}")
         if cold:
-            print(f"load one demonstration in process, meshes loaded first: {_stats(cold)}")
+            print(f"load one demonstration in process, object mesh loaded first: {_stats(cold)}")
         server = make_server(viewer, 0)
         threading.Thread(target=server.serve_forever, daemon=True).start()
         base = f"http://127.0.0.1:{server.server_address[1]}"

@@ -110,12 +110,17 @@ def _tree_digest(root: Path, files: list[Path]) -> str:
     return h.hexdigest()
 
 
+# bytecode, and the viewer's npm folders (src/dexdata/view/web: installed and built by environments/viewer.sh)
+BUILD_DIRS = {"__pycache__", "node_modules", "dist"}
+
+
 def code_hashes(src: Path, repo: Path | None) -> dict[str, str]:
     """``unit -> sha256`` of the package tree ``src`` (keys: the subpackage or module name, e.g.
-    ``metrics``, ``seeding.py``; every file but bytecode) and of the workflow files of the checkout
-    ``repo`` (keys: their paths, e.g. ``rules/release.smk``)."""
+    ``metrics``, ``seeding.py``; every file but bytecode and the viewer's build folders, which
+    ``package-lock.json`` pins: ``BUILD_DIRS``) and of the workflow files of the checkout ``repo``
+    (keys: their paths, e.g. ``rules/release.smk``)."""
     out = {}
-    files = sorted(p for p in src.rglob("*") if p.is_file() and "__pycache__" not in p.parts
+    files = sorted(p for p in src.rglob("*") if p.is_file() and not BUILD_DIRS & set(p.parts)
                    and p.suffix not in (".pyc", ".pyo"))
     units: dict[str, list[Path]] = {}
     for f in files:

@@ -14,6 +14,7 @@ import pytest
 import trimesh
 
 from _view_inputs import make_release
+from dexdata.cli import main
 from dexdata.errors import ReleaseError
 from dexdata.view.app import open_viewer
 from dexdata.view.index import list_demos, open_release, read_demo
@@ -129,3 +130,14 @@ def test_a_stale_cached_index_is_rebuilt(built, tmp_path):
     rel = open_release(built["release"], tmp_path)
     pq.write_table(rel.index.slice(0, 2), rel.index_path)
     assert open_release(built["release"], tmp_path).num_demos == 6
+
+
+def test_cli_names_the_bad_release_and_exits_1(built, tmp_path, capsys):
+    assert main(["view", str(tmp_path)]) == 1
+    assert f"error: {tmp_path}: not a dexdata release (no meta/manifest.json)" in capsys.readouterr().err
+    release = tmp_path / "rel"
+    shutil.copytree(built["release"], release)
+    (release / "meta/info.json").write_text(json.dumps({**json.loads((release / "meta/info.json").read_text()),
+                                                        "format_version": "one"}))
+    assert main(["view", "--static", str(release), "--out", str(tmp_path / "site")]) == 1
+    assert "format_version 'one' is not MAJOR.MINOR" in capsys.readouterr().err
