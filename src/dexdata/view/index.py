@@ -45,9 +45,8 @@ def part_files(release_dir: Path) -> list[Path]:
 
 
 def _outcome(table: pa.Table) -> pa.Array:
-    """Every row of a release is a demonstration the simulator accepted (docs/release.md); the
-    outcome a row carries is therefore ``success``; a release with the cross-engine labels says,
-    per row, whether every listed engine agreed (they all do in a published release)."""
+    """Every row of a release is a demonstration the simulator accepted (docs/release.md; with the
+    cross-engine labels, one every required engine accepted): the outcome of a row is ``success``."""
     return pa.array(["success"] * table.num_rows, pa.string())
 
 
