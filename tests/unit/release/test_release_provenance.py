@@ -48,7 +48,7 @@ def test_a_change_to_any_package_or_workflow_file_changes_the_code_hashes(tmp_pa
     for key in ("metrics", "seeding.py", "io.py", "release", "model", "Snakefile",
                 "rules/release.smk", "rules/common.smk", "config/schema.yaml"):
         assert key in base, key
-    files = [p for p in sorted(src.rglob("*")) if p.is_file()]
+    files = [p for p in sorted(src.rglob("*")) if p.is_file() and not provenance.BUILD_DIRS & set(p.parts)]
     files += [repo / "Snakefile", repo / "config" / "schema.yaml", *sorted((repo / "rules").glob("*.smk"))]
     assert len(files) > 100
     for f in files:
@@ -60,6 +60,10 @@ def test_a_change_to_any_package_or_workflow_file_changes_the_code_hashes(tmp_pa
         want = ((rel.parts[0] if len(rel.parts) > 1 else rel.name) if rel is not None
                 else f.relative_to(repo).as_posix())
         assert changed == {want}, f
+    built = src / "view" / "web" / "dist" / "viewer.js"  # the viewer's npm build output does not count
+    built.parent.mkdir(parents=True, exist_ok=True)
+    built.write_text("// rebuilt\n")
+    assert provenance.code_hashes(src, repo) == base
     new = src / "metrics" / "added.py"  # a new module counts too
     new.write_text("X = 1\n")
     assert provenance.code_hashes(src, repo)["metrics"] != base["metrics"]
