@@ -11,7 +11,8 @@ The meshes come from the given release's work folder. Measured: the first open (
 the small columns and cached), a second open (the cached index), then ``--loads`` demonstrations
 drawn at random, each loaded cold (first time its hand and object meshes are needed: GLB written)
 or warm, in process (``Viewer.scene``: index lookup, one row group read, forward kinematics of
-every frame; the hands' meshes are loaded before, as ``dexdata view`` does, so cold means a new object) and through the HTTP server (``GET /api/demo``, JSON included).
+every frame; the hands' meshes are loaded before, as ``dexdata view`` does, so cold means a new
+object) and through the HTTP server (``GET /api/demo``, JSON included).
 """
 
 from __future__ import annotations

@@ -47,7 +47,8 @@ def _successes(release_dir: Path, hand: str, n: int, rng: np.random.Generator) -
     pick = sorted(rng.choice(len(rows), min(n, len(rows)), replace=False).tolist())
     return [{"label": "success", "object_id": r["object_id"], "scale_m": r["object_scale_m"],
              "object_pos": r["object_pos_world_m"], "object_quat": r["object_quat_wxyz_world"],
-             "root_pos": r["key_root_pos_world_m"], "root_rot": quat_wxyz_to_matrix(np.asarray(r["key_root_quat_wxyz_world"])),
+             "root_pos": r["key_root_pos_world_m"],
+             "root_rot": quat_wxyz_to_matrix(np.asarray(r["key_root_quat_wxyz_world"])),
              "q": r["key_joint_pos_rad"]} for r in (rows[i] for i in pick)]
 
 
