@@ -17,7 +17,16 @@ if [ "${DEXDATA_CHROMIUM:-}" != "skip" ] && ! command -v chromium > /dev/null; t
   fi
 fi
 
-command -v npm > /dev/null || { echo "error: npm (node 20) is needed to build the viewer (src/dexdata/view/web)" >&2; exit 1; }
+if ! command -v npm > /dev/null && command -v apt-get > /dev/null && [ "$(id -u)" = 0 ]; then
+  DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends nodejs npm > /dev/null \
+    || { apt-get update > /dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends nodejs npm > /dev/null; }
+fi
+command -v npm > /dev/null || { echo "error: npm (node >= 18) is needed to build the viewer (src/dexdata/view/web)" >&2; exit 1; }
+# up to date: the bundle is newer than the lockfile and every source of the page (a no-op install)
+if [ -s "$web/dist/viewer.js" ] && [ -z "$(find "$web" -maxdepth 1 -newer "$web/dist/viewer.js" \( -name '*.js' -o -name '*.json' -o -name '*.html' \))" ]; then
+  echo "viewer up to date: $web/dist/viewer.js"
+  exit 0
+fi
 (cd "$web" && npm ci --no-audit --no-fund --loglevel=error && npm run --silent build)
 test -s "$web/dist/viewer.js"
 echo "viewer built: $web/dist/viewer.js"
