@@ -48,3 +48,5 @@ evaluate:
   hands: [inspire]
   steps: 20
   samples_per_item: 4
+release:
+  name: dexdata-ci            # its own release: a ci run beside a default run publishes no clash

@@ -35,3 +35,5 @@ generate:
   model: {global_points: 1024}
   train: {steps: 20000, batch_size: 1024, lr: 0.0001, weights: {kl: 0.0001}}
   post_opt: {batch_size: 65536}
+release:
+  name: dexdata-gpu           # its own release beside the default's and the ci's

@@ -10,7 +10,7 @@ from dexdata import paths
 import dexdata.resources as job_costs
 from dexdata.objects.sources import enumerate_sources
 from dexdata.cli_util import ConfigValue, NotATrigger, config_values, failed_job_reasons
-from dexdata.config import check_config, hand_rejects
+from dexdata.config import check_config, hand_rejects, write_resolved_config
 from dexdata.physics.registry import engine_options, engines_of
 
 # -- validate, then derive ----------------------------------------------------------------------
@@ -750,6 +750,7 @@ def get_release_input(wildcards):
         ],
         "index": work(paths.OBJECTS_INDEX),
         "summary": work(paths.GEN_SUMMARY),
+        "config": work(paths.RELEASE_CONFIG.format(**config["release"])),
     }
 
 

@@ -21,6 +21,7 @@ scheduled.
 from __future__ import annotations
 
 import copy
+import json
 from pathlib import Path
 from typing import Any
 
@@ -330,3 +331,38 @@ def load_config(
         cfg = merge_configs(cfg, load_yaml(path))
         names.append(str(path))
     return check_config(cfg, base_dir=base_dir, source=" + ".join(names))
+
+
+# -- the resolved config as a file --------------------------------------------------------------
+# The release records the whole resolved config in its manifest. The workflow writes it to one file
+# (rule release_config) and the release job reads it from there, so no shell line carries it.
+def write_resolved_config(cfg: dict[str, Any], path: str | Path) -> Path:
+    """Write ``cfg`` as JSON (sorted keys, one value per line) to ``path``; return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(cfg, sort_keys=True, indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+def read_resolved_config(path: str | Path) -> dict[str, Any]:
+    """The config :func:`write_resolved_config` wrote, with sorted keys at every level (what the JSON
+    round trip of the former ``--config '<json>'`` argument gave). A missing or malformed file, or
+    one that is not a mapping, is a ConfigError naming the file."""
+    path = Path(path)
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as e:
+        raise ConfigError(f"{path}: resolved config file not found") from e
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path}: not a JSON resolved config: {e}") from e
+    if not isinstance(value, dict):
+        raise ConfigError(f"{path}: the resolved config must be a mapping, not {type(value).__name__}")
+    return _sorted_keys(value)
+
+
+def _sorted_keys(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _sorted_keys(value[k]) for k in sorted(value)}
+    if isinstance(value, list):
+        return [_sorted_keys(v) for v in value]
+    return value

@@ -90,6 +90,7 @@ GEN_SUMMARY_CSV = "generate/summary.csv"
 GEN_REPORT_DIR = "generate/report"  # <hand>/joint_histograms.png, coverage.*, entropy.*
 RELEASE_RECEIPT = "release/{name}/{version}.json"  # where the release went and its content digest
 RELEASE_REPORT = "release/{name}/{version}-report.html"  # copy of the published report.html
+RELEASE_CONFIG = "release/{name}/{version}-config.json"  # the resolved config the manifest records
 
 # -- evaluate --
 # single-frame grasp synthesis on the test split (docs/results.md)

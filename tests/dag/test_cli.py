@@ -20,6 +20,7 @@ from dexdata.cli_util import build_parser, flag
 
 REPO = Path(__file__).resolve().parents[2]
 CI = REPO / "config" / "ci.yaml"
+RESOLVED_CONFIG_RULE = "release_config"
 COMMAND = re.compile(r"python -m dexdata\.(\w+) ([\w-]+)")
 
 
@@ -53,6 +54,9 @@ def test_every_rule_passes_exactly_its_commands_param_options(workflow):
         names = list(rule.params.keys())
         command = _command(rule.shellcmd)
         if command is None:
+            if rule.name == RESOLVED_CONFIG_RULE:  # writes the resolved config for the release job
+                assert names == ["config"] and rule.shellcmd is None and rule.name in wf._localrules, rule.name
+                continue
             assert names == [], f"{rule.name}: params {names} but no dexdata command"
             continue
         declared = command.param_options()
@@ -103,3 +107,15 @@ def test_params_reach_the_stage_as_the_json_arguments_did(workflow):
                 assert str(got) == str(Path(str(value))), (job.rule.name, name)
             seen.add(job.rule.name)
     assert {"prepare_object", "seed_grasps", "simulate_lift", "propose", "release", "evaluate_synthesis"} <= seen
+
+
+def test_no_shell_line_carries_the_whole_config(workflow):
+    """Job shell lines name the config values their job reads; the release, which records the whole
+    resolved config, reads it from the file rule release_config writes (issue #16: a 10 kB line)."""
+    wf, jobs = workflow
+    lines = {job.rule.name: job.shellcmd for job in jobs if _command(job.rule.shellcmd)}
+    for rule, line in lines.items():
+        assert '"workdir"' not in line and '"release":' not in line, rule  # top-level keys of the whole config
+    release = lines["release"]
+    assert re.search(r"--config \S+/release/dexdata-ci/0\.1\.0-config\.json ", release), release
+    assert len(release) < 2000, len(release)

@@ -33,6 +33,7 @@ from snakemake.settings.types import ConfigSettings, DAGSettings, ExecutionSetti
 REPO = Path(__file__).resolve().parents[2]
 CI = REPO / "config" / "ci.yaml"
 TARGETS = ("generate", "release")
+CI_RELEASE = yaml.safe_load(CI.read_text())["release"]["name"]  # the CI config's own release name
 
 
 def _workflow(api, configfiles, workdir):
@@ -99,8 +100,8 @@ def built(tmp_path_factory):
     return tmp, overlay
 
 
-def _release(tmp: Path, work: str = "work", version: str = "0.1.0") -> Path:
-    return tmp / f"releases-{work}" / "dexdata-default" / version
+def _release(tmp: Path, work: str = "work", version: str = "0.1.0", name: str = CI_RELEASE) -> Path:
+    return tmp / f"releases-{work}" / name / version
 
 
 def test_one_round_grows_the_dataset_and_the_release_verifies(built):
@@ -202,7 +203,7 @@ def test_nothing_to_do_after_a_full_build_and_a_new_round_plans_only_itself(buil
 
 
 DOWNSTREAM_OF_TRAINING = {"train_dexsimple", "propose", "plan_generated", "simulate_generated", "merge_round",
-                          "generate_summary", "generate", "release"}
+                          "generate_summary", "generate", "release_config", "release"}
 
 
 def test_a_model_hyperparameter_reruns_from_training_on(built):
@@ -286,7 +287,7 @@ def test_a_rollout_key_reruns_only_the_simulation_and_what_follows(built):
     # (not built here), where the whole block passed to the simulation reran it all; the release
     # does rerun, as on any key: its manifest records the resolved config
     count = _edited(tmp_path, overlay, "preview.yaml", lambda c: c.setdefault("simulate", {}).update(preview_count=2))
-    assert _planned([CI, count], tmp_path, TARGETS) == [("release", None)]
+    assert _planned([CI, count], tmp_path, TARGETS) == [("release", None), ("release_config", None)]
 
 
 def test_the_snakemake_report_holds_the_release_report(built):
@@ -305,6 +306,34 @@ def test_the_snakemake_report_holds_the_release_report(built):
     assert any(n.endswith("training_curves.png") for n in names)
 
 
+def test_the_default_configs_release_publishes_beside_the_ci_release(built):
+    """A default run and a CI run in one checkout (issue #16): the module's build publishes under the
+    CI config's name; then the release under the default config's name, with other content (one row
+    per part file, as a default run's release differs from a CI run's), publishes beside it in the
+    same release root: only the release_config and release jobs run, no immutability guard fires,
+    both verify and the CI release keeps its bytes."""
+    from dexdata.config import load_config
+    from dexdata.release import verify_release
+
+    tmp_path, _ = built
+    default_name = load_config()["release"]["name"]
+    assert default_name != CI_RELEASE
+    ci_rel = _release(tmp_path)
+    before = {p.relative_to(ci_rel): p.read_bytes() for p in ci_rel.rglob("*") if p.is_file()}
+    default_named = _overlay(tmp_path, "default-named.yaml", release={"name": default_name, "rows_per_file": 1},
+                             rounds=1)
+    assert _planned([CI, default_named], tmp_path, ("release",)) == [("release", None), ("release_config", None)]
+    _run([CI, default_named], tmp_path, ("release",))
+    default_rel = _release(tmp_path, name=default_name)
+    assert verify_release(default_rel) == [] and verify_release(ci_rel) == []
+    assert {p.relative_to(ci_rel): p.read_bytes() for p in ci_rel.rglob("*") if p.is_file()} == before
+    digests = [json.loads((r / "meta" / "manifest.json").read_text())["content_sha256"] for r in (ci_rel, default_rel)]
+    assert digests[0] != digests[1]
+    # the release job read the config from the file rule release_config wrote
+    resolved = tmp_path / "work" / "release" / default_name / "0.1.0-config.json"
+    assert json.loads(resolved.read_text())["release"]["name"] == default_name
+
+
 def test_the_same_version_with_other_content_fails_and_a_new_version_publishes(built):
     from dexdata.release import verify_release
 
@@ -315,7 +344,7 @@ def test_the_same_version_with_other_content_fails_and_a_new_version_publishes(b
     overlay3 = _overlay(tmp_path, "r1b.yaml", release={"rows_per_file": 1}, rounds=1)
     with pytest.raises(Exception):
         _run([CI, overlay3], tmp_path, ("release",))
-    log = (tmp_path / "work" / "logs" / "release" / "release" / "dexdata-default-0.1.0.log").read_text()
+    log = (tmp_path / "work" / "logs" / "release" / "release" / f"{CI_RELEASE}-0.1.0.log").read_text()
     assert "already published with other content" in log and "bump release.version" in log
     assert {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*") if p.is_file()} == before
     assert sorted(p.name for p in rel.parent.iterdir()) == ["0.1.0"]

@@ -16,7 +16,8 @@ COMMANDS = {
         "objects_index": Opt("path", rule=True),
         "generate_summary": Opt("path", default=None, rule=True),
         "workdir": Opt("path", "the work folder as the job sees it"),
-        "config": Opt("value", "the resolved config (recorded in the manifest), kernel_cache apart"),
+        "config": Opt("path", "the resolved config, kernel_cache apart, as JSON (recorded in the manifest):"
+                              " the file rule release_config writes", rule=True),
         "kernel_cache": Opt("str", "the config's kernel_cache, put back into --config (a cache location: no"
                                    " rule reruns on it)", default=None),
         "licences": Opt("value", "hand -> licence"),
@@ -36,13 +37,14 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     log = setup_logging()
-    from dexdata.config import resolve_path
+    from dexdata.config import read_resolved_config, resolve_path
     from dexdata.release.stage import build_release
 
     if len(args.articulation) % 3:
         raise ValueError("--articulation takes three paths per hand (seed, trajectories, simulate)")
     arti = [tuple(args.articulation[i:i + 3]) for i in range(0, len(args.articulation), 3)]
-    config = args.config if args.kernel_cache is None else {**args.config, "kernel_cache": args.kernel_cache}
+    config = read_resolved_config(args.config)
+    config = config if args.kernel_cache is None else {**config, "kernel_cache": args.kernel_cache}
     config = {k: config[k] for k in sorted(config)}
     rel = config["release"]
     root = args.root if args.root is not None else resolve_path(rel["root"])

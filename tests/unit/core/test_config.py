@@ -3,7 +3,8 @@ import copy
 import pytest
 import yaml
 
-from dexdata.config import DEFAULT_CONFIG_PATH, check_config, load_config, load_yaml, merge_configs
+from dexdata.config import (DEFAULT_CONFIG_PATH, check_config, load_config, load_yaml, merge_configs,
+                            read_resolved_config, write_resolved_config)
 from dexdata.errors import ConfigError
 
 
@@ -223,3 +224,32 @@ def test_check_config_files_lists_every_bad_file(tmp_path, repo_root):
     with pytest.raises(ConfigError) as e:
         check_config_files([DEFAULT_CONFIG_PATH, dup, bad])
     assert "2 problem(s)" in str(e.value) and f"{dup}:5:3" in str(e.value) and f"{bad}:2:1" in str(e.value)
+
+
+def test_the_shipped_configs_publish_and_work_apart(repo_root):
+    """config.yaml, ci.yaml and gpu.yaml, run one after another in one checkout, write to their own
+    work folders and publish their own releases (<root>/<name>/<version>): a CI run after a default
+    run does not meet the default's published version (issue #16: both were dexdata-default 0.1.0),
+    and the default keeps its name."""
+    configs = {name: load_config(*([repo_root / "config" / name] if name != "config.yaml" else []))
+               for name in ("config.yaml", "ci.yaml", "gpu.yaml")}
+    assert configs["config.yaml"]["release"]["name"] == "dexdata-default"
+    releases = {n: (c["release"]["root"], c["release"]["name"], c["release"]["version"]) for n, c in configs.items()}
+    assert len(set(releases.values())) == 3, releases
+    assert len({c["release"]["name"] for c in configs.values()}) == 3, releases
+    assert len({c["workdir"] for c in configs.values()}) == 3
+
+
+def test_the_resolved_config_file_round_trips_and_bad_files_are_named(tmp_path):
+    cfg = {"b": {"y": [1, 2.5, None], "x": "s"}, "a": True}
+    path = write_resolved_config(cfg, tmp_path / "sub" / "config.json")
+    got = read_resolved_config(path)
+    assert got == cfg and list(got) == ["a", "b"] and list(got["b"]) == ["x", "y"]
+    with pytest.raises(ConfigError, match="missing.json: resolved config file not found"):
+        read_resolved_config(tmp_path / "missing.json")
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(ConfigError, match="bad.json: not a JSON resolved config"):
+        read_resolved_config(tmp_path / "bad.json")
+    (tmp_path / "list.json").write_text("[1]")
+    with pytest.raises(ConfigError, match="list.json: the resolved config must be a mapping, not list"):
+        read_resolved_config(tmp_path / "list.json")
