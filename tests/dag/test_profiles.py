@@ -123,7 +123,7 @@ def _expected_counts(overlay: Path) -> dict[str, int]:
     counts |= {r: hands * rounds * round_shards for r in ("plan_generated", "simulate_generated")}
     counts["make_articulated"] = cfg["articulation"]["objects"]["count"]
     counts |= {r: 1 for r in ("index_objects", "index_hands", "seed_summary", "simulate_summary",
-                              "generate_summary", "release", "all")}
+                              "generate_summary", "release_config", "release", "all")}
     return counts
 
 
@@ -162,6 +162,32 @@ def test_device_rules_ask_for_a_gpu_on_cuda(profile, tmp_path):
         assert gpu == ("1" if job["rule"] in DEVICE_RULES else None), job
         if profile == "kubernetes":  # the plugin refuses a GPU request without a vendor
             assert job["resources"].get("gpu_manufacturer") == "nvidia", job
+
+
+def test_the_gpu_config_plans_one_gpu_per_device_job_under_a_gpu_budget(tmp_path):
+    """`snakemake --resources gpu=2` on config/gpu.yaml (made small: four objects, two hands): every
+    job of a device rule asks for one GPU (each runs on a device of its own, dexdata.devices), the
+    others for none, so Snakemake runs two GPU jobs at a time."""
+    cfg = yaml.safe_load((REPO / "config" / "gpu.yaml").read_text())
+    assert cfg["device"] == "cuda"
+    cfg["workdir"] = str(tmp_path / "work")
+    cfg["kernel_cache"] = str(tmp_path / "work" / "cache")
+    cfg["objects"]["sources"] = [{"type": "procedural", "name": "proc", "count": 4, "families": ["box", "mug"]}]
+    cfg["hands"]["build"] = ["shadow", "inspire"]
+    cfg["grasp"]["shard_size"] = 2
+    cfg["generate"]["shard_size"] = 2
+    cfg["articulation"] = {"objects": {"count": 2, "families": ["drawer", "door_cabinet"]}}
+    overlay = tmp_path / "gpu-small.yaml"
+    overlay.write_text(yaml.safe_dump(cfg))
+    out = _dry_run("local", tmp_path, overlay, "--cores", "64", "--resources", "gpu=2")
+    jobs = _jobs(out)
+    assert _job_counts(out) == _expected_counts(overlay)
+    device_jobs = [j for j in jobs if j["rule"] in DEVICE_RULES]
+    assert {j["rule"] for j in device_jobs} == DEVICE_RULES and len(device_jobs) >= 20
+    for job in jobs:
+        assert job["resources"].get("gpu") == ("1" if job["rule"] in DEVICE_RULES else None), job
+        if job["rule"] in DEVICE_RULES:
+            assert " --device cuda " in job["shell"], job  # resolved to the job's own device when it runs
 
 
 @pytest.mark.parametrize("profile", [p for p in PROFILE_PARAMS if p.values[0] == "slurm"])

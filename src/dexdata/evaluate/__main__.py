@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+from dexdata.devices import lease_device
 from dexdata.evaluate import config_slice
 
 
@@ -53,9 +54,10 @@ def main(argv: list[str] | None = None) -> int:
         from dexdata.kernels_setup import init_warp
 
         init_warp(args.kernel_cache)
-        result = synthesis.evaluate_synthesis(args.hand_dir, args.seed_grasps, args.object_dirs, args.objects_index,
-                                              args.workdir, args.config, args.seed, args.device, args.out,
-                                              args.summary, args.grasps, args.models_dir)
+        with lease_device(args.device) as device:
+            result = synthesis.evaluate_synthesis(args.hand_dir, args.seed_grasps, args.object_dirs,
+                                                  args.objects_index, args.workdir, args.config, args.seed, device,
+                                                  args.out, args.summary, args.grasps, args.models_dir)
     else:
         result = synthesis.write_report(args.summaries, args.csv, args.md)
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])
@@ -89,24 +91,24 @@ def run(args: argparse.Namespace) -> int:
         if getattr(args, key) is not None:
             cfg["evaluate"][key] = getattr(args, key)
     hands = args.hands or cfg["evaluate"]["hands"]
-    device = args.device or cfg["device"]
-    init_warp(args.kernel_cache or resolve_path(cfg["kernel_cache"], Path.cwd()))
-    object_dirs = sorted(p for p in (workdir / "assets" / "objects").glob("*") if p.is_dir())
-    summaries = []
-    for hand in hands:
-        seeds = sorted(paths.work_path(workdir, paths.SEED_SHARD, hand=hand, shard="x").parent.glob("shard-*.parquet"))
-        if not seeds:
-            print(f"error: no seed grasp tables of {hand!r} under {workdir / 'seed' / hand} "
-                  "(run `snakemake --cores 2 seed` first)", file=sys.stderr)
-            return 1
-        summary = paths.work_path(out_root, paths.EVAL_RESULTS_JSON, hand=hand)
-        synthesis.evaluate_synthesis(
-            paths.work_path(workdir, paths.HAND_DIR, hand=hand), seeds, object_dirs,
-            paths.work_path(workdir, paths.OBJECTS_INDEX), workdir, config_slice(cfg), cfg["seed"], device,
-            paths.work_path(out_root, paths.EVAL_RESULTS, hand=hand), summary,
-            paths.work_path(out_root, paths.EVAL_GRASPS, hand=hand),
-            paths.work_path(out_root, paths.EVAL_MODELS_DIR, hand=hand))
-        summaries.append(summary)
+    with lease_device(args.device or cfg["device"]) as device:
+        init_warp(args.kernel_cache or resolve_path(cfg["kernel_cache"], Path.cwd()))
+        object_dirs = sorted(p for p in (workdir / "assets" / "objects").glob("*") if p.is_dir())
+        summaries = []
+        for hand in hands:
+            seeds = sorted(paths.work_path(workdir, paths.SEED_SHARD, hand=hand, shard="x").parent.glob("shard-*.parquet"))
+            if not seeds:
+                print(f"error: no seed grasp tables of {hand!r} under {workdir / 'seed' / hand} "
+                      "(run `snakemake --cores 2 seed` first)", file=sys.stderr)
+                return 1
+            summary = paths.work_path(out_root, paths.EVAL_RESULTS_JSON, hand=hand)
+            synthesis.evaluate_synthesis(
+                paths.work_path(workdir, paths.HAND_DIR, hand=hand), seeds, object_dirs,
+                paths.work_path(workdir, paths.OBJECTS_INDEX), workdir, config_slice(cfg), cfg["seed"], device,
+                paths.work_path(out_root, paths.EVAL_RESULTS, hand=hand), summary,
+                paths.work_path(out_root, paths.EVAL_GRASPS, hand=hand),
+                paths.work_path(out_root, paths.EVAL_MODELS_DIR, hand=hand))
+            summaries.append(summary)
     rows = synthesis.write_report(summaries, paths.work_path(out_root, paths.EVAL_SUMMARY_CSV),
                                   paths.work_path(out_root, paths.EVAL_SUMMARY_MD))
     print(synthesis.markdown_table(rows))

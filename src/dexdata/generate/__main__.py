@@ -6,6 +6,7 @@ import argparse
 import json
 
 from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+from dexdata.devices import lease_device
 
 
 HAND_DIR = Opt("path", "assets/hands/<hand>")
@@ -107,15 +108,17 @@ def main(argv: list[str] | None = None) -> int:
         result = stage.seed_dataset(args.hand_dir, args.seed_grasps, args.trajectories, args.results,
                                     args.object_dirs, args.out, args.summary)
     elif args.step == "train":
-        result = stage.train_round(args.hand_dir, args.dataset, args.object_dirs, args.model, args.train, args.seed,
-                                   args.round, args.device, args.out, args.curves_csv, args.curves_png)
+        with lease_device(args.device) as device:
+            result = stage.train_round(args.hand_dir, args.dataset, args.object_dirs, args.model, args.train,
+                                       args.seed, args.round, device, args.out, args.curves_csv, args.curves_png)
     elif args.step == "propose":
         grasp_cfg = {"max_dist_m": args.max_dist_m, "poses_per_scale": args.poses_per_scale, "scales": args.scales,
                      "scene": args.scene}
         gen_cfg = {"debias": args.debias, "keep": args.keep, "max_proposals": args.max_proposals,
                    "post_opt": args.post_opt, "scaling_ratio": args.scaling_ratio}
-        result = stage.propose_round(args.hand_dir, args.checkpoint, args.dataset, args.object_dirs, grasp_cfg,
-                                     gen_cfg, args.seed, args.round, args.device, args.out, args.summary)
+        with lease_device(args.device) as device:
+            result = stage.propose_round(args.hand_dir, args.checkpoint, args.dataset, args.object_dirs, grasp_cfg,
+                                         gen_cfg, args.seed, args.round, device, args.out, args.summary)
     elif args.step == "merge":
         result = stage.merge_round(args.hand_dir, args.previous, args.proposals, args.trajectories, args.results,
                                    args.object_dirs, {"rebalance": args.rebalance}, args.seed, args.round, args.out,

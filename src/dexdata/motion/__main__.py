@@ -6,6 +6,7 @@ import argparse
 import json
 
 from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+from dexdata.devices import lease_device
 
 
 COMMANDS = {
@@ -52,15 +53,16 @@ def main(argv: list[str] | None = None) -> int:
 
     init_warp(args.kernel_cache)
     traj_cfg = {"lift": args.lift}
-    if args.step == "plan":
-        grasp_cfg = {"poses_per_scale": args.poses_per_scale, "scales": args.scales, "scene": args.scene}
-        result = run_trajectory_shard(args.hand_dir, args.seed_grasps, args.object_dirs, grasp_cfg,
-                                      traj_cfg, args.seed, args.device, args.out, args.summary,
-                                      only_given_objects=args.only_given_objects)
-    else:
-        result = run_articulation_trajectories(args.hand_dir, args.seed_grasps, args.object_dirs, traj_cfg,
-                                               {"opening": args.opening}, args.seed, args.device, args.out,
-                                               args.summary)
+    with lease_device(args.device) as device:
+        if args.step == "plan":
+            grasp_cfg = {"poses_per_scale": args.poses_per_scale, "scales": args.scales, "scene": args.scene}
+            result = run_trajectory_shard(args.hand_dir, args.seed_grasps, args.object_dirs, grasp_cfg,
+                                          traj_cfg, args.seed, device, args.out, args.summary,
+                                          only_given_objects=args.only_given_objects)
+        else:
+            result = run_articulation_trajectories(args.hand_dir, args.seed_grasps, args.object_dirs, traj_cfg,
+                                                   {"opening": args.opening}, args.seed, device, args.out,
+                                                   args.summary)
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])
     return 0
 

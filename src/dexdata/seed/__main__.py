@@ -6,6 +6,7 @@ import argparse
 import json
 
 from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+from dexdata.devices import lease_device
 
 
 COMMANDS = {
@@ -53,16 +54,18 @@ def main(argv: list[str] | None = None) -> int:
         from dexdata.kernels_setup import init_warp
 
         init_warp(args.kernel_cache)
-        result = run_seed_shard(args.hand_dir, args.object_dirs, args.grasp, args.seed, args.device, args.out,
-                                args.workdir, args.summary, sim_cfg=args.sim, backend=args.backend,
-                                engine_options=args.engine_options)
+        with lease_device(args.device) as device:
+            result = run_seed_shard(args.hand_dir, args.object_dirs, args.grasp, args.seed, device, args.out,
+                                    args.workdir, args.summary, sim_cfg=args.sim, backend=args.backend,
+                                    engine_options=args.engine_options)
     elif args.step == "articulation":
         from dexdata.seed.stage import run_articulation_seed
         from dexdata.kernels_setup import init_warp
 
         init_warp(args.kernel_cache)
-        result = run_articulation_seed(args.hand_dir, args.object_dirs, args.articulation, args.seed, args.device,
-                                       args.out, args.summary)
+        with lease_device(args.device) as device:
+            result = run_articulation_seed(args.hand_dir, args.object_dirs, args.articulation, args.seed, device,
+                                           args.out, args.summary)
     else:
         from dexdata.seed.summary import combine_summaries
 
