@@ -126,6 +126,15 @@ def gpus():
     return 1 if config["device"].startswith("cuda") else None
 
 
+def sim_gpus():
+    """The `gpu` resource of the lift simulation jobs: 1 where one of their engines is MuJoCo Warp
+    (a GPU engine) and the device is CUDA, else unset (SAPIEN and MuJoCo run on the CPU).
+    """
+    return (
+        1 if config["device"].startswith("cuda") and "mjwarp" in SIM_ENGINES else None
+    )
+
+
 # -- what a heavy job declares: runtime and mem_mb from its input -------------------------------
 # dexdata.resources holds the measured cost models; each modelled rule's units come from its input
 # (read when the job is about to run) or from the config. A callable per resource, so Snakemake

@@ -176,6 +176,7 @@ rule simulate_generated:
     resources:
         mem_mb=job_mem_mb("simulate_generated"),
         runtime=job_runtime("simulate_generated"),
+        gpu=sim_gpus(),
     params:
         hand_dir=job_hand_dir,
         object_dirs=job_round_shard_object_dirs,

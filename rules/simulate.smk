@@ -16,6 +16,7 @@ rule simulate_lift:
     resources:
         mem_mb=job_mem_mb("simulate_lift"),
         runtime=job_runtime("simulate_lift"),
+        gpu=sim_gpus(),
     params:
         hand_dir=job_hand_dir,
         object_dirs=job_shard_object_dirs,

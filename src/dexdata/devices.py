@@ -24,7 +24,6 @@ import fcntl
 import logging
 import os
 import re
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -114,8 +113,11 @@ def make_current(device: str) -> None:
     if not torch.cuda.is_available():
         return
     torch.cuda.set_device(int(m.group(1)))
-    if "warp" in sys.modules:  # warp's "cuda" alias: its current device
-        sys.modules["warp"].set_device(str(device))
+    try:
+        import warp
+    except ImportError:
+        return
+    warp.set_device(str(device))  # warp's "cuda" alias is its current device (MuJoCo Warp's default)
 
 
 _CUDA = re.compile(r"^cuda(?::(\d+))?$")

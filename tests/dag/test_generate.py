@@ -203,14 +203,16 @@ def test_nothing_to_do_after_a_full_build_and_a_new_round_plans_only_itself(buil
 
 
 DOWNSTREAM_OF_TRAINING = {"train_dexsimple", "propose", "plan_generated", "simulate_generated", "merge_round",
-                          "generate_summary", "generate", "release_config", "release"}
+                          "generate_summary", "generate", "release"}
+# a config change also rewrites the release's config file (rule release_config)
+CONFIG_CHANGE = {"release_config"}
 
 
 def test_a_model_hyperparameter_reruns_from_training_on(built):
     tmp_path, _ = built
     overlay = _overlay(tmp_path, "lr.yaml", train={"lr": 5e-4}, rounds=1)
     planned = _planned_jobs([CI, overlay], tmp_path, TARGETS)
-    assert {rule for rule, _ in planned} == DOWNSTREAM_OF_TRAINING
+    assert {rule for rule, _ in planned} == DOWNSTREAM_OF_TRAINING | CONFIG_CHANGE
     assert sorted(dict(wc)["round"] for rule, wc in planned if rule == "train_dexsimple") == ["1"]
 
 
@@ -282,7 +284,7 @@ def test_a_rollout_key_reruns_only_the_simulation_and_what_follows(built):
     assert {"simulate_lift", "simulate_articulation", "simulate_generated", "seed_dataset"} <= rules
     assert not rules & ASSET_SEED_TRAJECTORY_RULES, rules & ASSET_SEED_TRAJECTORY_RULES
     assert rules <= {"simulate_lift", "simulate_articulation", "simulate_generated", "seed_dataset"} | (
-        DOWNSTREAM_OF_TRAINING), rules
+        DOWNSTREAM_OF_TRAINING | CONFIG_CHANGE), rules
     # another key of the same block reruns none of them: the preview count is the previews' only
     # (not built here), where the whole block passed to the simulation reran it all; the release
     # does rerun, as on any key: its manifest records the resolved config

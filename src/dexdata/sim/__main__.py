@@ -6,6 +6,8 @@ import argparse
 import json
 
 from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+from dexdata.devices import lease_device, visible_cuda_ids
+from dexdata.physics.registry import engines_of
 
 
 COMMANDS = {
@@ -66,10 +68,13 @@ def main(argv: list[str] | None = None) -> int:
     from dexdata.sim import stage
 
     if args.step == "simulate":
-        result = stage.simulate_shard(args.hand_dir, args.trajectories, args.object_dirs,
-                                      {"lift": args.lift, "rollout": args.rollout}, args.out, args.summary, args.sim,
-                                      backend=args.backend, require=args.require,
-                                      engine_options=args.engine_options)
+        # MuJoCo Warp steps on warp's current device: a CUDA device of the job's own where one is visible
+        gpu = "mjwarp" in engines_of(args.backend, args.require) and bool(visible_cuda_ids())
+        with lease_device("cuda" if gpu else "cpu"):
+            result = stage.simulate_shard(args.hand_dir, args.trajectories, args.object_dirs,
+                                          {"lift": args.lift, "rollout": args.rollout}, args.out, args.summary,
+                                          args.sim, backend=args.backend, require=args.require,
+                                          engine_options=args.engine_options)
     elif args.step == "articulation":
         result = stage.simulate_articulation_trajectories(args.hand_dir, args.trajectories, args.object_dirs,
                                                           {"rollout": args.rollout}, args.out, args.summary,
