@@ -99,7 +99,8 @@ def _planned(out: str) -> dict[str, int]:
 def test_the_ci_config_through_the_slurm_profile_matches_the_local_run(slurm, tmp_path):
     out = _snakemake(tmp_path, "slurm", slurm, "--profile", str(REPO / "config" / "profiles" / "slurm"),
                      # no slurmdbd here: job states from slurmctld (squeue; MinJobAge keeps them an hour)
-                     "--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "2")
+                     "--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "2",
+                     "--slurm-keep-successful-logs")  # the SLURM logs: proof that sbatch ran each job
     planned = _planned(out)
     local_rules = {"all", "release_config"}  # the target rule and the local rule that writes a file
     submitted = {rule: n for rule, n in planned.items() if rule not in local_rules}
