@@ -97,6 +97,7 @@ rule simulate_articulation:
     resources:
         mem_mb=job_mem_mb("simulate_articulation"),
         runtime=job_runtime("simulate_articulation"),
+        gpu=sim_gpus(),
     params:
         hand_dir=job_hand_dir,
         object_dirs=job_articulated_dirs,

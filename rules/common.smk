@@ -127,7 +127,7 @@ def gpus():
 
 
 def sim_gpus():
-    """The `gpu` resource of the lift simulation jobs: 1 where one of their engines is MuJoCo Warp
+    """The `gpu` resource of the simulation jobs: 1 where one of their engines is MuJoCo Warp
     (a GPU engine) and the device is CUDA, else unset (SAPIEN and MuJoCo run on the CPU).
     """
     return (

@@ -193,10 +193,9 @@ def test_the_gpu_config_plans_one_gpu_per_device_job_under_a_gpu_budget(tmp_path
 def test_a_mujoco_warp_filter_on_cuda_asks_for_a_gpu_per_simulation_job(tmp_path):
     """MuJoCo Warp is a GPU engine: with it among the simulation engines and device cuda, the lift
     simulation jobs ask for one GPU too (and lease a device of their own, dexdata.devices)."""
-    overlay = _overlay(tmp_path, device="cuda", simulate={"backend": "mjwarp"},
-                       articulation={"objects": {"count": 0}})
+    overlay = _overlay(tmp_path, device="cuda", simulate={"backend": "mjwarp"})
     jobs = _jobs(_dry_run("local", tmp_path, overlay, "--resources", "gpu=2"))
-    gpu_rules = DEVICE_RULES | {"simulate_lift", "simulate_generated"}
+    gpu_rules = DEVICE_RULES | {"simulate_lift", "simulate_generated", "simulate_articulation"}
     assert {j["rule"] for j in jobs} >= gpu_rules
     for job in jobs:
         assert job["resources"].get("gpu") == ("1" if job["rule"] in gpu_rules else None), job

@@ -76,10 +76,12 @@ def main(argv: list[str] | None = None) -> int:
                                           args.sim, backend=args.backend, require=args.require,
                                           engine_options=args.engine_options)
     elif args.step == "articulation":
-        result = stage.simulate_articulation_trajectories(args.hand_dir, args.trajectories, args.object_dirs,
-                                                          {"rollout": args.rollout}, args.out, args.summary,
-                                                          args.sim, backend=args.backend, require=args.require,
-                                                          engine_options=args.engine_options)
+        gpu = "mjwarp" in engines_of(args.backend, args.require) and bool(visible_cuda_ids())
+        with lease_device("cuda" if gpu else "cpu"):
+            result = stage.simulate_articulation_trajectories(args.hand_dir, args.trajectories, args.object_dirs,
+                                                              {"rollout": args.rollout}, args.out, args.summary,
+                                                              args.sim, backend=args.backend, require=args.require,
+                                                              engine_options=args.engine_options)
     elif args.step == "summary":
         result = stage.combine_simulate_summaries(args.summaries, args.out)
     else:
