@@ -10,7 +10,7 @@ from dexdata import paths
 import dexdata.resources as job_costs
 from dexdata.objects.sources import enumerate_sources
 from dexdata.cli_util import ConfigValue, NotATrigger, config_values, failed_job_reasons
-from dexdata.config import check_config, hand_rejects
+from dexdata.config import check_config, hand_rejects, write_resolved_config
 from dexdata.physics.registry import engine_options, engines_of
 
 # -- validate, then derive ----------------------------------------------------------------------
@@ -124,6 +124,15 @@ def physics_engine_options(with_require=True):
 def gpus():
     """The `gpu` resource of the steps that run on the configured device: 1 on CUDA, else unset."""
     return 1 if config["device"].startswith("cuda") else None
+
+
+def sim_gpus():
+    """The `gpu` resource of the simulation jobs: 1 where one of their engines is MuJoCo Warp
+    (a GPU engine) and the device is CUDA, else unset (SAPIEN and MuJoCo run on the CPU).
+    """
+    return (
+        1 if config["device"].startswith("cuda") and "mjwarp" in SIM_ENGINES else None
+    )
 
 
 # -- what a heavy job declares: runtime and mem_mb from its input -------------------------------
@@ -861,6 +870,7 @@ def get_release_input(wildcards):
         "articulation": [p for h in HANDS for p in arti_round(h, ROUNDS)],
         "index": work(paths.OBJECTS_INDEX),
         "summary": work(paths.GEN_SUMMARY),
+        "config": work(paths.RELEASE_CONFIG.format(**config["release"])),
     }
 
 
