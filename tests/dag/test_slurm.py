@@ -25,6 +25,9 @@ TOOLS = ("munged", "mungekey", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo
 MISSING = [t for t in TOOLS if shutil.which(t) is None]
 
 pytestmark = [
+    # two builds of the CI config (SLURM, then local): ~30 + ~18 min on a loaded 2-core machine, more
+    # than the whole default suite; `python -m pytest -m slow tests/dag/test_slurm.py` runs it
+    pytest.mark.slow,
     pytest.mark.skipif(bool(MISSING), reason=f"SLURM/MUNGE not installed ({', '.join(MISSING)} missing): "
                                              "as root, `bash environments/install.sh` apt-gets slurm-wlm and munge"),
     pytest.mark.skipif(os.geteuid() != 0, reason="slurmd of the single-node cluster needs root"),
