@@ -88,6 +88,21 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def read_parquet(path: str | Path, what: str) -> "pa.Table":
+    """A Parquet file as an Arrow table; FileNotFoundError naming the file and ``what`` it is
+    (e.g. "trajectory table is missing (run the trajectories stage first)") when it is not there,
+    ValueError naming the file when it is not readable Parquet."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: {what}")
+    try:
+        return pq.read_table(path)
+    except Exception as exc:  # noqa: BLE001 (pyarrow raises several types)
+        raise ValueError(f"{path}: not a readable Parquet file ({exc})") from exc
+
+
 def write_parquet(path: str | Path, table: "pa.Table") -> None:
     """Write an Arrow table as Parquet, atomically, with deterministic settings."""
     import pyarrow.parquet as pq  # here: the JSON helpers need no pyarrow (dexdata.physics on a GPU box)

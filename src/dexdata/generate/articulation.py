@@ -33,7 +33,6 @@ from typing import Any, Sequence
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 import torch
 
 from dexdata.debias.articulated import ArticulationDebiasParams, articulation_conditions, associate_articulated
@@ -47,7 +46,7 @@ from dexdata.grasp.articulation import (
 from dexdata.grasp.energy import EnergyWeights
 from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz, rot6d_to_matrix
 from dexdata.grasp.optimizer import AnnealingParams, optimise
-from dexdata.io import write_json, write_parquet
+from dexdata.io import read_parquet, write_json, write_parquet
 from dexdata.metrics.entropy import entropy_summary
 from dexdata.model.cvae import Conditions, DexSimple, ModelSpec
 from dexdata.model.data import articulation_pose_set
@@ -75,13 +74,7 @@ def keys_schema(hand: str, joint_names: list[str], proposals: bool = False) -> p
 
 
 def _read(path: str | Path, what: str) -> pa.Table:
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: {what} is missing")
-    try:
-        return pq.read_table(path)
-    except Exception as exc:  # noqa: BLE001 (pyarrow raises several types)
-        raise ValueError(f"{path}: not a readable Parquet file ({exc})") from exc
+    return read_parquet(path, f"{what} is missing")
 
 
 def _key(row: dict) -> tuple:

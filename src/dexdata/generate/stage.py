@@ -23,7 +23,6 @@ from typing import Any, Sequence
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 import torch
 
 from dexdata.debias.associate import associate_grasps, HandHeading, point_indices_by_object
@@ -41,7 +40,7 @@ from dexdata.grasp.hand import HandGeometry
 from dexdata.grasp.hand import rot6d_to_matrix
 from dexdata.hands import folders as hand_folders
 from dexdata.hands.kinematics import HandKinematics
-from dexdata.io import atomic_path, write_json, write_parquet
+from dexdata.io import atomic_path, read_parquet, write_json, write_parquet
 from dexdata.metrics.entropy import entropy_summary
 from dexdata.model.cvae import Conditions, DexSimple, ModelSpec
 from dexdata.model.data import load_points_obj, pose_set, posed_points
@@ -75,13 +74,7 @@ class HandJoints:
 
 
 def _read(path: str | Path, what: str) -> pa.Table:
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: {what} is missing")
-    try:
-        return pq.read_table(path)
-    except Exception as exc:  # noqa: BLE001 (pyarrow raises several types)
-        raise ValueError(f"{path}: not a readable Parquet file ({exc})") from exc
+    return read_parquet(path, f"{what} is missing")
 
 
 def _key(row: dict) -> tuple:

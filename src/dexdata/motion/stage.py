@@ -9,12 +9,11 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 from scipy.spatial.transform import Rotation
 
 from dexdata.grasp.articulation import load_articulated_scene
 from dexdata.grasp.hand import HandGeometry
-from dexdata.io import write_json, write_parquet
+from dexdata.io import read_parquet, write_json, write_parquet
 from dexdata.motion import schema as traj_schema
 from dexdata.motion.articulation import OpeningParams, plan_articulation
 from dexdata.motion.lift import ROOT_NAMES, KeyPoses, LiftTrajectoryParams, empty_plan, plan_lift
@@ -26,13 +25,7 @@ log = logging.getLogger(__name__)
 
 def read_seed_grasps(path: str | Path, hand: str) -> pa.Table:
     """The seed table of one shard, checked to be this hand's."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: seed grasp table is missing (run the seed stage first)")
-    try:
-        table = pq.read_table(path)
-    except Exception as exc:  # noqa: BLE001 (pyarrow raises several types)
-        raise ValueError(f"{path}: not a readable Parquet file ({exc})") from exc
+    table = read_parquet(path, "seed grasp table is missing (run the seed stage first)")
     hands = set(table.column("hand").to_pylist()) if "hand" in table.column_names else {hand}
     if hands - {hand}:
         raise ValueError(f"{path}: grasps of hands {sorted(hands - {hand})}, expected only {hand!r}")

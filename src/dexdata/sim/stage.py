@@ -25,7 +25,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from dexdata.io import write_json, write_parquet
+from dexdata.io import read_parquet, write_json, write_parquet
 from dexdata.motion import schema as traj_schema
 from dexdata.physics import (
     DEFAULT_BACKEND,
@@ -59,13 +59,7 @@ KEY_COLUMNS = ("object_id", "scale_m", "pose_id", "hand", "grasp_id", "task")
 
 
 def read_trajectories(path: str | Path, hand: str) -> pa.Table:
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: trajectory table is missing (run the trajectories stage first)")
-    try:
-        table = pq.read_table(path)
-    except Exception as exc:  # noqa: BLE001 (pyarrow raises several types)
-        raise ValueError(f"{path}: not a readable Parquet file ({exc})") from exc
+    table = read_parquet(path, "trajectory table is missing (run the trajectories stage first)")
     names = traj_schema.frame_names_of(table.schema)
     if set(names) != {hand}:
         raise ValueError(f"{path}: trajectories of hands {sorted(names)}, expected {hand!r}")
