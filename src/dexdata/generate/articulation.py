@@ -39,6 +39,7 @@ from dexdata.debias.articulated import ArticulationDebiasParams, articulation_co
 from dexdata.debias.associate import HandHeading
 from dexdata.generate import schema as gen_schema
 from dexdata.generate.postopt import nearest_contacts
+from dexdata.generate.rebalance import capped
 from dexdata.grasp.articulation import (
     ARTI_TERMS, ArticulatedCloud, ArticulatedScene, articulated_cloud, articulated_energy, keep_mask,
     load_articulated_scene, task_condition,
@@ -315,20 +316,7 @@ def cap_per_object(new_rows: list[dict], previous: pa.Table, max_per_object: int
                    rng: np.random.Generator) -> list[dict]:
     """New successes with every object capped at ``max_per_object`` rows in total; earlier rows are
     never dropped, an object over the cap keeps a seeded random subset of its new rows."""
-    if max_per_object is None:
-        return new_rows
-    have = Counter(previous.column("object_id").to_pylist())
-    by_object: dict[str, list[int]] = {}
-    for i, r in enumerate(new_rows):
-        by_object.setdefault(r["object_id"], []).append(i)
-    keep: list[int] = []
-    for oid in sorted(by_object):
-        idx = by_object[oid]
-        room = max(0, int(max_per_object) - have[oid])
-        if len(idx) > room:
-            idx = sorted(rng.choice(idx, size=room, replace=False).tolist())
-        keep += idx
-    return [new_rows[i] for i in sorted(keep)]
+    return capped(new_rows, previous, ("object_id",), max_per_object, rng)
 
 
 def merge_round(hand_dir: str | Path, previous: Sequence[str | Path], proposals_path: str | Path,

@@ -33,6 +33,7 @@ from dexdata.debias.report import write_debias_report
 from dexdata.generate import articulation as arti_rounds
 from dexdata.generate import schema as gen_schema
 from dexdata.generate.postopt import post_optimise
+from dexdata.generate.rebalance import capped
 from dexdata.grasp import schema as grasp_schema
 from dexdata.grasp.batch import append_grasp_row, within_limits
 from dexdata.grasp.energy import TERMS
@@ -347,21 +348,8 @@ def rebalance(new_rows: list[dict], previous: pa.Table, max_per_item: int | None
 
     Rows of earlier rounds are never dropped (round r-1 is a subset of round r); an item that would
     pass the cap keeps a seeded random subset of its new rows."""
-    if max_per_item is None:
-        return new_rows
-    have = Counter(zip(previous.column("object_id").to_pylist(), previous.column("scale_m").to_pylist(),
-                       previous.column("pose_id").to_pylist()))
-    by_item: dict[tuple, list[int]] = {}
-    for i, r in enumerate(new_rows):
-        by_item.setdefault((r["object_id"], r["scale_m"], r["pose_id"]), []).append(i)
-    keep: list[int] = []
-    for item in sorted(by_item):
-        idx = by_item[item]
-        room = max(0, int(max_per_item) - have[item])
-        if len(idx) > room:
-            idx = sorted(rng.choice(idx, size=room, replace=False).tolist())
-        keep += idx
-    return [new_rows[i] for i in sorted(keep)]
+    return capped(new_rows, previous, ("object_id", "scale_m", "pose_id"), max_per_item, rng)
+
 
 
 def merge_round(hand_dir: str | Path, previous_path: str | Path, proposals_path: str | Path,
