@@ -21,6 +21,7 @@ import json
 import logging
 import re
 
+import numpy as np
 import pyarrow as pa
 
 from dexdata.errors import ReleaseError
@@ -114,6 +115,30 @@ def release_schema(hand: str, joint_names: list[str], frame_names: list[str], nu
         "dexdata.joint_names": json.dumps({hand: joint_names}, sort_keys=True),
         "dexdata.frame_names": json.dumps({hand: frame_names}, sort_keys=True),
     })
+
+
+def trajectory_frames(data) -> np.ndarray:
+    """The trajectories of release rows as one ``(rows, N_frames, N_DOF)`` float32 array, whatever
+    the file layout: ``data`` is a pyarrow Table, RecordBatch or dataset of one hand's rows, or one
+    row as a mapping (``to_pylist()``, a pandas row), then ``(N_frames, N_DOF)``. Read trajectories
+    through this, not the column, so code keeps working across format versions."""
+    if isinstance(data, dict) or hasattr(data, "keys") and not hasattr(data, "schema"):
+        if "trajectory" not in data:
+            raise ReleaseError(f"a release row without a trajectory column (columns {sorted(data.keys())})")
+        return np.stack([np.asarray(f, np.float32) for f in data["trajectory"]])
+    if hasattr(data, "to_table") and not isinstance(data, (pa.Table, pa.RecordBatch)):
+        data = data.to_table(columns=["trajectory"])
+    if "trajectory" not in data.schema.names:
+        raise ReleaseError(f"release rows without a trajectory column (columns {data.schema.names})")
+    col = data.column("trajectory")
+    if isinstance(col, pa.ChunkedArray):
+        col = col.combine_chunks()
+    if len(col) == 0:
+        return np.zeros((0, 0, 0), np.float32)
+    frame_t = col.type.value_type
+    num_frames, num_dof = col.type.list_size, frame_t.list_size
+    flat = col.flatten().flatten().to_numpy(zero_copy_only=False)
+    return flat.astype(np.float32, copy=False).reshape(len(col), num_frames, num_dof)
 
 
 # --- storage: how the data files are encoded (lossless; docs/release.md#storage) ---

@@ -218,3 +218,16 @@ def test_storage_benchmark_measures_lossless_files_and_keeps_the_planner_shape(b
     changed = syn.set_column(syn.schema.get_field_index("e_dis"), "e_dis",
                              pa.array(np.nextafter(syn.column("e_dis").to_numpy(), 1.0)))
     assert not bench._lossless(syn, changed) and bench._lossless(syn, syn)
+
+
+def test_trajectory_frames_reads_rows_tables_and_datasets_alike(built):
+    rel, _, dataset, _ = built
+    want = np.asarray(pq.read_table(dataset).sort_by("demo_id").column("frames").to_pylist(), np.float32)
+    data = load_release(rel, task="lift", hand="inspire")
+    got = rel_schema.trajectory_frames(data)
+    assert got.shape == (40, NUM_FRAMES, len(FRAMES)) and got.dtype == np.float32
+    np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+    row = data.to_table().slice(5, 1).to_pylist()[0]
+    np.testing.assert_array_equal(rel_schema.trajectory_frames(row), got[5])
+    with pytest.raises(ReleaseError, match="without a trajectory column"):
+        rel_schema.trajectory_frames(data.to_table().drop_columns(["trajectory"]))
