@@ -57,6 +57,10 @@ GRID: dict[str, dict] = {name: {**FIRST_CALIBRATION, **fields} for name, fields 
     "condim6": {"condim": 6, "rolling_friction": 0.001},
     "substeps32,solref0.000625,pyramidal": {"substeps": 32, "solref": (0.000625, 2.0), "cone": "pyramidal"},
     "substeps64,solref0.0003125": {"substeps": 64, "solref": (0.0003125, 2.0)},
+    "substeps32,solref0.000625,impratio10": {"substeps": 32, "solref": (0.000625, 2.0), "impratio": 10.0},
+    "substeps32,solref0.000625,noslip10": {"substeps": 32, "solref": (0.000625, 2.0), "noslip_iterations": 10},
+    "substeps32,solref0.000625,solimp.95/.99": {"substeps": 32, "solref": (0.000625, 2.0),
+                                                "solimp": (0.95, 0.99, 0.001, 0.5, 2.0)},
 }.items()}
 MUJOCO_FAMILY = ("mujoco", "mjwarp")  # backends that take MujocoParams as mujoco=...
 
