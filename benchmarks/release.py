@@ -13,17 +13,20 @@ Sizes are of the release folder. Peak RSS is the process's (ru_maxrss) after eac
 
     python benchmarks/release.py --storage data/releases/dexdata-default/0.1.0 --demos 100000
 
-Storage: bytes per demonstration of each task and hand's data files, before (the writer before
-issue #16: zstd, pyarrow's default dictionary on every column, a variable-size key_joint_pos_rad)
-and after (``dexdata.release.stage.write_parts``: the encodings of
-``dexdata.release.schema.write_options``), first on the given release's own rows, then on
-``--demos`` synthetic demonstrations in the release's task/hand proportions: rows resampled with
-replacement from that task and hand's real rows, each copy moved by one constant offset per DoF
-(root x, y, z: sd 10 mm; angles and key joints: sd 0.02 rad; the object 10 mm; energies x
-lognormal(0.1)), so approach, hold and lift phases keep the planner's piecewise shape. The after
-files are read back and compared bit for bit with the rows written. Two measured alternatives,
-not the release's format: ``joint-major`` (the trajectory stored N_DOF x N_frames, lossless) and
-``float16`` (trajectory and key joints as float16, lossy: max error printed in m and rad).
+Storage: bytes per demonstration of each task and hand's data files (the given release may be of
+format 1.x or 2.x: its rows are read through ``trajectory_frames``), three ways: ``before`` (the
+writer before issue #16: zstd, pyarrow's default dictionary on every column, a variable-size
+key_joint_pos_rad, the trajectory frame-major), ``frame-major`` (format 1.x: the encodings of
+``dexdata.release.schema.write_options``, the trajectory N_frames x N_DOF as ``trajectory``) and
+``format 2.0`` (``dexdata.release.stage.write_parts`` now: the same encodings, the trajectory
+joint-major as ``trajectory_by_dof``), first on the given release's own rows, then on ``--demos``
+synthetic demonstrations in the release's task/hand proportions: rows resampled with replacement
+from that task and hand's real rows, each copy moved by one constant offset per DoF (root x, y,
+z: sd 10 mm; angles and key joints: sd 0.02 rad; the object 10 mm; energies x lognormal(0.1)),
+so approach, hold and lift phases keep the planner's piecewise shape. The frame-major and format
+2.0 files are read back and compared bit for bit with the rows written (and their frames with
+each other). One lossy option, not the format: ``float16`` (format 2.0 with the trajectory and
+key joints as float16: max error printed in m and rad).
 """
 
 from __future__ import annotations
@@ -169,7 +172,8 @@ def _replace(table: pa.Table, name: str, values: pa.Array, field: pa.Field | Non
 
 
 def release_tables(release: Path) -> dict[tuple[str, str], pa.Table]:
-    """Each task and hand's rows in the current release schema (key joints fixed-size)."""
+    """Each task and hand's rows in the current release schema (format 2.x: the trajectory
+    joint-major, key joints fixed-size), from a release of format 1.x or 2.x."""
     from dexdata.release import schema as rel_schema
 
     out = {}
@@ -177,19 +181,37 @@ def release_tables(release: Path) -> dict[tuple[str, str], pa.Table]:
         t = pq.read_table(sorted(folder.glob("part-*.parquet")))
         (hand, joints), = json.loads(t.schema.metadata[b"dexdata.joint_names"]).items()
         frames = json.loads(t.schema.metadata[b"dexdata.frame_names"])[hand]
-        traj = t.schema.field("trajectory").type
-        schema = rel_schema.release_schema(hand, joints, frames, traj.list_size, "engines" in t.schema.names)
+        name, num_frames, _ = rel_schema.trajectory_layout(t.schema, str(folder))
+        if name != rel_schema.TRAJECTORY:  # a format 1.x release: frame-major
+            t = t.set_column(t.schema.get_field_index(name), rel_schema.TRAJECTORY,
+                             rel_schema.by_dof(_nested(rel_schema.trajectory_frames(t)), str(folder)))
+        schema = rel_schema.release_schema(hand, joints, frames, num_frames, "engines" in t.schema.names)
         out[(folder.parent.name, folder.name)] = t.cast(schema)
     return out
 
 
+def frame_major(table: pa.Table) -> pa.Table:
+    """Format 2.x rows with the trajectory frame-major instead, as format 1.x stored it
+    (``trajectory``, N_frames x N_DOF, in the same place)."""
+    from dexdata.release import schema as rel_schema
+
+    frames = rel_schema.trajectory_frames(table)
+    i = table.schema.get_field_index(rel_schema.TRAJECTORY)
+    field = pa.field(rel_schema.FRAME_MAJOR_TRAJECTORY, pa.list_(pa.list_(pa.float32(), frames.shape[2]),
+                                                                 frames.shape[1]))
+    return table.set_column(i, field, _nested(frames))
+
+
 def synthetic(table: pa.Table, n: int, rng: np.random.Generator) -> pa.Table:
     """``n`` demonstrations resampled from ``table``'s rows, each moved by one offset per DoF (module doc)."""
+    from dexdata.release import schema as rel_schema
+
     idx = rng.integers(0, table.num_rows, n)
     t = table.take(pa.array(idx))
-    traj = _numpy(t.column("trajectory"))
+    traj = rel_schema.trajectory_frames(t)  # (n, N_frames, N_DOF)
     offset = np.concatenate([rng.normal(0, 0.01, (n, 1, 3)), rng.normal(0, 0.02, (n, 1, traj.shape[2] - 3))], axis=2)
-    t = _replace(t, "trajectory", _nested((traj.astype(np.float64) + offset).astype(np.float32)))
+    moved = _nested((traj.astype(np.float64) + offset).astype(np.float32))
+    t = _replace(t, rel_schema.TRAJECTORY, rel_schema.by_dof(moved, "synthetic"))
     key = _numpy(t.column("key_joint_pos_rad")).astype(np.float64) + offset[:, 0, 6:]
     t = _replace(t, "key_joint_pos_rad", _nested(key.astype(np.float32)))
     for name, sd in (("key_root_pos_world_m", None), ("object_pos_world_m", 0.01)):
@@ -229,46 +251,58 @@ def _legacy(table: pa.Table) -> pa.Table:
                                        key.with_type(pa.list_(pa.float32()))))
 
 
+def _write_size(table: pa.Table, path: Path) -> tuple[float, float]:
+    """Bytes of ``table`` written as one release file (write_options, row groups of ROWS_PER_GROUP) and
+    the seconds it took."""
+    from dexdata.release import schema as rel_schema
+
+    _, seconds = _timed(lambda: pq.write_table(table, path, row_group_size=ROWS_PER_GROUP,
+                                               **rel_schema.write_options(table.schema)))
+    return path.stat().st_size, seconds
+
+
 def measure(table: pa.Table, tmp: Path) -> dict:
-    """Bytes per demonstration of one task and hand's rows: before, after, and the two alternatives."""
+    """Bytes per demonstration of one task and hand's rows (format 2.x): before, frame-major, format 2.0
+    (the release's writer) and the float16 option."""
     from dexdata.release import schema as rel_schema
     from dexdata.release.stage import write_parts
 
     n = table.num_rows
     tmp.mkdir(parents=True, exist_ok=True)
     sorted_rows = table.sort_by("demo_id")
+    fm_rows = frame_major(sorted_rows)
     before = tmp / "before.parquet"
-    _, t_before = _timed(lambda: pq.write_table(_legacy(sorted_rows), before, row_group_size=ROWS_PER_GROUP,
+    _, t_before = _timed(lambda: pq.write_table(_legacy(fm_rows), before, row_group_size=ROWS_PER_GROUP,
                                                 **LEGACY_OPTIONS))
+    fm_bytes, t_fm = _write_size(fm_rows, tmp / "frame-major.parquet")
     parts, t_after = _timed(lambda: write_parts(table, tmp / "after", ROWS_PER_GROUP, 100_000))
     back, t_read = _timed(lambda: pq.read_table(parts))
     after = sum(p.stat().st_size for p in parts)
     meta = pq.ParquetFile(parts[0]).metadata
-    traj_col = table.schema.names.index("trajectory")
+    traj_col = table.schema.names.index(rel_schema.TRAJECTORY)
     traj_bytes = sum(meta.row_group(g).column(traj_col).total_compressed_size for g in range(meta.num_row_groups))
-    traj = _numpy(sorted_rows.column("trajectory"))
-    # joint-major: (rows, N_DOF, N_frames), same writer options (lossless, another layout)
-    jm = _replace(sorted_rows, "trajectory", _nested(np.ascontiguousarray(traj.transpose(0, 2, 1))),
-                  pa.field("trajectory", pa.list_(pa.list_(pa.float32(), traj.shape[1]), traj.shape[2])))
-    pq.write_table(jm, tmp / "joint-major.parquet", row_group_size=ROWS_PER_GROUP, **rel_schema.write_options(jm.schema))
-    # float16: trajectory and key joints (lossy)
+    fm_back = pq.read_table(tmp / "frame-major.parquet")
+    frames = rel_schema.trajectory_frames(sorted_rows)  # (rows, N_frames, N_DOF)
+    same_frames = np.array_equal(rel_schema.trajectory_frames(back).view(np.uint32), frames.view(np.uint32)) and \
+        np.array_equal(rel_schema.trajectory_frames(fm_back).view(np.uint32), frames.view(np.uint32))
+    # float16 (lossy): format 2.0 with the trajectory and key joints as float16
+    by_dof = _numpy(sorted_rows.column(rel_schema.TRAJECTORY))  # (rows, N_DOF, N_frames)
     key = _numpy(sorted_rows.column("key_joint_pos_rad"))
-    f16 = _replace(sorted_rows, "trajectory", _nested(traj.astype(np.float16), pa.float16()),
-                   pa.field("trajectory", pa.list_(pa.list_(pa.float16(), traj.shape[2]), traj.shape[1])))
+    f16 = _replace(sorted_rows, rel_schema.TRAJECTORY, _nested(by_dof.astype(np.float16), pa.float16()),
+                   pa.field(rel_schema.TRAJECTORY, pa.list_(pa.list_(pa.float16(), by_dof.shape[2]), by_dof.shape[1])))
     f16 = _replace(f16, "key_joint_pos_rad", _nested(key.astype(np.float16), pa.float16()),
                    pa.field("key_joint_pos_rad", pa.list_(pa.float16(), key.shape[1])))
-    pq.write_table(f16, tmp / "float16.parquet", row_group_size=ROWS_PER_GROUP, **rel_schema.write_options(f16.schema))
+    f16_bytes, _ = _write_size(f16, tmp / "float16.parquet")
     with np.errstate(invalid="ignore"):  # inf - inf: NaN, left out by nanmax
-        err = np.abs(traj.astype(np.float16).astype(np.float64) - traj)
+        err = np.abs(frames.astype(np.float16).astype(np.float64) - frames)
         err_key = np.abs(key.astype(np.float16).astype(np.float64) - key)
-    out = {"demos": n, "raw_traj": traj[0].nbytes if n else 0, "before": before.stat().st_size / n,
-           "after": after / n, "traj": traj_bytes / n, "footer": meta.serialized_size / n,
-           "joint_major": (tmp / "joint-major.parquet").stat().st_size / n,
-           "float16": (tmp / "float16.parquet").stat().st_size / n,
+    out = {"demos": n, "raw_traj": frames[0].nbytes if n else 0, "before": before.stat().st_size / n,
+           "frame_major": fm_bytes / n, "after": after / n, "traj": traj_bytes / n,
+           "footer": meta.serialized_size / n, "float16": f16_bytes / n,
            "f16_err_m": float(np.nanmax(err[:, :, :3])), "f16_err_rad": float(max(np.nanmax(err[:, :, 3:]),
                                                                                   np.nanmax(err_key))),
-           "lossless": _lossless(sorted_rows, back), "write_before_s": t_before, "write_after_s": t_after,
-           "read_after_s": t_read}
+           "lossless": _lossless(sorted_rows, back) and _lossless(fm_rows, fm_back) and same_frames,
+           "write_before_s": t_before, "write_frame_major_s": t_fm, "write_after_s": t_after, "read_after_s": t_read}
     shutil.rmtree(tmp / "after")
     return out
 
@@ -278,11 +312,12 @@ def storage(release: Path, demos: int, seed: int) -> None:
     print(f"release: {release}")
     real = release_tables(release)
     total = sum(t.num_rows for t in real.values())
-    header = (f"{'rows':<10} {'task/hand':<19} {'demos':>7} {'raw traj B':>10} {'before B':>9} {'after B':>8} "
-              f"{'saved':>6} {'traj B':>7} {'footer B':>8} {'joint-major B':>13} {'float16 B':>9} "
-              f"{'f16 max m':>9} {'f16 max rad':>11} {'lossless':>8} {'write s before/after':>20} {'read s':>6}")
-    print("bytes per demonstration (B = bytes / demonstration, whole files; traj B: the trajectory column's "
-          "pages; footer B: the Parquet footer)")
+    header = (f"{'rows':<10} {'task/hand':<19} {'demos':>7} {'raw traj B':>10} {'before B':>9} "
+              f"{'frame-major B':>13} {'format 2.0 B':>12} {'saved':>6} {'traj B':>7} {'footer B':>8} "
+              f"{'float16 B':>9} {'f16 max m':>9} {'f16 max rad':>11} {'lossless':>8} "
+              f"{'write s before/frame-major/2.0':>31} {'read s':>6}")
+    print("bytes per demonstration (B = bytes / demonstration, whole files; saved: format 2.0 against before; "
+          "traj B: format 2.0's trajectory column pages; footer B: format 2.0's Parquet footer)")
     print(header)
     print("-" * len(header))
     rng = np.random.default_rng(seed)
@@ -292,11 +327,12 @@ def storage(release: Path, demos: int, seed: int) -> None:
                 t = synthetic(t, max(1, round(demos * t.num_rows / total)), rng)
             with tempfile.TemporaryDirectory(prefix="dexdata-bench-storage-") as d:
                 r = measure(t, Path(d))
+            times = f"{r['write_before_s']:.2f}/{r['write_frame_major_s']:.2f}/{r['write_after_s']:.2f}"
             print(f"{label:<10} {'/'.join(key):<19} {r['demos']:>7} {r['raw_traj']:>10} {r['before']:>9.0f} "
-                  f"{r['after']:>8.0f} {1 - r['after'] / r['before']:>6.0%} {r['traj']:>7.0f} {r['footer']:>8.0f} "
-                  f"{r['joint_major']:>13.0f} {r['float16']:>9.0f} {r['f16_err_m']:>9.1e} {r['f16_err_rad']:>11.1e} "
-                  f"{str(r['lossless']):>8} {r['write_before_s']:>9.2f}/{r['write_after_s']:<10.2f} "
-                  f"{r['read_after_s']:>6.2f}", flush=True)
+                  f"{r['frame_major']:>13.0f} {r['after']:>12.0f} {1 - r['after'] / r['before']:>6.0%} "
+                  f"{r['traj']:>7.0f} {r['footer']:>8.0f} {r['float16']:>9.0f} {r['f16_err_m']:>9.1e} "
+                  f"{r['f16_err_rad']:>11.1e} {str(r['lossless']):>8} {times:>31} {r['read_after_s']:>6.2f}",
+                  flush=True)
 
 
 def main() -> None:

@@ -15,7 +15,9 @@ per demonstration, episodes sorted by ``demo_id``::
       README.md                             dataset card (Hugging Face front matter)
 
 ``observation.state`` is frame t of the release trajectory (joint targets: root x, y, z, a, b, c,
-then the actuated joints) and ``action`` is frame t + 1 (the last frame repeats). The output is
+then the actuated joints; read with :func:`dexdata.release.schema.trajectory_frames`, so format 1.x
+``trajectory`` and 2.x ``trajectory_by_dof`` give the same frames) and ``action`` is frame t + 1
+(the last frame repeats). The output is
 written in a temporary sibling folder and renamed into place whole; two exports of one release are
 byte-identical (fixed order, fixed row groups, no timestamps or paths in the files).
 """
@@ -36,7 +38,7 @@ from dexdata import __version__
 from dexdata.errors import DexdataError, ReleaseError
 from dexdata.io import atomic_dir
 from dexdata.release.card import citation, licence_parts, licence_text, overall
-from dexdata.release.schema import ENGINE_FIELDS, check_format_version
+from dexdata.release.schema import ENGINE_FIELDS, check_format_version, trajectory_frames, trajectory_layout
 from dexdata.release.verify import release_info, release_manifest, verify_release
 
 log = logging.getLogger(__name__)
@@ -71,7 +73,8 @@ EPISODE_EXTRAS = [  # release columns carried into the episodes table, per episo
     ("articulation_joint", pa.string()), ("split", pa.string()), ("round", pa.int32()), ("source", pa.string()),
     ("key_frame", pa.int32()),
 ]
-READ_COLUMNS = ["task", "hand", "control_hz", "trajectory"] + [name for name, _ in EPISODE_EXTRAS]
+# and the trajectory column of the file's format (trajectory_layout: trajectory_by_dof, or 1.x trajectory)
+READ_COLUMNS = ["task", "hand", "control_hz"] + [name for name, _ in EPISODE_EXTRAS]
 # a release of format 1.1 (simulate.require): every engine's label, carried into the episodes table too
 ENGINE_EXTRAS = [(f.name, f.type) for f in ENGINE_FIELDS]
 READ_BATCH = 1024  # release rows (episodes) read at once
@@ -270,12 +273,9 @@ def _layout(files: list[Path], hand: str) -> dict[str, Any]:
             frame_names = json.loads((schema.metadata or {})[b"dexdata.frame_names"])[hand]
         except (KeyError, json.JSONDecodeError) as exc:
             raise ReleaseError(f"{f}: no frame names for hand {hand} in the metadata dexdata.frame_names") from exc
-        traj = schema.field("trajectory").type
-        if not (pa.types.is_fixed_size_list(traj) and pa.types.is_fixed_size_list(traj.value_type)
-                and pa.types.is_float32(traj.value_type.value_type)):
-            raise ReleaseError(f"{f}: trajectory is {traj}, not N_frames x N_DOF float32 fixed-size lists")
-        if traj.value_type.list_size != len(frame_names):
-            raise ReleaseError(f"{f}: {len(frame_names)} frame names for {traj.value_type.list_size} values per frame")
+        _, _, num_dof = trajectory_layout(schema, str(f))
+        if num_dof != len(frame_names):
+            raise ReleaseError(f"{f}: {len(frame_names)} frame names for {num_dof} values per frame")
         if names is None:
             names, names_from = frame_names, f
         elif frame_names != names:
@@ -301,16 +301,11 @@ def _layout(files: list[Path], hand: str) -> dict[str, Any]:
 
 def _batches(files: list[Path], extra: Sequence[str] = ()) -> Iterator[tuple[Path, pa.RecordBatch]]:
     for f in files:
-        for batch in pq.ParquetFile(f).iter_batches(batch_size=READ_BATCH, columns=READ_COLUMNS + list(extra)):
+        pf = pq.ParquetFile(f)
+        traj, _, _ = trajectory_layout(pf.schema_arrow, str(f))
+        for batch in pf.iter_batches(batch_size=READ_BATCH, columns=READ_COLUMNS + [traj] + list(extra)):
             if batch.num_rows:
                 yield f, batch
-
-
-def _trajectories(batch: pa.RecordBatch) -> np.ndarray:
-    """The batch's trajectories ``(E, T, D)`` float32."""
-    col = batch.column("trajectory")
-    frames, width = col.type.list_size, col.type.value_type.list_size
-    return col.flatten().flatten().to_numpy(zero_copy_only=False).reshape(batch.num_rows, frames, width)
 
 
 # --------------------------------------------------------------------------------------------
@@ -416,7 +411,7 @@ def _export_hand(hand: str, files: list[Path], layout: dict[str, Any], root: Pat
     n_episodes = n_frames = 0
     try:
         for f, batch in _batches(files, [name for name, _ in extras]):
-            traj = _trajectories(batch)  # (E, T, D)
+            traj = trajectory_frames(batch)  # (E, T, D), either layout
             n, length, _ = traj.shape
             finite = np.isfinite(traj).all(axis=(1, 2))
             if not finite.all():

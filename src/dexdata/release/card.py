@@ -109,8 +109,8 @@ def _cell(text: str) -> str:
 
 
 def _type(field: Any) -> str:
-    if field.name == "trajectory":  # its widths differ per task/hand (listed below the table)
-        return "fixed_size_list<fixed_size_list<float>[N_DOF]>[N_frames]"
+    if field.name == rel_schema.TRAJECTORY:  # its widths differ per task/hand (listed below the table)
+        return "fixed_size_list<fixed_size_list<float>[N_frames]>[N_DOF]"
     return str(field.type).replace("item: ", "")
 
 
@@ -129,9 +129,13 @@ def field_section(layouts: dict[str, dict[str, Any]], engine_labels: bool) -> li
         schema = rel_schema.release_schema(lay["hand"], lay["joint_names"], lay["frame_names"], lay["num_frames"],
                                            engine_labels)
         lines += _field_rows(list(schema))
-    lines += ["", "Per task/hand, the trajectory (N_frames x N_DOF, frame names) and the key pose's joints:", ""]
+    lines += ["", f"`{rel_schema.TRAJECTORY}` is stored joint-major: one series of N_frames values per DoF, the "
+              "DoFs in the order of the frame names below (the file metadata `dexdata.frame_names`); frame t "
+              "of a row is `[series[t] for series in row['trajectory_by_dof']]`, and "
+              "`dexdata.release.schema.trajectory_frames` returns every row's frames (rows, N_frames, N_DOF).",
+              "", "Per task/hand, the trajectory (N_DOF x N_frames, the DoF names) and the key pose's joints:", ""]
     for group, lay in sorted(layouts.items()):
-        lines.append(f"- `{group}`: trajectory {lay['num_frames']} x {len(lay['frame_names'])} "
+        lines.append(f"- `{group}`: {rel_schema.TRAJECTORY} {len(lay['frame_names'])} x {lay['num_frames']} "
                      f"({', '.join(lay['frame_names'])}); key_joint_pos_rad {len(lay['joint_names'])}")
     return lines + [""]
 

@@ -3,7 +3,7 @@
 One ``cr:FileObject`` per data file (with its sha256), one ``cr:FileSet`` per task/hand (the
 ``data/<task>/<hand>/part-*.parquet`` glob) and one ``cr:RecordSet`` per task/hand whose fields
 are the release columns (``dexdata.release.schema``), each extracted from its Parquet column.
-Fixed-size lists are arrays (``isArray``, ``arrayShape``: the trajectory is N_frames x N_DOF).
+Fixed-size lists are arrays (``isArray``, ``arrayShape``: ``trajectory_by_dof`` is N_DOF x N_frames).
 Paths are relative to the release folder, so the metadata travels with it; nothing in it depends
 on when or where the release was built: ``datePublished`` is ``release.date_published`` or the
 date of the checkout's git commit (so the same content at the same commit gives the same file).

@@ -92,7 +92,8 @@ def lift_rows(dataset_path: str | Path, splits: dict[str, str]) -> tuple[pa.Tabl
         "object_scale_m": t.column("scale_m"), "pose_id": t.column("pose_id"),
         "articulation_joint": _constant("", n, pa.string()), "split": split,
         "round": t.column("round"), "source": t.column("source"), "key_frame": t.column("key_frame"),
-        "trajectory": t.column("frames"), "control_hz": t.column("control_hz"),
+        rel_schema.TRAJECTORY: rel_schema.by_dof(t.column("frames"), str(dataset_path)),
+        "control_hz": t.column("control_hz"),
         "base_quat_wxyz_world": t.column("base_quat_wxyz_world"),
         "object_pos_world_m": t.column("object_pos_world_m"),
         "object_quat_wxyz_world": t.column("object_quat_wxyz_world"),
@@ -169,7 +170,7 @@ def articulation_rows(seed_path: str | Path, traj_path: str | Path, sim_path: st
         cols["round"].append(int(g.get("round", 0)))
         cols["source"].append(g.get("source", "seed"))
         cols["key_frame"].append(t["key_frame"])
-        cols["trajectory"].append(t["frames"])
+        cols[rel_schema.TRAJECTORY].append([list(series) for series in zip(*t["frames"])])  # joint-major
         cols["control_hz"].append(t["control_hz"])
         cols["base_quat_wxyz_world"].append(t["base_quat_wxyz_world"])
         cols["object_pos_world_m"].append(t["object_pos_world_m"])
@@ -215,9 +216,12 @@ def _features(layouts: dict[tuple[str, str], dict], engine_labels: bool = False)
     out = {}
     for f in rel_schema.BASE_FIELDS + (rel_schema.ENGINE_FIELDS if engine_labels else []):
         out[f.name] = {"dtype": str(f.type), "unit": f.metadata[b"unit"].decode(), "doc": f.metadata[b"doc"].decode()}
-    out["trajectory"] = {"dtype": "float32", "unit": "m | rad", "per": {
-        f"{task}/{hand}": {"shape": [lay["num_frames"], len(lay["frame_names"])], "names": lay["frame_names"]}
-        for (task, hand), lay in sorted(layouts.items())}}
+    out[rel_schema.TRAJECTORY] = {
+        "dtype": "float32", "unit": "m | rad",
+        "layout": "joint-major: per DoF (names, the frame-name order) one series of N_frames values; "
+                  "shape [N_DOF, N_frames]",
+        "per": {f"{task}/{hand}": {"shape": [len(lay["frame_names"]), lay["num_frames"]], "names": lay["frame_names"]}
+                for (task, hand), lay in sorted(layouts.items())}}
     out["key_joint_pos_rad"]["per"] = {f"{task}/{hand}": {"shape": [len(lay["joint_names"])],
                                                           "names": lay["joint_names"]}
                                        for (task, hand), lay in sorted(layouts.items())}

@@ -19,7 +19,8 @@ import pyarrow.parquet as pq
 
 from dexdata.errors import ReleaseError
 from dexdata.release.checksums import CHECKSUMS, content_digest, read_checksums, release_files, sha256_file
-from dexdata.release.schema import BASE_FIELDS, ENGINE_FIELDS, check_format_version
+from dexdata.release.schema import (BASE_FIELDS, ENGINE_FIELDS, READ_MAJOR, TRAJECTORY_COLUMNS,
+                                    check_format_version)
 
 MANIFEST, INFO = "meta/manifest.json", "meta/info.json"
 # files derived from the content (listed with their sha256 in the manifest, outside the content digest)
@@ -159,9 +160,11 @@ def verify_release(path: str | Path) -> list[str]:
         for obj in doc.get("distribution", []):
             if obj.get("@type") == "cr:FileObject" and files.get(obj.get("contentUrl")) != obj.get("sha256"):
                 problems.append(f"{croissant}: sha256 of {obj.get('contentUrl')} differs from the manifest's")
-    names = {f.name for f in BASE_FIELDS} | {"trajectory"}
-    labelled = names | {f.name for f in ENGINE_FIELDS}  # format 1.1: with the engine labels (simulate.require)
     fmt = str((_info_if_any(path) or {}).get("format_version"))
+    major = int(fmt.split(".")[0]) if fmt.split(".")[0].isdigit() else READ_MAJOR
+    # the trajectory column of info.json's format (1.x trajectory, 2.x trajectory_by_dof)
+    names = {f.name for f in BASE_FIELDS} | {TRAJECTORY_COLUMNS.get(major, TRAJECTORY_COLUMNS[READ_MAJOR])}
+    labelled = names | {f.name for f in ENGINE_FIELDS}  # format x.1: with the engine labels (simulate.require)
     for rel in sorted(k for k in files if k.startswith("data/") and k.endswith(".parquet")):
         f = path / rel
         if not f.is_file():
@@ -209,9 +212,11 @@ def load_release(path: str | Path, task: str | None = None, hand: str | None = N
                  verify: bool = True):
     """The release's demonstrations as a ``pyarrow.dataset.Dataset`` (or a pandas frame), optionally
     one task and/or hand. Frame widths differ between hands: load one hand for a single table of
-    trajectories. The format version is checked first; ``verify`` (default): the metadata files
-    and the data files read are checked against the checksums (:func:`check_reads`), so a changed,
-    unlisted or missing part file is a ReleaseError naming it; ``verify=False`` reads what is there."""
+    trajectories (``dexdata.release.schema.trajectory_frames`` reads them as frames, either format:
+    2.x ``trajectory_by_dof``, 1.x ``trajectory``). The format version is checked first; ``verify``
+    (default): the metadata files and the data files read are checked against the checksums
+    (:func:`check_reads`), so a changed, unlisted or missing part file is a ReleaseError naming it;
+    ``verify=False`` reads what is there."""
     path = Path(path)
     format_of(path)
     files = sorted((path / "data").glob(f"{task or '*'}/{hand or '*'}/part-*.parquet"))
@@ -220,7 +225,11 @@ def load_release(path: str | Path, task: str | None = None, hand: str | None = N
     if not files:
         raise ReleaseError(f"{path}: no data files for task {task or 'any'}, hand {hand or 'any'}")
     if hand is None and len({f.parent.name for f in files}) > 1:
-        tables = [pq.read_table(f).drop_columns(["trajectory", "key_joint_pos_rad"]) for f in files]
+        wide = {*TRAJECTORY_COLUMNS.values(), "key_joint_pos_rad"}  # widths differ between hands
+        tables = []
+        for f in files:
+            t = pq.read_table(f)
+            tables.append(t.drop_columns([c for c in t.column_names if c in wide]))
         data = ds.dataset(pa.concat_tables(tables, promote_options="permissive"))
     else:
         data = ds.dataset([str(f) for f in files], format="parquet")

@@ -2,7 +2,8 @@
 
 - the hand: one mesh per link (its collision geometry in the link frame, from the hand folder's
   model, ``assets/hands/<hand>/model``), posed at every frame by forward kinematics
-  (:class:`dexdata.hands.kinematics.HandKinematics`) of the trajectory's drive targets: the root is
+  (:class:`dexdata.hands.kinematics.HandKinematics`) of the trajectory's drive targets (read with
+  :func:`dexdata.release.schema.trajectory_frames`: format 2.x or 1.x alike): the root is
   ``base_quat_wxyz_world`` times the frame's root pose (docs/motion.md), the joints the actuated values;
 - a lift object: ``assets/objects/<id>/prepared/mesh.obj`` (unit radius) times ``object_scale_m`` at
   its start pose; the release stores no per-frame object pose, only the start pose and the final
@@ -33,6 +34,7 @@ from dexdata.hands.kinematics import HandKinematics
 from dexdata.hands.model import link_collision_mesh
 from dexdata.motion.euler import euler_xyz_matrix
 from dexdata.paths import ARTI_OBJECT_DIR, HAND_MODEL_DIR, OBJECT_PREPARED_DIR
+from dexdata.release.schema import trajectory_frames
 from dexdata.transforms import axis_angle_to_matrix, make_transform, quat_wxyz_to_matrix
 from dexdata.urdf import read_urdf
 
@@ -196,7 +198,7 @@ def object_frames(asset: ObjectAsset, row: dict[str, Any], trajectory: np.ndarra
 
 def demo_scene(row: dict[str, Any], meta: dict[str, str], hand: HandAsset, obj: ObjectAsset) -> dict[str, Any]:
     """The JSON the page plays: part names, per-frame 4x4 poses (row-major), key frame, frame rate."""
-    traj = np.asarray(row["trajectory"], np.float64)
+    traj = trajectory_frames(row).astype(np.float64)  # (N_frames, N_DOF)
     if traj.ndim != 2 or traj.shape[1] != 6 + hand.kinematics.num_actuated:
         raise ReleaseError(f"{row['demo_id']}: trajectory of shape {traj.shape} does not fit hand "
                            f"{row['hand']!r} (6 + {hand.kinematics.num_actuated} values a frame)")

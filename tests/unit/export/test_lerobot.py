@@ -22,7 +22,7 @@ from dexdata.export import lerobot as lr
 from dexdata.release import load_release, verify_release
 from dexdata.release.checksums import write_checksums
 from dexdata.release.stage import ReleaseError, content_digest, sha256_file
-from dexdata.release.schema import FORMAT_VERSION, release_schema
+from dexdata.release.schema import FORMAT_VERSION, TRAJECTORY, release_schema, trajectory_frames
 
 ROOT = ["x", "y", "z", "a", "b", "c"]
 HANDS = {"shadow": ["ffj0", "ffj1", "ffj2", "thj0"], "inspire": ["index", "thumb", "pinky"]}
@@ -58,7 +58,7 @@ def _rows(task: str, hand: str, n: int, frames: int, rng: np.random.Generator) -
 
 
 def _engine_labels(rows: list[dict], task: str) -> list[dict]:
-    """simulate.require [sapien, mujoco]: both engines' labels (format 1.1)."""
+    """simulate.require [sapien, mujoco]: both engines' labels (format 2.1)."""
     nan = float("nan")
     for i, r in enumerate(rows):
         lift = task == "lift"
@@ -72,8 +72,20 @@ def _engine_labels(rows: list[dict], task: str) -> list[dict]:
     return rows
 
 
-def write_release(root: Path, groups=GROUPS, seed: int = 0, engine_labels: bool = False) -> Path:
-    """A release folder as release/stage.py lays it out: sorted part files, info.json, manifest."""
+def _format_1_schema(schema: pa.Schema) -> pa.Schema:
+    """The release schema as format 1.x had it: the trajectory frame-major (N_frames x N_DOF) as
+    ``trajectory``, in the place of today's ``trajectory_by_dof``."""
+    i = schema.get_field_index(TRAJECTORY)
+    num_dof, num_frames = schema.field(i).type.list_size, schema.field(i).type.value_type.list_size
+    fmt = schema.metadata[b"dexdata.format_version"].decode().replace("2.", "1.", 1)
+    old = pa.field("trajectory", pa.list_(pa.list_(pa.float32(), num_dof), num_frames))
+    return schema.set(i, old).with_metadata({**schema.metadata, b"dexdata.format_version": fmt.encode()})
+
+
+def write_release(root: Path, groups=GROUPS, seed: int = 0, engine_labels: bool = False,
+                  frame_major: bool = False) -> Path:
+    """A release folder as release/stage.py lays it out: sorted part files, info.json, manifest;
+    ``frame_major``: as format 1.x wrote it (the same values, the trajectory N_frames x N_DOF)."""
     rng = np.random.default_rng(seed)
     rel = root / "tiny" / "0.0.1"
     files = {}
@@ -81,6 +93,11 @@ def write_release(root: Path, groups=GROUPS, seed: int = 0, engine_labels: bool 
         schema = release_schema(hand, HANDS[hand], ROOT + HANDS[hand], frames, engine_labels)
         rows = _rows(task, hand, n, frames, rng)
         rows = _engine_labels(rows, task) if engine_labels else rows
+        if frame_major:
+            schema = _format_1_schema(schema)
+        else:  # format 2.x: one series per DoF
+            rows = [{**{k: v for k, v in r.items() if k != "trajectory"},
+                     TRAJECTORY: np.asarray(r["trajectory"], np.float32).T.tolist()} for r in rows]
         table = pa.Table.from_pylist(rows, schema=schema).sort_by("demo_id")
         out = rel / "data" / task / hand
         out.mkdir(parents=True)
@@ -88,7 +105,7 @@ def write_release(root: Path, groups=GROUPS, seed: int = 0, engine_labels: bool 
             p = out / f"part-{i:05d}.parquet"
             pq.write_table(table.slice(start, per_file), p, compression="zstd")
             files[p.relative_to(rel).as_posix()] = sha256_file(p)
-    fmt = "1.1" if engine_labels else FORMAT_VERSION
+    fmt = table.schema.metadata[b"dexdata.format_version"].decode()
     info = {"format_version": fmt, "name": "tiny", "version": "0.0.1", "fps": FPS,
             "counts": {"total": sum(g[0] for g in groups.values()),
                        "by_task_hand": {f"{t}/{h}": g[0] for (t, h), g in sorted(groups.items())}}, "features": {}}
@@ -199,7 +216,7 @@ def test_frames_indices_and_episode_ranges(exported, release):
     src = _source(release, "shadow")
     assert eps.column("demo_id").to_pylist() == src["demo_id"].tolist()  # sorted by demo_id
     lengths = eps.column("length").to_pylist()
-    assert lengths == [len(t) for t in src["trajectory"]]
+    assert lengths == [len(trajectory_frames(r)) for _, r in src.iterrows()]
     assert data.num_rows == sum(lengths) == json.loads((ds / "meta" / "info.json").read_text())["total_frames"]
     assert data.column("index").to_pylist() == list(range(data.num_rows))
     assert eps.column("episode_index").to_pylist() == list(range(len(src)))
@@ -217,7 +234,7 @@ def test_frames_indices_and_episode_ranges(exported, release):
         assert frame[a:b].tolist() == list(range(b - a))
         np.testing.assert_array_equal(ts[a:b], (np.arange(b - a) / 25.0).astype(np.float32))
         assert np.allclose(np.diff(ts[a:b]), 1 / 25.0, rtol=0, atol=1e-4)  # LeRobot's tolerance_s sync check
-        traj = np.asarray([np.asarray(f) for f in src["trajectory"][e]], dtype=np.float32)
+        traj = trajectory_frames(src.iloc[e])  # (N_frames, N_DOF), the frames of trajectory_by_dof
         np.testing.assert_array_equal(state[a:b], traj)  # observation.state = frame t
         np.testing.assert_array_equal(action[a:b - 1], traj[1:])  # action = frame t + 1
         np.testing.assert_array_equal(action[b - 1], traj[-1])  # the last frame repeats
@@ -491,8 +508,8 @@ def test_loads_as_lerobot_loads_it(exported):
 
 
 def test_engine_labels_are_episode_columns(release, tmp_path):
-    """A release with cross-engine labels (format 1.1): every engine's verdict and displacement are
-    columns of meta/episodes/, after the release columns; the frames are those of a 1.0 release."""
+    """A release with cross-engine labels (format 2.1): every engine's verdict and displacement are
+    columns of meta/episodes/, after the release columns; the frames are those of a 2.0 release."""
     labelled = write_release(tmp_path / "labelled", engine_labels=True)
     assert not verify_release(labelled)
     export_lerobot(labelled, tmp_path / "out")
@@ -526,11 +543,32 @@ def test_cards_carry_the_hands_licence_and_the_release_citation(exported, releas
     assert ds.info.description.startswith("LeRobot dataset (v3.0) of hand inspire")
 
 
+def test_a_format_1_release_exports_the_same_frames(release, exported, tmp_path):
+    """A release of format 1.x (the trajectory frame-major, ``trajectory``) still exports: the same
+    rows written frame-major give byte-identical data and episodes files (the frames are read
+    through trajectory_frames, whichever the layout)."""
+    old = write_release(tmp_path / "old", frame_major=True)
+    assert json.loads((old / "meta" / "info.json").read_text())["format_version"] == "1.0"
+    assert "trajectory" in pq.read_schema(next(old.glob("data/lift/shadow/*.parquet"))).names
+    assert not verify_release(old)
+    for hand in HANDS:
+        np.testing.assert_array_equal(trajectory_frames(load_release(old, task="lift", hand=hand)),
+                                      trajectory_frames(load_release(release, task="lift", hand=hand)))
+    export_lerobot(old, tmp_path / "out")
+    out, _ = exported
+    for hand in HANDS:
+        for sub in ("data", "meta/episodes"):
+            new_files = sorted((out / hand / sub).rglob("*.parquet"))
+            old_files = sorted((tmp_path / "out" / hand / sub).rglob("*.parquet"))
+            assert [f.relative_to(out) for f in new_files] == [f.relative_to(tmp_path / "out") for f in old_files]
+            assert new_files and all(a.read_bytes() == b.read_bytes() for a, b in zip(new_files, old_files)), sub
+
+
 def test_a_newer_release_format_is_refused(tmp_path):
     rel = write_release(tmp_path / "newer")
     info = rel / "meta" / "info.json"
     doc = json.loads(info.read_text())
-    doc["format_version"] = "2.0"
+    doc["format_version"] = "3.0"
     info.write_text(json.dumps(doc))
-    with pytest.raises(ReleaseError, match=rf"{info}: release format 2.0 is newer than this dexdata reads"):
+    with pytest.raises(ReleaseError, match=rf"{info}: release format 3.0 is newer than this dexdata reads"):
         export_lerobot(rel, tmp_path / "out", verify=False)

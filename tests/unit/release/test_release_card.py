@@ -61,7 +61,9 @@ def test_the_card_states_the_licences_fields_and_a_complete_citation(rel):
     for f in schema:  # every column, with its doc from the schema module
         row = next(line for line in fields.splitlines() if line.startswith(f"| `{f.name}` |"))
         assert f.metadata[b"doc"].decode().replace("|", "\\|") in row, f.name
-    assert "- `lift/inspire`: trajectory 5 x 8 (x, y, z, a, b, c, j1, j2); key_joint_pos_rad 2" in fields
+    assert "- `lift/inspire`: trajectory_by_dof 8 x 5 (x, y, z, a, b, c, j1, j2); key_joint_pos_rad 2" in fields
+    assert "| `trajectory_by_dof` | `fixed_size_list<fixed_size_list<float>[N_frames]>[N_DOF]` |" in fields
+    assert "stored joint-major" in fields
     bib = re.search(r"```bibtex\n(.*?)\n```", text, re.S).group(1)
     entry = dict(re.findall(r"^\s+(\w+) = \{(.*)\},?$", bib, re.M))
     assert entry["year"] == "2026" and entry["url"] == "https://example.org/d" and entry["version"] == "0.1.0"

@@ -30,7 +30,7 @@ def _row(task: str, hand: str, obj: str, rnd: int, grasp: int, q: list[float], s
         "demo_id": f"{task}/{hand}/{obj}/1/0/{grasp}", "task": task, "hand": hand, "object_id": obj,
         "object_scale_m": 1.0, "pose_id": 0, "articulation_joint": "" if task == "lift" else "hinge",
         "split": split, "round": rnd, "source": "seed" if rnd == 0 else "generated", "key_frame": 1,
-        "trajectory": [[0.0] * frame_width for _ in range(NUM_FRAMES)], "control_hz": 25.0,
+        "trajectory_by_dof": [[0.0] * NUM_FRAMES for _ in range(frame_width)], "control_hz": 25.0,
         "base_quat_wxyz_world": [1.0, 0.0, 0.0, 0.0], "object_pos_world_m": [0.0, 0.0, 0.0],
         "object_quat_wxyz_world": [1.0, 0.0, 0.0, 0.0], "key_root_pos_world_m": [0.0, 0.0, 0.1],
         "key_root_quat_wxyz_world": [1.0, 0.0, 0.0, 0.0], "key_joint_pos_rad": q, "e_task": 0.1,
@@ -54,7 +54,7 @@ def _write_release(folder: Path, rows: list[dict], empty: tuple[tuple[str, str],
         out = folder / "data" / task / hand
         out.mkdir(parents=True, exist_ok=True)
         pq.write_table(table, out / "part-00000.parquet", compression="zstd")
-    info = {"name": "synthetic", "version": version or "0.2.0", "format_version": "1.0", "fps": 25.0,
+    info = {"name": "synthetic", "version": version or "0.2.0", "format_version": "2.0", "fps": 25.0,
             "counts": {"by_task_hand": {f"{t}/{h}": len(rs) for (t, h), rs in sorted(groups.items())}}}
     if version is not None:
         (folder / "meta").mkdir(parents=True, exist_ok=True)

@@ -17,6 +17,7 @@ import yaml
 from _release_inputs import HANDS, NUM_FRAMES, OBJECTS, _round_dataset, make_inputs
 from _release_inputs import build as _build
 from dexdata.release import load_release, release_info, verify_release
+from dexdata.release.schema import TRAJECTORY, trajectory_frames
 from dexdata.release.stage import ReleaseError
 
 
@@ -36,17 +37,20 @@ def test_release_layout_counts_and_loading(tmp_path, inputs):
     info = release_info(rel)
     assert info["counts"]["by_task_hand"] == {"lift/ability": 6, "lift/inspire": 8}
     assert info["counts"]["by_split"]["lift/inspire/train"] == 4 and info["counts"]["by_round"]["lift/inspire/1"] == 4
-    assert info["features"]["trajectory"]["per"]["lift/inspire"]["shape"] == [NUM_FRAMES, 8]
+    assert info["format_version"] == "2.0" and "trajectory" not in info["features"]
+    assert info["features"][TRAJECTORY]["per"]["lift/inspire"]["shape"] == [8, NUM_FRAMES]  # [N_DOF, N_frames]
+    assert info["features"][TRAJECTORY]["layout"].startswith("joint-major")
     # pyarrow dataset and pandas: the values are the round dataset's
     frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
     src = inputs["datasets"]["inspire"].to_pandas().set_index("demo_id")
     assert len(frame) == 8 and list(frame["demo_id"]) == sorted("lift/" + d for d in src.index)
     row = frame.iloc[0]
     orig = src.loc[row["demo_id"].removeprefix("lift/")]
-    np.testing.assert_array_equal(np.stack(row["trajectory"]), np.stack(orig["frames"]))
+    np.testing.assert_array_equal(np.stack(row[TRAJECTORY]).T, np.stack(orig["frames"]))  # one series per DoF
+    np.testing.assert_array_equal(trajectory_frames(row), np.stack(orig["frames"]))
     assert row["split"] == OBJECTS[row["object_id"]] and row["e_task"] == orig["e_fc"]
     both = load_release(rel)
-    assert both.count_rows() == 14 and "trajectory" not in both.schema.names
+    assert both.count_rows() == 14 and TRAJECTORY not in both.schema.names
     part = pq.ParquetFile(rel / "data" / "lift" / "inspire" / "part-00000.parquet")
     assert part.metadata.num_row_groups == 2  # rows_per_group 4
     assert json.loads(part.schema_arrow.metadata[b"dexdata.joint_names"]) == {"inspire": ["j1", "j2"]}
@@ -83,8 +87,9 @@ def test_croissant_metadata_fields_and_checksums(tmp_path, inputs):
     sets = {r["@id"]: r for r in doc["recordSet"]}
     assert set(sets) == {"lift/inspire", "lift/ability"}
     fields = {f["name"]: f for f in sets["lift/inspire"]["field"]}
-    assert fields["trajectory"]["isArray"] and fields["trajectory"]["arrayShape"] == f"{NUM_FRAMES},8"
-    assert fields["trajectory"]["dataType"] == "cr:Float32"
+    assert "trajectory" not in fields  # format 2.x: joint-major, N_DOF x N_frames
+    assert fields[TRAJECTORY]["isArray"] and fields[TRAJECTORY]["arrayShape"] == f"8,{NUM_FRAMES}"
+    assert fields[TRAJECTORY]["dataType"] == "cr:Float32" and "one series per DoF" in fields[TRAJECTORY]["description"]
     assert fields["key_joint_pos_rad"]["arrayShape"] == "2" and fields["demo_id"]["dataType"] == "sc:Text"
     assert fields["object_pos_world_m"]["arrayShape"] == "3" and fields["round"]["dataType"] == "cr:Int32"
     # a tampered checksum in croissant.json is caught by verify
@@ -113,10 +118,11 @@ def test_hugging_face_datasets_loads_the_parquet_files(tmp_path, inputs):
     rel = Path(_build(tmp_path, inputs)["path"])
     files = sorted(str(p) for p in (rel / "data" / "lift" / "inspire").glob("part-*.parquet"))
     ds = datasets.load_dataset("parquet", data_files=files, split="train", cache_dir=str(tmp_path / "hf-cache"))
-    assert ds.num_rows == 8 and "trajectory" in ds.column_names
+    assert ds.num_rows == 8 and TRAJECTORY in ds.column_names
     frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
     assert ds["demo_id"] == list(frame["demo_id"])
-    np.testing.assert_array_equal(np.asarray(ds[0]["trajectory"], np.float32), np.stack(frame["trajectory"].iloc[0]))
+    np.testing.assert_array_equal(np.asarray(ds[0][TRAJECTORY], np.float32), np.stack(frame[TRAJECTORY].iloc[0]))
+    np.testing.assert_array_equal(np.asarray(ds[0][TRAJECTORY], np.float32).T, trajectory_frames(frame.iloc[0]))
     # through the dataset card's configs: one per task and hand, split "full"
     by_card = datasets.load_dataset(str(rel), "lift-inspire", split="full", cache_dir=str(tmp_path / "hf-cache"))
     assert by_card["demo_id"] == list(frame["demo_id"])
@@ -237,9 +243,9 @@ def test_a_failed_or_killed_build_leaves_nothing_a_later_build_trusts(tmp_path, 
     assert manifest["previous_release"] == "0.1.0"
 
 
-def test_engine_labels_reach_the_release_as_format_1_1(tmp_path, inputs):
-    """simulate.require: every engine's verdict and displacement are release columns (format 1.1);
-    the default inputs stay format 1.0 without them (the other tests)."""
+def test_engine_labels_reach_the_release_as_format_2_1(tmp_path, inputs):
+    """simulate.require: every engine's verdict and displacement are release columns (format 2.1);
+    the default inputs stay format 2.0 without them (the other tests)."""
     from dexdata.release.schema import ENGINE_FIELDS
     from dexdata.sim.schema import articulation_results_schema
 
@@ -248,7 +254,7 @@ def test_engine_labels_reach_the_release_as_format_1_1(tmp_path, inputs):
         _round_dataset(work / "generate" / hand / "round-1" / "dataset.parquet", hand, joints, 6 + 2 * k, k, True)
     rel = Path(_build(tmp_path, inputs, root="labelled")["path"])
     info = json.loads((rel / "meta" / "info.json").read_text())
-    assert info["format_version"] == "1.1" and "engine_success" in info["features"]
+    assert info["format_version"] == "2.1" and "engine_success" in info["features"]
     assert not verify_release(rel)
     frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
     names = [f.name for f in ENGINE_FIELDS]
@@ -307,7 +313,7 @@ def test_articulation_rows_carry_the_engine_labels(tmp_path):
         pq.write_table(t, tmp_path / f"{name}.parquet")
         paths.append(tmp_path / f"{name}.parquet")
     table, layout = articulation_rows(*paths, 0.25)
-    assert layout["engine_labels"] and table.schema.metadata[b"dexdata.format_version"] == b"1.1"
+    assert layout["engine_labels"] and table.schema.metadata[b"dexdata.format_version"] == b"2.1"
     assert table.column_names[-len(ENGINE_FIELDS):] == [f.name for f in ENGINE_FIELDS]
     (row,) = table.to_pylist()  # grasp 1: MuJoCo did not open it -> not released
     assert row["engine_opening"] == [0.12, 0.105] and row["engine_failure_reason"] == ["ok", "ok"]

@@ -1,13 +1,16 @@
 """Storage of a release's data files (dexdata.release.schema.write_options, stage.write_parts): the
-chosen encodings are the ones in the files, every column reads back bit-identical to the rows that
-were written (pyarrow, load_release, Hugging Face ``datasets``), vectors are fixed-size lists,
-Parquet page checksums catch a flipped byte, and a key pose of the wrong width is a clear error;
-the storage benchmark's resampling and lossless check (benchmarks/release.py --storage)."""
+chosen encodings are the ones in the files, the trajectory is stored joint-major (format 2.x,
+``trajectory_by_dof``) and every column reads back bit-identical to the rows that were written
+(pyarrow, load_release, Hugging Face ``datasets``), vectors are fixed-size lists, Parquet page
+checksums catch a flipped byte, and a key pose of the wrong width is a clear error; a release of
+format 1.x (frame-major ``trajectory``) still loads with the same frames; the storage benchmark's
+resampling and lossless check (benchmarks/release.py --storage)."""
 
 from __future__ import annotations
 
 import importlib.util
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -19,6 +22,8 @@ import pytest
 from dexdata.generate import schema as gen_schema
 from dexdata.release import load_release, verify_release
 from dexdata.release import schema as rel_schema
+from dexdata.release.checksums import content_digest, sha256_file, write_checksums
+from dexdata.release.schema import TRAJECTORY, trajectory_frames
 from dexdata.release.stage import ReleaseError, build_release, lift_rows
 
 JOINTS = ["j1", "j2", "j3"]
@@ -112,7 +117,7 @@ def test_every_column_reads_back_bit_identical(built):
     rel, expected, _, _ = built
     part = rel / "data" / "lift" / "inspire" / "part-00000.parquet"
     _assert_bit_identical(pq.read_table(part), expected)
-    frames = _bits(expected.column("trajectory"))  # the special values are in the files
+    frames = _bits(expected.column(TRAJECTORY))  # the special values are in the files
     assert np.isin(np.array([0x80000000, 0x7FC00123, 0x7F800000], np.uint32), frames).all()
     _assert_bit_identical(load_release(rel, task="lift", hand="inspire").to_table(), expected)
     assert verify_release(rel) == []
@@ -124,7 +129,7 @@ def test_hugging_face_datasets_reads_the_encoded_files(built):
     ds = datasets.load_dataset("parquet", data_files=str(rel / "data" / "lift" / "inspire" / "*.parquet"),
                                split="train")
     got = ds.data.table
-    for name in ("demo_id", "trajectory", "key_joint_pos_rad", "lift_height_m", "e_task", "object_quat_wxyz_world"):
+    for name in ("demo_id", TRAJECTORY, "key_joint_pos_rad", "lift_height_m", "e_task", "object_quat_wxyz_world"):
         g, e = _bits(got.column(name)), _bits(expected.column(name))
         if isinstance(e, np.ndarray):
             np.testing.assert_array_equal(g, e, err_msg=name)
@@ -154,7 +159,9 @@ def test_the_files_use_the_chosen_encodings_and_fixed_size_vectors(built):
             else:
                 assert wanted[c.path_in_schema] in c.encodings and "RLE_DICTIONARY" not in c.encodings, \
                     (c.path_in_schema, c.encodings)
-    assert wanted["trajectory.list.element.list.element"] == "BYTE_STREAM_SPLIT"
+    assert schema.field(TRAJECTORY).type == pa.list_(pa.list_(pa.float32(), NUM_FRAMES), len(FRAMES))  # per DoF
+    assert "trajectory" not in schema.names and schema.metadata[b"dexdata.format_version"] == b"2.0"
+    assert wanted["trajectory_by_dof.list.element.list.element"] == "BYTE_STREAM_SPLIT"
     assert wanted["key_joint_pos_rad.list.element"] == "BYTE_STREAM_SPLIT"
     assert wanted["demo_id"] == "DELTA_BYTE_ARRAY" and "object_id" in dictionary
 
@@ -163,7 +170,7 @@ def test_page_checksums_catch_a_flipped_byte(built, tmp_path):
     rel, expected, _, _ = built
     part = rel / "data" / "lift" / "inspire" / "part-00000.parquet"
     meta = pq.ParquetFile(part).metadata
-    chunk = meta.row_group(0).column(expected.schema.names.index("trajectory"))
+    chunk = meta.row_group(0).column(expected.schema.names.index(TRAJECTORY))
     raw = bytearray(part.read_bytes())
     raw[chunk.data_page_offset + chunk.total_compressed_size // 2] ^= 0x01
     broken = tmp_path / "broken.parquet"
@@ -208,11 +215,14 @@ def test_storage_benchmark_measures_lossless_files_and_keeps_the_planner_shape(b
     syn = bench.synthetic(table, 300, np.random.default_rng(0))
     assert syn.num_rows == 300 and len(set(syn.column("demo_id").to_pylist())) == 300
     assert syn.schema == table.schema
-    traj = bench._numpy(syn.column("trajectory"))
+    traj = trajectory_frames(syn)
     held = traj[:, NUM_FRAMES // 2:-1]  # the hold phase stays constant (its last frame: a -0.0 in row 0)
     assert (held == held[:, :1]).all() and len(np.unique(traj[:, -1, 6])) == 300
+    fm = bench.frame_major(syn)  # format 1.x's layout, same values
+    assert fm.schema.field("trajectory").type == pa.list_(pa.list_(pa.float32(), len(FRAMES)), NUM_FRAMES)
+    np.testing.assert_array_equal(trajectory_frames(fm).view(np.uint32), traj.view(np.uint32))
     r = bench.measure(syn, tmp_path / "m")
-    assert r["lossless"] and r["demos"] == 300 and r["after"] < r["before"]
+    assert r["lossless"] and r["demos"] == 300 and r["after"] < r["before"] and r["frame_major"] < r["before"]
     assert r["raw_traj"] == NUM_FRAMES * len(FRAMES) * 4 and 0 < r["traj"] < r["after"]
     assert 0 < r["f16_err_m"] < 1e-2 and r["float16"] < r["after"]
     changed = syn.set_column(syn.schema.get_field_index("e_dis"), "e_dis",
@@ -229,5 +239,99 @@ def test_trajectory_frames_reads_rows_tables_and_datasets_alike(built):
     np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
     row = data.to_table().slice(5, 1).to_pylist()[0]
     np.testing.assert_array_equal(rel_schema.trajectory_frames(row), got[5])
-    with pytest.raises(ReleaseError, match="without a trajectory column"):
-        rel_schema.trajectory_frames(data.to_table().drop_columns(["trajectory"]))
+    with pytest.raises(ReleaseError, match="need one trajectory column"):
+        rel_schema.trajectory_frames(data.to_table().drop_columns([TRAJECTORY]))
+    with pytest.raises(ReleaseError, match="needs one trajectory column"):
+        rel_schema.trajectory_frames({k: v for k, v in row.items() if k != TRAJECTORY})
+    # the column holds one series of N_frames per DoF: frames are its transpose
+    series = np.asarray(data.to_table().column(TRAJECTORY).to_pylist(), np.float32)
+    assert series.shape == (40, len(FRAMES), NUM_FRAMES)
+    np.testing.assert_array_equal(series.transpose(0, 2, 1).view(np.uint32), got.view(np.uint32))
+    wrong = pa.table({TRAJECTORY: pa.array([[[1.0, 2.0]]], pa.list_(pa.list_(pa.float64(), 2), 1))})
+    with pytest.raises(ReleaseError, match=r"trajectory_by_dof is .*double.*, not N_DOF x N_frames float32"):
+        rel_schema.trajectory_frames(wrong)
+
+
+def _as_format_1(rel: Path, out: Path) -> Path:
+    """A copy of the release ``rel`` as format 1.0 wrote it: the trajectory frame-major (N_frames x
+    N_DOF) as ``trajectory``, format_version 1.0 in the files, info.json and the manifest, every
+    checksum rewritten (so it verifies)."""
+    shutil.copytree(rel, out)
+    manifest = json.loads((out / "meta" / "manifest.json").read_text())
+    for part in sorted(out.glob("data/*/*/part-*.parquet")):
+        t = pq.read_table(part)
+        frames = trajectory_frames(t)  # (rows, N_frames, N_DOF)
+        i = t.schema.get_field_index(TRAJECTORY)
+        column = pa.FixedSizeListArray.from_arrays(pa.FixedSizeListArray.from_arrays(
+            pa.array(frames.reshape(-1)), frames.shape[2]), frames.shape[1])
+        t = t.set_column(i, pa.field("trajectory", column.type), column)
+        t = t.replace_schema_metadata({**t.schema.metadata, b"dexdata.format_version": b"1.0"})
+        pq.write_table(t, part, row_group_size=16, **rel_schema.write_options(t.schema))
+        manifest["files_sha256"][part.relative_to(out).as_posix()] = sha256_file(part)
+    info = json.loads((out / "meta" / "info.json").read_text())
+    feature = info["features"].pop(TRAJECTORY)
+    info["features"]["trajectory"] = {"dtype": "float32", "unit": feature["unit"], "per": {
+        k: {"shape": v["shape"][::-1], "names": v["names"]} for k, v in feature["per"].items()}}
+    info["format_version"] = manifest["format_version"] = "1.0"
+    (out / "meta" / "info.json").write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
+    manifest["files_sha256"]["meta/info.json"] = sha256_file(out / "meta" / "info.json")
+    croissant = json.loads((out / "croissant.json").read_text())
+    for obj in croissant["distribution"]:
+        if obj["@type"] == "cr:FileObject":
+            obj["sha256"] = manifest["files_sha256"][obj["contentUrl"]]
+    (out / "croissant.json").write_text(json.dumps(croissant, indent=2, sort_keys=True) + "\n")
+    manifest["files_sha256"]["croissant.json"] = sha256_file(out / "croissant.json")
+    manifest["content_sha256"] = content_digest({k: v for k, v in manifest["files_sha256"].items()
+                                                 if k not in ("README.md", "croissant.json", "report.html")})
+    (out / "meta" / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    write_checksums(out)
+    return out
+
+
+def test_a_format_1_release_still_loads_with_the_same_frames(built, tmp_path, caplog):
+    rel, expected, _, _ = built
+    old = _as_format_1(rel, tmp_path / "old")
+    part = old / "data" / "lift" / "inspire" / "part-00000.parquet"
+    assert "trajectory" in pq.read_schema(part).names and TRAJECTORY not in pq.read_schema(part).names
+    assert verify_release(old) == []  # format 1.0's columns are the release columns of a 1.0 release
+    with caplog.at_level("WARNING", logger="dexdata.release.schema"):
+        data = load_release(old, task="lift", hand="inspire")  # verified: the checksums hold
+    assert caplog.text == ""  # 1.0 is read in full, no "newer" warning
+    got = trajectory_frames(data)
+    want = trajectory_frames(load_release(rel, task="lift", hand="inspire"))
+    assert got.shape == (40, NUM_FRAMES, len(FRAMES))
+    np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))  # bit for bit, NaN payloads too
+    table = data.to_table()
+    assert table.column("trajectory").type == pa.list_(pa.list_(pa.float32(), len(FRAMES)), NUM_FRAMES)
+    np.testing.assert_array_equal(trajectory_frames(table.slice(7, 1).to_pylist()[0]), want[7])
+    _assert_bit_identical(table.drop_columns(["trajectory"]), expected.drop_columns([TRAJECTORY]))
+    # verify checks each file's columns against its format: a 2.x column in a 1.0 release is named
+    info = json.loads((rel / "meta" / "info.json").read_text())
+    assert info["format_version"] == "2.0"
+    problems = verify_release(_retag(rel, tmp_path / "mislabelled", "1.0"))
+    assert any("columns differ from the release schema (missing ['trajectory'], extra ['trajectory_by_dof'])" in p
+               for p in problems), problems
+
+
+def _retag(rel: Path, out: Path, version: str) -> Path:
+    """A copy of ``rel`` whose info.json and manifest say format ``version`` (checksums rewritten)."""
+    shutil.copytree(rel, out)
+    manifest = json.loads((out / "meta" / "manifest.json").read_text())
+    info = json.loads((out / "meta" / "info.json").read_text())
+    info["format_version"] = manifest["format_version"] = version
+    (out / "meta" / "info.json").write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
+    manifest["files_sha256"]["meta/info.json"] = sha256_file(out / "meta" / "info.json")
+    manifest["content_sha256"] = content_digest({k: v for k, v in manifest["files_sha256"].items()
+                                                 if k not in ("README.md", "croissant.json", "report.html")})
+    (out / "meta" / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    write_checksums(out)
+    return out
+
+
+def test_a_format_3_release_is_refused_by_name(built, tmp_path):
+    rel, _, _, _ = built
+    newer = _retag(rel, tmp_path / "newer", "3.0")
+    info = newer / "meta" / "info.json"
+    with pytest.raises(ReleaseError, match=rf"{info}: release format 3.0 is newer than this dexdata reads "
+                                           r"\(1.x, 2.x, up to 2.1\): upgrade dexdata"):
+        load_release(newer, task="lift", hand="inspire")

@@ -133,7 +133,7 @@ def test_a_removed_checksum_file_or_a_stale_entry_is_caught(rel):
 
 
 @pytest.mark.parametrize("version, error", [
-    ("2.0", r"release format 2.0 is newer than this dexdata reads \(1.x, up to 1.1\): upgrade dexdata"),
+    ("3.0", r"release format 3.0 is newer than this dexdata reads \(1.x, 2.x, up to 2.1\): upgrade dexdata"),
     ("0.9", r"release format 0.9 is older than this dexdata reads"),
     ("one", r"format_version 'one' is not MAJOR.MINOR"),
 ])
@@ -149,5 +149,11 @@ def test_another_major_format_is_refused_first(rel, version, error, capsys):
 def test_a_newer_minor_format_is_read_with_a_warning(caplog):
     with caplog.at_level(logging.WARNING, logger="dexdata.release.schema"):
         assert check_format_version("1.7", "x/meta/info.json") == (1, 7)
+        assert check_format_version("2.4", "x/meta/info.json") == (2, 4)
     assert "release format 1.7 is newer than this dexdata knows (1.1)" in caplog.text
-    assert check_format_version("1.0", "x") == (1, 0) and check_format_version("1.1", "x") == (1, 1)
+    assert "release format 2.4 is newer than this dexdata knows (2.1)" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="dexdata.release.schema"):
+        for version in ("1.0", "1.1", "2.0", "2.1"):  # 1.x frame-major and 2.x joint-major, in full
+            assert check_format_version(version, "x") == tuple(int(v) for v in version.split("."))
+    assert caplog.text == ""

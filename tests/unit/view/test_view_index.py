@@ -18,7 +18,8 @@ from dexdata.cli import main
 from dexdata.errors import ReleaseError
 from dexdata.view.app import open_viewer
 from dexdata.view.index import list_demos, open_release, read_demo
-from dexdata.view.scene import work_folder
+from dexdata.release.schema import TRAJECTORY, trajectory_frames
+from dexdata.view.scene import demo_scene, hand_frames, work_folder
 from dexdata.view.server import make_server
 
 
@@ -58,10 +59,18 @@ def test_scene_poses_follow_the_trajectory(built, tmp_path):
     assert viewer.work == built["work"] == work_folder(built["release"], viewer.release.manifest)
     demo_id = viewer.release.index.column("demo_id")[0].as_py()
     s = viewer.scene(demo_id)
-    row = read_demo(viewer.release, demo_id)["row"]
-    traj = np.asarray(row["trajectory"])
+    demo = read_demo(viewer.release, demo_id)
+    row = demo["row"]
+    traj = trajectory_frames(row)  # (N_frames, N_DOF) from the joint-major column
+    assert np.asarray(row[TRAJECTORY]).shape == (traj.shape[1], 24)  # stored one series per DoF
     hand = np.asarray(s["hand_poses"]).reshape(s["num_frames"], len(s["hand_links"]), 4, 4)
     assert s["num_frames"] == len(traj) == 24 and s["key_frame"] == 12
+    # the scene's frames are trajectory_frames': forward kinematics of exactly those frames
+    want = hand_frames(viewer.hand("inspire"), traj, row["base_quat_wxyz_world"])
+    assert s["hand_poses"] == np.round(want.reshape(len(traj), -1), 6).tolist()
+    # a format 1.x row (the same frames, frame-major ``trajectory``) gives the same scene
+    old = {**{k: v for k, v in row.items() if k != TRAJECTORY}, "trajectory": traj.tolist()}
+    assert demo_scene(old, demo["meta"], viewer.hand("inspire"), viewer.object("lift", row["object_id"])) == s
     root = s["hand_links"].index(viewer.hand("inspire").kinematics.link_names[0])
     # base frame is the identity: the root link's position is the trajectory's root x, y, z
     np.testing.assert_allclose(hand[:, root, :3, 3], traj[:, :3], atol=1e-5)
@@ -118,9 +127,9 @@ def test_bad_releases_are_refused_naming_the_file(built, tmp_path):
     shutil.copytree(built["release"], release)
     info = release / "meta/info.json"
     meta = json.loads(info.read_text())
-    meta["format_version"] = "2.0"
+    meta["format_version"] = "3.0"
     info.write_text(json.dumps(meta))
-    with pytest.raises(ReleaseError, match=f"{info}: release format 2.0 is newer"):
+    with pytest.raises(ReleaseError, match=f"{info}: release format 3.0 is newer"):
         open_release(release, tmp_path / "cache")
     with pytest.raises(ReleaseError, match="work folder"):
         open_viewer(built["release"], work=tmp_path / "nowhere", cache_dir=tmp_path / "cache")
