@@ -145,6 +145,7 @@ def test_one_round_grows_the_dataset_and_the_release_verifies(built):
     # the release: every accepted demonstration, checksums, counts, loadable
     from dexdata import load_release
     from dexdata.release import release_info, verify_release
+    from dexdata.release.schema import trajectory_frames
 
     rel = _release(tmp_path)
     assert verify_release(rel) == []
@@ -156,7 +157,10 @@ def test_one_round_grows_the_dataset_and_the_release_verifies(built):
     assert "articulation/inspire" in info["counts"]["by_task_hand"]
     frame = load_release(rel, task="lift", hand="inspire", as_pandas=True)
     assert len(frame) == r1.num_rows and set(frame["split"]) <= {"train", "test"}
-    assert frame["trajectory"].iloc[0].shape == (64,)  # 64 frames, each a fixed-size list
+    num_dof, num_frames = info["features"]["trajectory_by_dof"]["per"]["lift/inspire"]["shape"]
+    assert num_frames == 64 and num_dof == len(info["features"]["trajectory_by_dof"]["per"]["lift/inspire"]["names"])
+    assert frame["trajectory_by_dof"].iloc[0].shape == (num_dof,)  # format 2.0: one series per DoF
+    assert trajectory_frames(frame.iloc[0]).shape == (64, num_dof)  # read as 64 frames
     manifest = json.loads((rel / "meta" / "manifest.json").read_text())
     assert manifest["git"]["commit"] and manifest["inputs_sha256"] and manifest["code_sha256"]["model"]
     assert set(manifest["files_sha256"]) >= {"README.md", "croissant.json", "report.html", "meta/info.json"}
