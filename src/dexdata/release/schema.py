@@ -42,7 +42,6 @@ ENGINE_LABELS_FORMAT_VERSION = "2.1"  # 2.0's columns, then ENGINE_FIELDS (simul
 # major -> the newest minor this code reads in full (check_format_version): 1.x frame-major, 2.x joint-major
 READ_FORMATS = {1: 1, 2: 1}
 READ_MAJOR, READ_MINOR = max(READ_FORMATS), READ_FORMATS[max(READ_FORMATS)]  # the newest format: the one written
-OLDEST_MAJOR = min(READ_FORMATS)
 
 TRAJECTORY = "trajectory_by_dof"  # format 2.x: N_DOF x N_frames (joint-major)
 FRAME_MAJOR_TRAJECTORY = "trajectory"  # format 1.x: N_frames x N_DOF
