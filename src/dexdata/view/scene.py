@@ -105,7 +105,13 @@ class ObjectAsset:
     interactable: dict | None = None
 
 
-def load_object_asset(work: Path, task: str, object_id: str) -> ObjectAsset:
+def object_meshes(work: Path, task: str, object_id: str) -> tuple[dict[str, trimesh.Trimesh], Any, dict | None]:
+    """An object's meshes as the release's work folder holds them: part name -> mesh, the parsed
+    URDF (articulated) and ``articulation.json``'s ``interactable`` block (articulated), else None.
+
+    Rigid: ``{"object": prepared/mesh.obj}`` in the object frame at unit radius (times the row's
+    ``object_scale_m`` in the scene). Articulated: one mesh per link (its collision meshes in the
+    link frame, URDF scale applied), by link name. ReleaseError names a missing or unreadable file."""
     if task == "articulation":
         folder = work / ARTI_OBJECT_DIR.format(arti_id=object_id)
         urdf_path = _required(folder / "mobility.urdf", f"articulated object {object_id!r}")
@@ -126,12 +132,17 @@ def load_object_asset(work: Path, task: str, object_id: str) -> ObjectAsset:
                 parts.append(m)
             if parts:
                 meshes[name] = trimesh.util.concatenate(parts)
-        return ObjectAsset("articulated", list(meshes), _glb(meshes, (200, 160, 110, 255)), tree,
-                           meta.get("interactable"))
+        return meshes, tree, meta.get("interactable")
     mesh_path = _required(work / OBJECT_PREPARED_DIR.format(object_id=object_id) / "mesh.obj",
                           f"object {object_id!r} mesh")
-    mesh = trimesh.load(mesh_path, force="mesh", process=False)
-    return ObjectAsset("rigid", ["object"], _glb({"object": mesh}, (230, 150, 60, 255)))
+    return {"object": trimesh.load(mesh_path, force="mesh", process=False)}, None, None
+
+
+def load_object_asset(work: Path, task: str, object_id: str) -> ObjectAsset:
+    meshes, tree, interactable = object_meshes(work, task, object_id)
+    if task == "articulation":
+        return ObjectAsset("articulated", list(meshes), _glb(meshes, (200, 160, 110, 255)), tree, interactable)
+    return ObjectAsset("rigid", ["object"], _glb(meshes, (230, 150, 60, 255)))
 
 
 def hand_frames(asset: HandAsset, trajectory: np.ndarray, base_quat_wxyz_world) -> np.ndarray:

@@ -1,0 +1,100 @@
+"""Closest-hit ray casts against a few rigid triangle meshes, with warp's mesh queries: a depth
+camera without a renderer (the benchmark environments' object point cloud, :mod:`dexdata.envs.camera`).
+
+Each part is one ``wp.Mesh`` in its own frame, built once (:class:`RayCaster`); a cast takes the
+parts' world poses, so a moving object (a lifted body, an opening lid) costs no mesh rebuild. The
+kernel (:func:`closest_hit`) runs one thread per ray: it moves the ray into each part's frame (a
+rigid transform keeps lengths, so the hit distance is the same in both frames), asks
+``wp.mesh_query_ray`` for the nearest hit closer than the best so far, and keeps the nearest over
+the parts. Outputs: the hit distance along the unit ray [m] (``inf``: no hit within ``max_t_m``),
+and the hit face's unit normal in the world frame (the mesh's winding: outward for the repaired,
+consistently wound meshes the asset stage writes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import warp as wp
+from scipy.spatial.transform import Rotation
+
+
+@wp.kernel
+def closest_hit(mesh_ids: wp.array(dtype=wp.uint64), world_to_part: wp.array(dtype=wp.transform),
+                origins_world: wp.array(dtype=wp.vec3), directions_world: wp.array(dtype=wp.vec3),
+                max_t: float, t_out: wp.array(dtype=float), normal_out: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    origin = origins_world[i]
+    direction = directions_world[i]
+    best = max_t
+    hit = int(0)
+    normal = wp.vec3(0.0, 0.0, 0.0)
+    for k in range(mesh_ids.shape[0]):
+        xf = world_to_part[k]
+        q = wp.mesh_query_ray(mesh_ids[k], wp.transform_point(xf, origin), wp.transform_vector(xf, direction), best)
+        if q.result:
+            best = q.t
+            hit = 1
+            normal = wp.normalize(wp.transform_vector(wp.transform_inverse(xf), q.normal))
+    if hit == 1:
+        t_out[i] = best
+    else:
+        t_out[i] = wp.inf
+    normal_out[i] = normal
+
+
+def _transform(matrix: np.ndarray) -> wp.transform:
+    """A ``wp.transform`` from a (4, 4) rigid transform (warp quaternions are x, y, z, w)."""
+    quat_xyzw = Rotation.from_matrix(matrix[:3, :3]).as_quat()
+    return wp.transform(wp.vec3(*matrix[:3, 3].tolist()), wp.quat(*quat_xyzw.tolist()))
+
+
+class RayCaster:
+    """Closest hits of rays against named rigid parts.
+
+    Args:
+        parts: part name -> ``(vertices (V, 3) [m] in the part frame, faces (F, 3) int)``.
+        device: warp device (``"cpu"`` runs anywhere).
+    """
+
+    def __init__(self, parts: Mapping[str, tuple[np.ndarray, np.ndarray]], device: str = "cpu"):
+        if not parts:
+            raise ValueError("RayCaster: no parts to cast rays against")
+        self.device = device
+        self.names = list(parts)
+        self._meshes = []
+        for name in self.names:
+            verts, faces = parts[name]
+            verts = np.ascontiguousarray(verts, np.float32)
+            faces = np.ascontiguousarray(faces, np.int32).reshape(-1)
+            if verts.ndim != 2 or verts.shape[1] != 3 or not len(faces):
+                raise ValueError(f"RayCaster: part {name!r} has vertices of shape {verts.shape} and {len(faces) // 3} "
+                                 f"faces; expected (V, 3) vertices and at least one face")
+            self._meshes.append(wp.Mesh(points=wp.array(verts, dtype=wp.vec3, device=device),
+                                        indices=wp.array(faces, dtype=wp.int32, device=device)))
+        self._ids = wp.array(np.array([m.id for m in self._meshes], np.uint64), dtype=wp.uint64, device=device)
+
+    def cast(self, part_poses_world: Mapping[str, np.ndarray], origins_world: np.ndarray,
+             directions_world: np.ndarray, max_t_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """(t (R,) [m], inf where no hit; normals (R, 3) world) of unit rays ``origins_world`` +
+        t ``directions_world`` (R, 3), the parts at ``part_poses_world`` (name -> (4, 4))."""
+        missing = [n for n in self.names if n not in part_poses_world]
+        if missing:
+            raise ValueError(f"RayCaster.cast: no pose for parts {missing}")
+        origins = np.ascontiguousarray(origins_world, np.float32).reshape(-1, 3)
+        dirs = np.ascontiguousarray(directions_world, np.float32).reshape(-1, 3)
+        if len(origins) != len(dirs):
+            raise ValueError(f"RayCaster.cast: {len(origins)} origins but {len(dirs)} directions")
+        n = len(dirs)
+        if n == 0:
+            return np.zeros(0, np.float32), np.zeros((0, 3), np.float32)
+        inv = [_transform(np.linalg.inv(np.asarray(part_poses_world[name], np.float64))) for name in self.names]
+        t = wp.zeros(n, dtype=float, device=self.device)
+        normals = wp.zeros(n, dtype=wp.vec3, device=self.device)
+        wp.launch(closest_hit, dim=n, device=self.device,
+                  inputs=[self._ids, wp.array(inv, dtype=wp.transform, device=self.device),
+                          wp.array(origins, dtype=wp.vec3, device=self.device),
+                          wp.array(dirs, dtype=wp.vec3, device=self.device), float(max_t_m)],
+                  outputs=[t, normals])
+        return t.numpy(), normals.numpy()
