@@ -11,7 +11,7 @@ hand registry (docs/benchmark.md, "Environments").
 from dexdata.envs.camera import CameraParams, ObjectCamera
 from dexdata.envs.replay import observation_schema, observation_table
 from dexdata.envs.source import SPLITS, ReleaseSource
-from dexdata.envs.tasks import DexArticulateEnv, DexEnv, DexLiftEnv, env_id, register_all, registry_hands
+from dexdata.envs.tasks import DexArticulateEnv, DexEnv, DexLiftEnv, env_id, make_env, register_all, registry_hands
 
 REGISTERED_IDS = register_all(registry_hands())
 
@@ -22,4 +22,4 @@ def registered_ids() -> list[str]:
 
 
 __all__ = ["CameraParams", "DexArticulateEnv", "DexEnv", "DexLiftEnv", "ObjectCamera", "REGISTERED_IDS", "ReleaseSource",
-           "SPLITS", "env_id", "observation_schema", "observation_table", "register_all", "registered_ids", "registry_hands"]
+           "SPLITS", "env_id", "make_env", "observation_schema", "observation_table", "register_all", "registered_ids", "registry_hands"]

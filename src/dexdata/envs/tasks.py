@@ -32,10 +32,10 @@ from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.envs.scene import ManiSkillScene
 from mani_skill.utils.registration import register_env
 
-from dexdata.config import load_config
+from dexdata.config import DEFAULT_CONFIG_PATH, load_config
 from dexdata.envs.camera import CameraParams, ObjectCamera
 from dexdata.envs.source import ReleaseSource
-from dexdata.errors import ReleaseError
+from dexdata.errors import ConfigError, ReleaseError
 from dexdata.physics import ArticulatedSimObject, SimObject
 from dexdata.physics.sapien.episode import SteppedRollout
 from dexdata.physics.sapien.rollout import TrajectorySimulator
@@ -254,6 +254,18 @@ class DexArticulateEnv(DexEnv):
 def registry_hands() -> list[str]:
     """The hands of the config's hand registry (``hands.registry`` of config/config.yaml)."""
     return sorted(load_config()["hands"]["registry"])
+
+
+def make_env(task: str, hand: str, **kwargs) -> gym.Env:
+    """``gym.make(env_id(task, hand), **kwargs)``, after checking the task and hand: ConfigError
+    naming the config file for a task that is not ``lift`` / ``articulation`` or a hand that is not
+    in its ``hands.registry``."""
+    if task not in TASK_PREFIX:
+        raise ConfigError(f"task {task!r} has no benchmark environment (tasks: {', '.join(TASK_PREFIX)})")
+    hands = registry_hands()
+    if hand not in hands:
+        raise ConfigError(f"{DEFAULT_CONFIG_PATH}: hand {hand!r} is not in hands.registry (hands: {', '.join(hands)})")
+    return gym.make(env_id(task, hand), **kwargs)
 
 
 def register_all(hands) -> list[str]:
