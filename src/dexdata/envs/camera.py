@@ -31,8 +31,8 @@ class CameraParams:
     eye_world_m: tuple[float, float, float] = (0.9, 0.0, 0.6)
     target_world_m: tuple[float, float, float] = (0.0, 0.0, 0.2)
     up_world: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    width_px: int = 320
-    height_px: int = 240
+    width_px: int = 640
+    height_px: int = 480
     fov_y_deg: float = 50.0
     max_depth_m: float = 3.0
 
