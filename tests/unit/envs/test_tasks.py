@@ -157,3 +157,17 @@ def test_missing_work_folder(built, tmp_path):
     with pytest.raises(ReleaseError, match=r"manifest.json: the work folder .*data/work the release was built from "
                                            r"does not exist"):
         gym.make(LIFT, release=str(copy))
+
+
+def test_missing_object_files_name_the_folder(built, tmp_path):
+    data = tmp_path / "data"
+    shutil.copytree(built["work"].parent, data)
+    for coacd in (data / "work" / "assets" / "objects").glob("*/coacd"):
+        shutil.rmtree(coacd)
+    release = data / "releases" / "env-release" / "0.1.0"
+    with pytest.raises(ReleaseError, match=r"assets/objects/proc-cylinder-000[01]/coacd: object .* has no convex "
+                                           r"parts in the release's work folder"):
+        gym.make(LIFT, release=str(release))
+    shutil.rmtree(data / "work" / "assets" / "hands")
+    with pytest.raises(ReleaseError, match=r"hands/inspire/model/model.json: hand 'inspire' model not found"):
+        gym.make(LIFT, release=str(release))
