@@ -21,5 +21,6 @@ def registered_ids() -> list[str]:
     return list(REGISTERED_IDS)
 
 
-__all__ = ["CameraParams", "DexArticulateEnv", "DexEnv", "DexLiftEnv", "ObjectCamera", "REGISTERED_IDS", "ReleaseSource",
-           "SPLITS", "env_id", "make_env", "observation_schema", "observation_table", "register_all", "registered_ids", "registry_hands"]
+__all__ = ["CameraParams", "DexArticulateEnv", "DexEnv", "DexLiftEnv", "ObjectCamera", "REGISTERED_IDS",
+           "ReleaseSource", "SPLITS", "env_id", "make_env", "observation_schema", "observation_table", "register_all",
+           "registered_ids", "registry_hands"]

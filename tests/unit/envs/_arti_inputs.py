@@ -88,8 +88,8 @@ def make_articulation_release(tmp_path: Path) -> dict:
                           "joint_pos_rad": [t.frames[t.key_frame, 6:].tolist() for t in trajs],
                           **{e: [0.0] * n for e in ("e_tws", "e_dis", "e_sdf", "e_self", "e_joint")}},
                          metadata={"dexdata.joint_names": json.dumps({HAND: joints})}),
-        "traj": pa.table({**key, "frames": pa.array([t.frames.tolist() for t in trajs],
-                                                    pa.list_(pa.list_(pa.float32(), len(frames)), len(trajs[0].frames))),
+        "traj": pa.table({**key, "frames": pa.array([t.frames.tolist() for t in trajs], pa.list_(
+                              pa.list_(pa.float32(), len(frames)), len(trajs[0].frames))),
                           "key_frame": [t.key_frame for t in trajs], "control_hz": [25.0] * n,
                           "base_quat_wxyz_world": [[1.0, 0.0, 0.0, 0.0]] * n,
                           "object_pos_world_m": [pose[:3, 3].tolist()] * n, "object_quat_wxyz_world": [quat] * n},
@@ -110,7 +110,8 @@ def make_articulation_release(tmp_path: Path) -> dict:
     summary = work / "generate" / "summary.json"
     summary.parent.mkdir(parents=True, exist_ok=True)
     summary.write_text(json.dumps({"rounds": []}))
-    config = {"seed": 0, "device": "cpu", "workdir": "data/work", "objects": {"sources": [], "sim": cfg["objects"]["sim"]},
+    config = {"seed": 0, "device": "cpu", "workdir": "data/work",
+              "objects": {"sources": [], "sim": cfg["objects"]["sim"]},
               "simulate": {k: cfg["simulate"][k] for k in ("backend", "lift", "rollout")},
               "release": {"name": "arti-release", "version": "0.1.0", "root": "data/releases"}}
     build_release("arti-release", "0.1.0", tmp_path / "data" / "releases", [], [tuple(paths)],

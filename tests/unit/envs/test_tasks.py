@@ -143,7 +143,8 @@ def test_unknown_task_or_hand_names_the_registry():
 
 
 def test_release_without_the_task_or_hand(built):
-    with pytest.raises(ReleaseError, match=r"data/lift/shadow: the release has no lift demonstrations of hand 'shadow'"):
+    with pytest.raises(ReleaseError,
+                       match=r"data/lift/shadow: the release has no lift demonstrations of hand 'shadow'"):
         gym.make("DexLift-shadow-v1", release=str(built["release"]))
     with pytest.raises(ReleaseError, match=r"data/articulation/inspire: the release has no articulation"):
         gym.make("DexArticulate-inspire-v1", release=str(built["release"]))
