@@ -90,7 +90,8 @@ class DexEnv(BaseEnv):
             raise ValueError(f"{env_id(self.task, self.hand)}: pass release=<release folder>")
         if num_envs != 1:
             raise ValueError(f"{env_id(self.task, self.hand)}: CPU PhysX runs one environment per process "
-                             f"(num_envs={num_envs}); vectorise with gymnasium's AsyncVectorEnv")
+                             f"(num_envs={num_envs}); vectorise with ManiSkill's CPUGymWrapper in gymnasium's "
+                             f"AsyncVectorEnv")
         if sim_backend not in ("cpu", "physx_cpu"):
             raise ValueError(f"{env_id(self.task, self.hand)}: sim_backend {sim_backend!r}: only 'cpu' (the filter's "
                              f"CPU PhysX) is supported")

@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from mani_skill.utils.wrappers.gymnasium import CPUGymWrapper
 
 from _env_inputs import DEMOS, HAND, make_release
 from dexdata.config import load_config
@@ -172,3 +173,14 @@ def test_missing_object_files_name_the_folder(built, tmp_path):
     shutil.rmtree(data / "work" / "assets" / "hands")
     with pytest.raises(ReleaseError, match=r"hands/inspire/model/model.json: hand 'inspire' model not found"):
         gym.make(LIFT, release=str(release))
+
+
+def test_cpu_gym_wrapper_gives_unbatched_numpy(built):
+    env = CPUGymWrapper(gym.make(LIFT, release=str(built["release"]), num_points=32))
+    try:
+        obs, info = env.reset(seed=2)
+        assert obs["qpos"].shape == (12,) and obs["object_points_world_m"].shape == (32, 3)
+        obs, reward, term, trunc, info = env.step(env.unwrapped.demo.frames[0])
+        assert isinstance(obs["qpos"], np.ndarray) and trunc is False and term is False and reward == 0.0
+    finally:
+        env.close()
