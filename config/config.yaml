@@ -201,6 +201,7 @@ generate:
     max_per_item: 64          # demonstrations per (object, scale, pose) at most (new rows only are dropped)
   articulation:               # articulation rounds beside the lift's (docs/generate.md "Articulation rounds")
     max_proposals: 32         # cap per hand and round (kept cheap: each proposal is post-optimised, planned, simulated)
+    min_proposals: 32         # floor per hand and round: a hand with few successes still gets this many (pi x 1 is too few)
     num_points: 512           # articulated cloud: half on the moving part, half on the base (part label channel)
     handle_radius_m: 0.06     # condition points: moving-part points this close to the handle point
     max_per_object: 64        # demonstrations per articulated object at most

@@ -543,6 +543,11 @@ properties:
             minimum: 1
             default: 32
             description: articulation proposals per hand and round at most (null means no cap)
+          min_proposals:
+            type: integer
+            minimum: 0
+            default: 32
+            description: articulation proposals per hand and round at least, for a hand whose round r-1 is not empty (at most max_proposals)
           num_points:
             type: integer
             minimum: 2

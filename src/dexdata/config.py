@@ -148,6 +148,17 @@ def _branch_type(branch: dict[str, Any]) -> str | None:
     return branch.get("properties", {}).get("type", {}).get("const")
 
 
+def _budget_messages(cfg: dict[str, Any], resolved: dict[str, Any]) -> list[str]:
+    """The articulation proposal budget: a floor set in ``cfg`` must not exceed the cap
+    (``resolved``: with the schema's defaults). A config that lowers only the cap is fine: the cap
+    wins over the default floor (dexdata.generate.articulation.num_proposals)."""
+    low = ((cfg.get("generate") or {}).get("articulation") or {}).get("min_proposals")
+    high = resolved["generate"]["articulation"].get("max_proposals")
+    if low is not None and high is not None and low > high:
+        return [f"generate.articulation.min_proposals: {low} exceeds generate.articulation.max_proposals ({high})"]
+    return []
+
+
 def _semantic_messages(cfg: dict[str, Any], base_dir: Path) -> list[str]:
     messages: list[str] = []
     names: set[str] = set()
@@ -263,7 +274,7 @@ def check_config(
     schema = load_schema(schema_path)
     messages = _schema_messages(cfg, schema)
     if not messages:
-        messages = _semantic_messages(cfg, Path(base_dir))
+        messages = _semantic_messages(cfg, Path(base_dir)) + _budget_messages(cfg, apply_defaults(cfg, schema))
     hint = ""
     if not messages and on_invalid(cfg) == "stop":
         messages = _hand_messages(cfg, Path(base_dir))

@@ -37,6 +37,7 @@ import torch
 
 from dexdata.debias.articulated import ArticulationDebiasParams, articulation_conditions, associate_articulated
 from dexdata.debias.associate import HandHeading
+from dexdata.errors import ConfigError
 from dexdata.generate import schema as gen_schema
 from dexdata.generate.postopt import nearest_contacts
 from dexdata.generate.rebalance import capped
@@ -197,9 +198,19 @@ def train_round(hand_dir: str | Path, keys_path: str | Path, object_dirs: Sequen
 
 
 # -- proposals -----------------------------------------------------------------------------------
-def num_proposals(dataset_size: int, scaling_ratio: float, max_proposals: int | None) -> int:
-    """pi x |round r-1|, capped at ``max_proposals`` (per hand and round)."""
-    n = int(math.ceil(float(scaling_ratio) * dataset_size))
+def num_proposals(dataset_size: int, scaling_ratio: float, max_proposals: int | None,
+                  min_proposals: int = 0) -> int:
+    """The proposal budget of one hand and round: pi x |round r-1|, raised to ``min_proposals``
+    (a hand with few successes still gets that many: pi x 1 = 10 proposals are too few to find a
+    second success, docs/generate.md), then capped at ``max_proposals`` (None: no cap; the cap
+    wins over the floor: a config that lowers only the cap gets the cap, one that sets the floor
+    above the cap is refused by the config check). A hand with an empty round r-1 gets none (its
+    checkpoint is untrained)."""
+    if isinstance(min_proposals, bool) or int(min_proposals) != min_proposals or int(min_proposals) < 0:
+        raise ConfigError(f"generate.articulation.min_proposals: expected an integer >= 0, got {min_proposals!r}")
+    if dataset_size <= 0:
+        return 0
+    n = max(int(math.ceil(float(scaling_ratio) * dataset_size)), int(min_proposals))
     return min(n, int(max_proposals)) if max_proposals is not None else n
 
 
@@ -237,10 +248,32 @@ def post_optimise(hand: HandGeometry, scene: ArticulatedScene, sampled: dict[str
     gen = torch.Generator(device=hand.device).manual_seed(derive_seed(seed, "arti_post_opt", hand.name, tag,
                                                                       scene.object_id) % (2**63))
     res = optimise(energy, pos, rot6d, q, ids, anneal, gen, log_every=max(1, anneal.steps // 5))
+    # the annealing steps leave joints past their limits (E_joint is a soft term); the planner and
+    # the simulator's drives cannot command them, so the key pose is projected onto the limits and
+    # every term is measured again at the projected pose (what articulation.keep judges)
+    q_limits = torch.minimum(torch.maximum(res.q, hand.lower), hand.upper)
+    projected = (q_limits != res.q).any(1)
+    with torch.no_grad():
+        terms = energy.terms(res.root_pos_world, res.root_rot6d, q_limits, res.contact_ids)
+    valid = res.valid & torch.isfinite(terms["energy"])
     out = {"root_pos": res.root_pos_world.cpu().numpy(),
-           "root_rot": rot6d_to_matrix(res.root_rot6d).detach().cpu().numpy(), "q": res.q.cpu().numpy(),
-           "contacts": res.contact_ids.cpu().numpy(), "valid": res.valid.cpu().numpy()}
-    out.update({k: res.terms[k].cpu().numpy() for k in (*ARTI_TERMS, "energy")})
+           "root_rot": rot6d_to_matrix(res.root_rot6d).detach().cpu().numpy(), "q": q_limits.cpu().numpy(),
+           "contacts": res.contact_ids.cpu().numpy(), "valid": valid.cpu().numpy(),
+           "projected": projected.cpu().numpy()}
+    out.update({k: terms[k].detach().cpu().numpy() for k in (*ARTI_TERMS, "energy")})
+    return out
+
+
+def rejections(res: dict[str, np.ndarray], keep: dict[str, float]) -> Counter:
+    """Why post-optimised poses are not kept: per ``max_<term>`` of ``keep``, the poses over it
+    (a pose over several counts under each), and ``non_finite``."""
+    out: Counter = Counter()
+    valid = np.asarray(res["valid"], bool)
+    out["non_finite"] += int((~valid).sum())
+    for key, limit in keep.items():
+        term = key.removeprefix("max_")
+        if term in res:
+            out[key] += int((valid & (np.asarray(res[term]) > float(limit))).sum())
     return out
 
 
@@ -256,8 +289,8 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, keys_path: str |
     dataset = _read(keys_path, "articulation round key poses")
     ckpt = load_checkpoint(checkpoint, hand)
     block = gen_cfg["articulation"]
-    n = num_proposals(dataset.num_rows, gen_cfg["scaling_ratio"], block.get("max_proposals")) \
-        if ckpt.model is not None else 0
+    n = num_proposals(dataset.num_rows, gen_cfg["scaling_ratio"], block.get("max_proposals"),
+                      block.get("min_proposals", 0)) if ckpt.model is not None else 0
     objects = ArticulatedObjects(object_dirs, int(block["num_points"]), seed)
     stored: dict[str, list[int]] = {}
     for o, p in zip(dataset.column("object_id").to_pylist(), dataset.column("point_index").to_pylist()):
@@ -272,7 +305,8 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, keys_path: str |
     sampled = sample_key_poses(ckpt.model, ckpt.codec, hand, objects, conditions, gen) if conditions else None
     schema = keys_schema(hand.name, hand.joint_names, proposals=True)
     cols: dict[str, list] = {f.name: [] for f in schema}
-    non_finite = 0
+    non_finite = projected = 0
+    rejected = Counter(dict.fromkeys(("non_finite", *arti_cfg.get("keep", {})), 0))  # every filter, 0s too
     by_object: dict[str, list[int]] = {}
     for i, c in enumerate(conditions):
         by_object.setdefault(c["object_id"], []).append(i)
@@ -281,6 +315,8 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, keys_path: str |
         res = post_optimise(hand, scene, sampled, np.asarray(rows), arti_cfg, gen_cfg["post_opt"], seed,
                             f"round{round_index}")
         non_finite += int((~res["valid"]).sum())
+        projected += int(res["projected"].sum())
+        rejected.update(rejections(res, arti_cfg.get("keep", {})))
         mask = keep_mask(res, arti_cfg.get("keep", {}))
         for k, i in enumerate(np.flatnonzero(mask)):
             c = conditions[rows[i]]
@@ -304,10 +340,13 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, keys_path: str |
     write_parquet(out_path, table)
     summary = {"task": "articulation", "hand": hand.name, "round": int(round_index), "dataset_size": dataset.num_rows,
                "proposals": n, "kept": table.num_rows, "non_finite": non_finite,
+               "joints_projected": projected, "rejected_by": dict(sorted(rejected.items())),
+               "proposals_per_object": dict(sorted(Counter(c["object_id"] for c in conditions).items())),
                "seconds": time.perf_counter() - t0, "objects_with_proposals": len(by_object)}
     if summary_path is not None:
         write_json(summary_path, summary)
-    log.info("%s articulation round %d: %d proposals, %d kept", hand.name, round_index, n, table.num_rows)
+    log.info("%s articulation round %d: %d proposals, %d kept (over articulation.keep: %s; joints projected onto "
+             "the limits: %d)", hand.name, round_index, n, table.num_rows, summary["rejected_by"], projected)
     return summary
 
 

@@ -10,11 +10,16 @@ import pytest
 import torch
 import trimesh
 
+from dexdata.config import DEFAULT_CONFIG_PATH, check_config, load_yaml
 from dexdata.debias.articulated import ArticulationDebiasParams, articulation_conditions, handle_candidates
+from dexdata.errors import ConfigError
 from dexdata.generate import articulation as arti
 from dexdata.grasp.articulation import (
-    articulated_cloud, handle_starts, load_articulated_scene, task_condition,
+    articulated_cloud, articulated_energy, handle_starts, load_articulated_scene, task_condition,
 )
+from dexdata.grasp.energy import EnergyWeights
+from dexdata.model.data import quat_wxyz_to_matrix
+from dexdata.objects.items import table_mesh
 from dexdata.grasp.hand import HandGeometry, matrix_to_quat_wxyz, rot6d_to_matrix
 from dexdata.objects import articulated as art
 from dexdata.seed.schema import articulation_schema
@@ -140,7 +145,6 @@ def test_a_round_proposes_on_the_moving_part_and_merges(hand_assets, drawer, tmp
     static = trimesh.util.concatenate(scene.static_meshes())
     pos = torch.tensor([r["root_pos_world_m"] for r in rows], dtype=torch.float32)
     quat = np.array([r["root_quat_wxyz_world"] for r in rows])
-    from dexdata.model.data import quat_wxyz_to_matrix
     rot = torch.tensor(quat_wxyz_to_matrix(quat), dtype=torch.float32)
     q = torch.tensor([r["joint_pos_rad"] for r in rows], dtype=torch.float32)
     link_pos, link_rot = hand.links(pos, rot, q)
@@ -148,3 +152,88 @@ def test_a_round_proposes_on_the_moving_part_and_merges(hand_assets, drawer, tmp
     c = contacts.reshape(-1, 3).numpy().astype(float)
     assert np.median(_distance(scene.moving_mesh, c)) < np.median(_distance(static, c))
     assert all(cloud.on_part[r["point_index"]] for r in rows)  # conditioned on the handle region
+
+
+def test_budget_rule_raises_a_hand_with_few_successes_to_the_floor():
+    """pi x |round r-1|, raised to min_proposals, capped at max_proposals; nothing for an empty round."""
+    assert arti.num_proposals(1, 10, 32, 32) == 32  # shadow's one seed success: 10 -> the floor
+    assert arti.num_proposals(3, 10, 32, 32) == 32  # inspire's round 1: 30 -> the floor
+    assert arti.num_proposals(14, 10, 32, 32) == 32  # ability: the cap, as before
+    assert arti.num_proposals(3, 10, 64, 16) == 30  # above the floor: pi x |round r-1|
+    assert arti.num_proposals(1, 10, None, 16) == 16 and arti.num_proposals(5, 10, None, 16) == 50  # no cap
+    assert arti.num_proposals(1, 10, 8, 32) == 8  # the cap wins over a default floor
+    assert arti.num_proposals(0, 10, 32, 32) == 0  # empty round r-1: untrained checkpoint, no proposals
+    assert arti.num_proposals(1, 10, 32) == 10  # no floor: the rule before issue #17's budget
+    with pytest.raises(ConfigError, match="min_proposals"):
+        arti.num_proposals(1, 10, 32, -1)
+
+
+def test_config_check_refuses_a_floor_above_the_cap():
+    cfg = load_yaml(DEFAULT_CONFIG_PATH)
+    cfg["generate"]["articulation"].update(min_proposals=40, max_proposals=32)
+    with pytest.raises(ConfigError, match="min_proposals: 40 exceeds generate.articulation.max_proposals"):
+        check_config(cfg)
+    cfg = load_yaml(DEFAULT_CONFIG_PATH)
+    del cfg["generate"]["articulation"]["min_proposals"]
+    cfg["generate"]["articulation"]["max_proposals"] = 8  # lowering only the cap is fine: the cap wins
+    assert check_config(cfg)["generate"]["articulation"]["min_proposals"] == 32
+
+
+def test_post_opt_projects_joints_onto_the_limits_and_measures_the_projected_pose(hand_assets, drawer):
+    """Poses whose joints lie past the limits (as the annealing leaves Shadow's: e_joint 0.02-0.12
+    against articulation.keep's 0.001) come back inside the limits, with every term measured at
+    the returned pose, so articulation.keep judges the pose the planner gets."""
+    hand_dir = hand_assets("inspire")
+    hand = HandGeometry.load(hand_dir)
+    scene = load_articulated_scene(drawer)
+    keys = _keys_table(hand, scene, 4)
+    m = quat_wxyz_to_matrix(np.asarray(keys.column("root_quat_wxyz_world").to_pylist(), float))
+    q = np.asarray(keys.column("joint_pos_rad").to_pylist(), float)
+    q[:, 0] = hand.upper[0].item() + 0.3  # past the limit by 0.3 rad
+    sampled = {"root_pos": np.asarray(keys.column("root_pos_world_m").to_pylist(), float),
+               "root_rot6d": np.concatenate([m[:, :, 0], m[:, :, 1]], 1), "q": q}
+    post = {"steps": 2, "weights": {"dis": 100.0, "sdf": 100.0, "self": 10.0, "joint": 1.0}}
+    res = arti.post_optimise(hand, scene, sampled, np.arange(4), {}, post, 0, "test")
+    lo, hi = hand.lower.numpy(), hand.upper.numpy()
+    assert res["projected"].all()
+    assert ((res["q"] >= lo - 1e-7) & (res["q"] <= hi + 1e-7)).all()
+    assert np.all(res["e_joint"] == 0.0)
+    # the terms are those of the returned pose
+    energy = articulated_energy(hand, scene, 4, EnergyWeights.from_config({**post["weights"], "fc": 1.0}), {}, 0,
+                                table_mesh())
+    f32 = dict(dtype=torch.float32)
+    r = torch.as_tensor(res["root_rot"], **f32)
+    again = energy.terms(torch.as_tensor(res["root_pos"], **f32), torch.cat([r[:, :, 0], r[:, :, 1]], 1),
+                         torch.as_tensor(res["q"], **f32), torch.as_tensor(res["contacts"]))
+    for term in ("e_tws", "e_dis", "e_sdf", "e_self", "e_joint"):
+        assert np.allclose(again[term].detach().numpy(), res[term], atol=1e-5), term
+    assert arti.keep_mask(res, {"max_e_joint": 0.0}).all()
+    assert arti.rejections(res, {"max_e_joint": 0.0, "max_e_dis": -1.0}) == {"non_finite": 0, "max_e_joint": 0,
+                                                                            "max_e_dis": 4}
+
+
+def test_a_round_with_one_success_proposes_the_floor(hand_assets, drawer, tmp_path):
+    """Shadow's case in the default run: round 0 holds one demonstration. pi x 1 = 1 proposal here
+    (scaling_ratio 1) before the budget rule; the floor gives min_proposals, and the summary says
+    why the others were not kept."""
+    hand_dir = hand_assets("inspire")
+    hand = HandGeometry.load(hand_dir)
+    scene = load_articulated_scene(drawer)
+    keys = _keys_table(hand, scene, 1)
+    keys_path = tmp_path / "r0-keys.parquet"
+    pq.write_table(keys, keys_path)
+    ckpt = tmp_path / "m.pt"
+    arti.train_round(hand_dir, keys_path, [drawer], MODEL, {**TRAIN, "steps": 5}, 128, 0, 1, "cpu", ckpt,
+                     tmp_path / "c.csv", tmp_path / "c.png")
+    gen = {"articulation": {"max_proposals": 8, "min_proposals": 6, "num_points": 128}, "scaling_ratio": 1,
+           "post_opt": {"steps": 10, "batch_size": 64, "weights": {"dis": 100.0, "sdf": 100.0, "self": 10.0,
+                                                                    "joint": 1.0}}}
+    keep = {"max_e_dis": 1.0, "max_e_joint": 0.0}
+    out = tmp_path / "proposals.parquet"
+    s = arti.propose_round(hand_dir, ckpt, keys_path, [drawer], {"keep": keep}, gen, 0, 1, "cpu", out)
+    props = pq.read_table(out)
+    assert s["proposals"] == 6 and s["proposals_per_object"] == {scene.object_id: 6}
+    assert s["kept"] == props.num_rows and s["kept"] + max(s["rejected_by"].values()) >= 6
+    assert s["rejected_by"]["max_e_joint"] == 0  # projected onto the limits: never dropped for e_joint
+    q = np.asarray(props.column("joint_pos_rad").to_pylist(), float).reshape(props.num_rows, -1)
+    assert ((q >= hand.lower.numpy() - 1e-6) & (q <= hand.upper.numpy() + 1e-6)).all()
