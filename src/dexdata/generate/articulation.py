@@ -36,7 +36,7 @@ import pyarrow as pa
 import torch
 
 from dexdata.debias.articulated import ArticulationDebiasParams, articulation_conditions, associate_articulated
-from dexdata.debias.associate import HandHeading
+from dexdata.debias.associate import HandHeading, quat_wxyz_to_matrix
 from dexdata.errors import ConfigError
 from dexdata.generate import schema as gen_schema
 from dexdata.generate.postopt import nearest_contacts
@@ -83,8 +83,49 @@ def _key(row: dict) -> tuple:
     return tuple(row[k] for k in KEYS)
 
 
+HANDLE_FRAME = "handle"  # the frame DexSimple's articulation poses and clouds are in (checkpoint provenance)
+
+
+def handle_frame(interactable: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The handle frame of an articulated object: (origin_obj_m (3,), rot_obj_handle (3, 3)), the
+    columns its axes in the object frame. Origin at the handle point; z along the pull direction
+    (``handle_pull_dir_obj``); x the world up axis made orthogonal to z (world x when the pull is
+    within 25 degrees of vertical); y = z x x. A pose learnt on one object's handle transfers to
+    another's: the frame is where the hand must be, whatever the object's size and layout."""
+    origin = np.asarray(interactable["handle_pos_obj_m"], float)
+    z = np.asarray(interactable["handle_pull_dir_obj"], float)
+    z = z / np.linalg.norm(z)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = helper - (helper @ z) * z
+    x = x / np.linalg.norm(x)
+    return origin, np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def cloud_in_frame(cloud: ArticulatedCloud, origin: np.ndarray, rot: np.ndarray) -> ArticulatedCloud:
+    """``cloud`` (object frame) in the frame (``origin``, ``rot``: :func:`handle_frame`); same rows."""
+    return ArticulatedCloud((cloud.points_obj_m - origin) @ rot, cloud.normals_obj @ rot, cloud.on_part)
+
+
+def keys_in_frame(table: pa.Table, frames: dict[str, tuple[np.ndarray, np.ndarray]]) -> pa.Table:
+    """A key-pose table with the root poses moved from the object (= world) frame to each row's
+    object's handle frame (what DexSimple trains on); the other columns unchanged."""
+    n = table.num_rows
+    pos = np.asarray(table.column("root_pos_world_m").to_pylist(), float).reshape(n, 3)
+    rot = quat_wxyz_to_matrix(np.asarray(table.column("root_quat_wxyz_world").to_pylist(), float).reshape(n, 4))
+    for i, oid in enumerate(table.column("object_id").to_pylist()):
+        origin, r = frames[oid]
+        pos[i], rot[i] = r.T @ (pos[i] - origin), r.T @ rot[i]
+    quat = matrix_to_quat_wxyz(rot) if n else np.zeros((0, 4))
+    for name, value in (("root_pos_world_m", pos), ("root_quat_wxyz_world", quat)):
+        i = table.schema.get_field_index(name)
+        table = table.set_column(i, table.schema.field(i), pa.array(value.tolist(), table.schema.field(i).type))
+    return table
+
+
 class ArticulatedObjects:
-    """The articulated objects of a round: scenes, clouds and task conditions, by object id."""
+    """The articulated objects of a round: scenes, clouds (object frame = world frame) and task
+    conditions, by object id; ``frames`` and ``network_clouds``: each object's handle frame and
+    its cloud in it (DexSimple's input)."""
 
     def __init__(self, object_dirs: Sequence[str | Path], num_points: int, seed: int):
         self.scenes: dict[str, ArticulatedScene] = {}
@@ -94,6 +135,8 @@ class ArticulatedObjects:
             self.scenes[scene.object_id] = scene
             self.clouds[scene.object_id] = articulated_cloud(scene, int(num_points), seed)
         self.tasks = {o: task_condition(s.interactable) for o, s in self.scenes.items()}
+        self.frames = {o: handle_frame(s.interactable) for o, s in self.scenes.items()}
+        self.network_clouds = {o: cloud_in_frame(c, *self.frames[o]) for o, c in self.clouds.items()}
 
     @property
     def interactables(self) -> dict[str, dict]:
@@ -178,8 +221,8 @@ def train_round(hand_dir: str | Path, keys_path: str | Path, object_dirs: Sequen
         return provenance
     objects = ArticulatedObjects(object_dirs, num_points, seed)
     codec = PoseCodec(hand.lower, hand.upper, float(model_cfg.get("pos_scale_m", 0.05)))
-    data = articulation_pose_set(table, objects.clouds, objects.tasks, codec, hand.device,
-                                 np.asarray(table.column("point_index").to_pylist()), str(keys_path))
+    data = articulation_pose_set(keys_in_frame(table, objects.frames), objects.network_clouds, objects.tasks, codec,
+                                 hand.device, np.asarray(table.column("point_index").to_pylist()), str(keys_path))
     params = TrainParams.from_config(train_cfg)
     torch.manual_seed(derive_seed(seed, "dexsimple_arti_init", hand.name, round_index) % (2**63))
     model = DexSimple(model_spec(hand, model_cfg, num_points)).to(hand.device)
@@ -189,6 +232,7 @@ def train_round(hand_dir: str | Path, keys_path: str | Path, object_dirs: Sequen
     provenance = {"task": "articulation", "round": int(round_index), "dataset": str(keys_path),
                   "dataset_rows": table.num_rows, "data_sha256": data.digest(),
                   "model_config_sha256": config_hash(model_cfg), "train_config_sha256": config_hash(train_cfg),
+                  "frame": HANDLE_FRAME,
                   "seed": int(seed), "device": str(device), "seconds": time.perf_counter() - t0}
     save_checkpoint(out_checkpoint, model, hand, codec, params, history, provenance)
     write_curves(history, curves_csv, curves_png, f"{title}: {table.num_rows} poses, {params.steps} steps")
@@ -216,20 +260,25 @@ def num_proposals(dataset_size: int, scaling_ratio: float, max_proposals: int | 
 
 def sample_key_poses(model: DexSimple, codec: PoseCodec, hand: HandGeometry, objects: ArticulatedObjects,
                      conditions: list[dict], generator: torch.Generator) -> dict[str, np.ndarray]:
-    """One decoded pose per condition row (object frame = world frame): root position, 6D rotation,
-    joints clipped to the limits."""
+    """One decoded pose per condition row, sampled in the object's handle frame (the network's
+    clouds) and returned in the object frame = world frame: root position, 6D rotation, joints
+    clipped to the limits."""
     if not conditions:
         return {"root_pos": np.zeros((0, 3)), "root_rot6d": np.zeros((0, 6)), "q": np.zeros((0, hand.num_dof))}
     ids = sorted(objects.clouds)
     index = {o: i for i, o in enumerate(ids)}
     f32 = dict(device=hand.device, dtype=torch.float32)
-    points = torch.as_tensor(np.stack([objects.clouds[o].features() for o in ids]), **f32)
+    points = torch.as_tensor(np.stack([objects.network_clouds[o].features() for o in ids]), **f32)
     tasks = torch.as_tensor(np.stack([objects.tasks[o] for o in ids]), **f32)
     obj = torch.as_tensor([index[r["object_id"]] for r in conditions], device=hand.device)
     pidx = torch.as_tensor([r["point_index"] for r in conditions], device=hand.device)
     x = model.sample(points, Conditions(obj_index=obj, point_index=pidx, task=tasks[obj]), generator=generator)
     pos, rot, q = codec.decode(x[:, 0])
-    return {"root_pos": pos.cpu().numpy(), "root_rot6d": torch.cat([rot[:, :, 0], rot[:, :, 1]], -1).cpu().numpy(),
+    origin = np.stack([objects.frames[r["object_id"]][0] for r in conditions])  # (B, 3)
+    frame = np.stack([objects.frames[r["object_id"]][1] for r in conditions])  # (B, 3, 3)
+    pos_obj = origin + np.einsum("bij,bj->bi", frame, pos.cpu().numpy().astype(float))
+    rot_obj = frame @ rot.cpu().numpy().astype(float)
+    return {"root_pos": pos_obj, "root_rot6d": np.concatenate([rot_obj[:, :, 0], rot_obj[:, :, 1]], -1),
             "q": torch.minimum(torch.maximum(q, hand.lower), hand.upper).cpu().numpy()}
 
 
@@ -288,6 +337,10 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, keys_path: str |
     hand = HandGeometry.load(hand_dir, device)
     dataset = _read(keys_path, "articulation round key poses")
     ckpt = load_checkpoint(checkpoint, hand)
+    frame = ckpt.meta.get("provenance", {}).get("frame")
+    if ckpt.model is not None and frame != HANDLE_FRAME:
+        raise ValueError(f"{checkpoint}: an articulation checkpoint trained in the {frame or 'object'} frame, not the "
+                         f"{HANDLE_FRAME} frame this code samples in (made before the handle frame): retrain it")
     block = gen_cfg["articulation"]
     n = num_proposals(dataset.num_rows, gen_cfg["scaling_ratio"], block.get("max_proposals"),
                       block.get("min_proposals", 0)) if ckpt.model is not None else 0

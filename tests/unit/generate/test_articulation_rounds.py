@@ -237,3 +237,45 @@ def test_a_round_with_one_success_proposes_the_floor(hand_assets, drawer, tmp_pa
     assert s["rejected_by"]["max_e_joint"] == 0  # projected onto the limits: never dropped for e_joint
     q = np.asarray(props.column("joint_pos_rad").to_pylist(), float).reshape(props.num_rows, -1)
     assert ((q >= hand.lower.numpy() - 1e-6) & (q <= hand.upper.numpy() + 1e-6)).all()
+
+
+def test_handle_frame_puts_the_handle_at_the_origin_and_the_pull_along_z(drawer, tmp_path):
+    """The frame DexSimple's articulation poses live in: a pose's place relative to the handle is
+    what transfers from one object to another (Shadow's one faucet success proposed the faucet's
+    absolute pose inside the drawer and the door cabinet: never_touched)."""
+    scene = load_articulated_scene(drawer)
+    inter = scene.interactable
+    origin, rot = arti.handle_frame(inter)
+    assert np.allclose(origin, inter["handle_pos_obj_m"])
+    assert np.allclose(rot.T @ rot, np.eye(3), atol=1e-12) and np.isclose(np.linalg.det(rot), 1.0)
+    pull = np.asarray(inter["handle_pull_dir_obj"], float)
+    assert np.allclose(rot[:, 2], pull / np.linalg.norm(pull))
+    up = arti.handle_frame({"handle_pos_obj_m": [0, 0, 0.1], "handle_pull_dir_obj": [0.0, 0.0, 1.0]})[1]
+    assert np.allclose(up, np.eye(3))  # a vertical pull: x stays the world x
+    cloud = articulated_cloud(scene, 128, 0)
+    local = arti.cloud_in_frame(cloud, origin, rot)
+    assert np.allclose(local.points_obj_m @ rot.T + origin, cloud.points_obj_m)
+    assert np.array_equal(local.on_part, cloud.on_part)
+    # a key pose 5 cm out along the pull, in the handle frame, whatever the object
+    keys = pa.Table.from_pylist([{"object_id": scene.object_id, "root_pos_world_m": (origin + 0.05 * rot[:, 2]).tolist(),
+                                  "root_quat_wxyz_world": matrix_to_quat_wxyz(rot[None])[0].tolist()}])
+    local_keys = arti.keys_in_frame(keys, {scene.object_id: (origin, rot)})
+    assert np.allclose(local_keys.column("root_pos_world_m").to_pylist()[0], [0.0, 0.0, 0.05])
+    assert np.allclose(np.abs(local_keys.column("root_quat_wxyz_world").to_pylist()[0]), [1.0, 0.0, 0.0, 0.0])
+
+
+def test_propose_refuses_an_object_frame_checkpoint(hand_assets, drawer, tmp_path):
+    hand_dir = hand_assets("inspire")
+    hand = HandGeometry.load(hand_dir)
+    keys_path = tmp_path / "r0-keys.parquet"
+    pq.write_table(_keys_table(hand, load_articulated_scene(drawer), 2), keys_path)
+    ckpt = tmp_path / "m.pt"
+    arti.train_round(hand_dir, keys_path, [drawer], MODEL, {**TRAIN, "steps": 2}, 128, 0, 1, "cpu", ckpt,
+                     tmp_path / "c.csv", tmp_path / "c.png")
+    state = torch.load(ckpt, weights_only=False)
+    assert state["provenance"]["frame"] == "handle"
+    del state["provenance"]["frame"]  # what a checkpoint of the object-frame code holds
+    torch.save(state, ckpt)
+    gen = {"articulation": {"max_proposals": 4, "num_points": 128}, "scaling_ratio": 1, "post_opt": {"steps": 2}}
+    with pytest.raises(ValueError, match="object frame.*retrain"):
+        arti.propose_round(hand_dir, ckpt, keys_path, [drawer], {}, gen, 0, 1, "cpu", tmp_path / "p.parquet")
