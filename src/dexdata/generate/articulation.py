@@ -11,13 +11,16 @@ the seed stage's (``generate/articulation/<hand>/round-<r>/``):
 - ``simulate.parquet``: their simulator labels, every one a success.
 
 - :func:`seed_round`: round 0 = the seed key poses whose opening the simulator accepted.
-- :func:`train_round`: DexSimple (:mod:`dexdata.model`, the lift's code) on round r-1: the
-  PointNet reads the cloud with a part label channel, the conditions add the joint type and the
+- :func:`train_round`: DexSimple (:mod:`dexdata.model`, the lift's code) on round r-1 in each
+  object's handle frame: the PointNet reads the cloud with a part label channel, the conditions add the joint type and the
   target direction (``task``) to the associated point; the SDF loss sees part and base, the
   contact distance the moving part.
-- :func:`propose_round`: debiased conditions on the handle region (:mod:`dexdata.debias.articulated`)
-  -> samples -> E_post with the task wrench term (the seed's E_arti, ``generate.post_opt``'s steps,
-  weights and annealing) -> ``articulation.keep``; a key-pose table for ``motion articulation``.
+- :func:`propose_round`: the hand's budget (:func:`num_proposals`: pi x |round r-1| between
+  ``min_proposals`` and ``max_proposals``), debiased conditions on the handle region
+  (:mod:`dexdata.debias.articulated`) -> samples (in each object's :func:`handle_frame`) -> E_post
+  with the task wrench term (the seed's E_arti, ``generate.post_opt``'s steps, weights and
+  annealing), joints projected onto the limits -> ``articulation.keep``; a key-pose table for
+  ``motion articulation``.
 - :func:`merge_round`: round r = round r-1 + the successes, at most ``max_per_object`` rows per object.
 """
 
@@ -206,8 +209,9 @@ def train_round(hand_dir: str | Path, keys_path: str | Path, object_dirs: Sequen
                 model_cfg: dict[str, Any], train_cfg: dict[str, Any], num_points: int, seed: int, round_index: int,
                 device: str, out_checkpoint: str | Path, curves_csv: str | Path, curves_png: str | Path
                 ) -> dict[str, Any]:
-    """DexSimple on one hand's articulation round r-1; an empty round writes an untrained checkpoint
-    (the hand proposes nothing this round), as the lift does."""
+    """DexSimple on one hand's articulation round r-1, its poses and clouds in each object's
+    :func:`handle_frame`; an empty round writes an untrained checkpoint (the hand proposes nothing
+    this round), as the lift does."""
     hand = HandGeometry.load(hand_dir, device)
     table = _read(keys_path, "articulation round key poses")
     title = f"DexSimple articulation {hand.name}, round {round_index}"
@@ -286,7 +290,9 @@ def post_optimise(hand: HandGeometry, scene: ArticulatedScene, sampled: dict[str
                   arti_cfg: dict[str, Any], post_cfg: dict[str, Any], seed: int, tag: str) -> dict[str, np.ndarray]:
     """E_post of one object's sampled poses (``rows`` of ``sampled``): the seed's E_arti with the
     task wrench term at the articulation weight, ``post_cfg``'s weights for the others, its steps
-    and annealing; contacts start at the candidates nearest the moving part."""
+    and annealing; contacts start at the candidates nearest the moving part. The result's joints
+    are projected onto the limits and its terms measured at the projected pose (``projected``:
+    (n,) the poses whose joints moved)."""
     n = len(rows)
     weights = {**post_cfg.get("weights", {}), "fc": float(arti_cfg.get("weights", {}).get("fc", 1.0))}
     energy = articulated_energy(hand, scene, n, EnergyWeights.from_config(weights), arti_cfg, seed, table_mesh())
