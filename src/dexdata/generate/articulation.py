@@ -12,9 +12,9 @@ the seed stage's (``generate/articulation/<hand>/round-<r>/``):
 
 - :func:`seed_round`: round 0 = the seed key poses whose opening the simulator accepted.
 - :func:`train_round`: DexSimple (:mod:`dexdata.model`, the lift's code) on round r-1 in each
-  object's handle frame: the PointNet reads the cloud with a part label channel, the conditions add the joint type and the
-  target direction (``task``) to the associated point; the SDF loss sees part and base, the
-  contact distance the moving part.
+  object's handle frame: the PointNet reads the cloud with a part label channel, the conditions
+  add the joint type and the target direction (``task``) to the associated point; the SDF loss
+  sees part and base, the contact distance the moving part.
 - :func:`propose_round`: the hand's budget (:func:`num_proposals`: pi x |round r-1| between
   ``min_proposals`` and ``max_proposals``), debiased conditions on the handle region
   (:mod:`dexdata.debias.articulated`) -> samples (in each object's :func:`handle_frame`) -> E_post

@@ -257,7 +257,8 @@ def test_handle_frame_puts_the_handle_at_the_origin_and_the_pull_along_z(drawer,
     assert np.allclose(local.points_obj_m @ rot.T + origin, cloud.points_obj_m)
     assert np.array_equal(local.on_part, cloud.on_part)
     # a key pose 5 cm out along the pull, in the handle frame, whatever the object
-    keys = pa.Table.from_pylist([{"object_id": scene.object_id, "root_pos_world_m": (origin + 0.05 * rot[:, 2]).tolist(),
+    keys = pa.Table.from_pylist([{"object_id": scene.object_id,
+                                  "root_pos_world_m": (origin + 0.05 * rot[:, 2]).tolist(),
                                   "root_quat_wxyz_world": matrix_to_quat_wxyz(rot[None])[0].tolist()}])
     local_keys = arti.keys_in_frame(keys, {scene.object_id: (origin, rot)})
     assert np.allclose(local_keys.column("root_pos_world_m").to_pylist()[0], [0.0, 0.0, 0.05])
