@@ -11,13 +11,16 @@ the seed stage's (``generate/articulation/<hand>/round-<r>/``):
 - ``simulate.parquet``: their simulator labels, every one a success.
 
 - :func:`seed_round`: round 0 = the seed key poses whose opening the simulator accepted.
-- :func:`train_round`: DexSimple (:mod:`dexdata.model`, the lift's code) on round r-1: the
-  PointNet reads the cloud with a part label channel, the conditions add the joint type and the
-  target direction (``task``) to the associated point; the SDF loss sees part and base, the
-  contact distance the moving part.
-- :func:`propose_round`: debiased conditions on the handle region (:mod:`dexdata.debias.articulated`)
-  -> samples -> E_post with the task wrench term (the seed's E_arti, ``generate.post_opt``'s steps,
-  weights and annealing) -> ``articulation.keep``; a key-pose table for ``motion articulation``.
+- :func:`train_round`: DexSimple (:mod:`dexdata.model`, the lift's code) on round r-1 in each
+  object's handle frame: the PointNet reads the cloud with a part label channel, the conditions
+  add the joint type and the target direction (``task``) to the associated point; the SDF loss
+  sees part and base, the contact distance the moving part.
+- :func:`propose_round`: the hand's budget (:func:`num_proposals`: pi x |round r-1| between
+  ``min_proposals`` and ``max_proposals``), debiased conditions on the handle region
+  (:mod:`dexdata.debias.articulated`) -> samples (in each object's :func:`handle_frame`) -> E_post
+  with the task wrench term (the seed's E_arti, ``generate.post_opt``'s steps, weights and
+  annealing), joints projected onto the limits -> ``articulation.keep``; a key-pose table for
+  ``motion articulation``.
 - :func:`merge_round`: round r = round r-1 + the successes, at most ``max_per_object`` rows per object.
 """
 
@@ -36,7 +39,8 @@ import pyarrow as pa
 import torch
 
 from dexdata.debias.articulated import ArticulationDebiasParams, articulation_conditions, associate_articulated
-from dexdata.debias.associate import HandHeading
+from dexdata.debias.associate import HandHeading, quat_wxyz_to_matrix
+from dexdata.errors import ConfigError
 from dexdata.generate import schema as gen_schema
 from dexdata.generate.postopt import nearest_contacts
 from dexdata.generate.rebalance import capped
@@ -82,8 +86,49 @@ def _key(row: dict) -> tuple:
     return tuple(row[k] for k in KEYS)
 
 
+HANDLE_FRAME = "handle"  # the frame DexSimple's articulation poses and clouds are in (checkpoint provenance)
+
+
+def handle_frame(interactable: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The handle frame of an articulated object: (origin_obj_m (3,), rot_obj_handle (3, 3)), the
+    columns its axes in the object frame. Origin at the handle point; z along the pull direction
+    (``handle_pull_dir_obj``); x the world up axis made orthogonal to z (world x when the pull is
+    within 25 degrees of vertical); y = z x x. A pose learnt on one object's handle transfers to
+    another's: the frame is where the hand must be, whatever the object's size and layout."""
+    origin = np.asarray(interactable["handle_pos_obj_m"], float)
+    z = np.asarray(interactable["handle_pull_dir_obj"], float)
+    z = z / np.linalg.norm(z)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = helper - (helper @ z) * z
+    x = x / np.linalg.norm(x)
+    return origin, np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def cloud_in_frame(cloud: ArticulatedCloud, origin: np.ndarray, rot: np.ndarray) -> ArticulatedCloud:
+    """``cloud`` (object frame) in the frame (``origin``, ``rot``: :func:`handle_frame`); same rows."""
+    return ArticulatedCloud((cloud.points_obj_m - origin) @ rot, cloud.normals_obj @ rot, cloud.on_part)
+
+
+def keys_in_frame(table: pa.Table, frames: dict[str, tuple[np.ndarray, np.ndarray]]) -> pa.Table:
+    """A key-pose table with the root poses moved from the object (= world) frame to each row's
+    object's handle frame (what DexSimple trains on); the other columns unchanged."""
+    n = table.num_rows
+    pos = np.asarray(table.column("root_pos_world_m").to_pylist(), float).reshape(n, 3)
+    rot = quat_wxyz_to_matrix(np.asarray(table.column("root_quat_wxyz_world").to_pylist(), float).reshape(n, 4))
+    for i, oid in enumerate(table.column("object_id").to_pylist()):
+        origin, r = frames[oid]
+        pos[i], rot[i] = r.T @ (pos[i] - origin), r.T @ rot[i]
+    quat = matrix_to_quat_wxyz(rot) if n else np.zeros((0, 4))
+    for name, value in (("root_pos_world_m", pos), ("root_quat_wxyz_world", quat)):
+        i = table.schema.get_field_index(name)
+        table = table.set_column(i, table.schema.field(i), pa.array(value.tolist(), table.schema.field(i).type))
+    return table
+
+
 class ArticulatedObjects:
-    """The articulated objects of a round: scenes, clouds and task conditions, by object id."""
+    """The articulated objects of a round: scenes, clouds (object frame = world frame) and task
+    conditions, by object id; ``frames`` and ``network_clouds``: each object's handle frame and
+    its cloud in it (DexSimple's input)."""
 
     def __init__(self, object_dirs: Sequence[str | Path], num_points: int, seed: int):
         self.scenes: dict[str, ArticulatedScene] = {}
@@ -93,6 +138,8 @@ class ArticulatedObjects:
             self.scenes[scene.object_id] = scene
             self.clouds[scene.object_id] = articulated_cloud(scene, int(num_points), seed)
         self.tasks = {o: task_condition(s.interactable) for o, s in self.scenes.items()}
+        self.frames = {o: handle_frame(s.interactable) for o, s in self.scenes.items()}
+        self.network_clouds = {o: cloud_in_frame(c, *self.frames[o]) for o, c in self.clouds.items()}
 
     @property
     def interactables(self) -> dict[str, dict]:
@@ -162,8 +209,9 @@ def train_round(hand_dir: str | Path, keys_path: str | Path, object_dirs: Sequen
                 model_cfg: dict[str, Any], train_cfg: dict[str, Any], num_points: int, seed: int, round_index: int,
                 device: str, out_checkpoint: str | Path, curves_csv: str | Path, curves_png: str | Path
                 ) -> dict[str, Any]:
-    """DexSimple on one hand's articulation round r-1; an empty round writes an untrained checkpoint
-    (the hand proposes nothing this round), as the lift does."""
+    """DexSimple on one hand's articulation round r-1, its poses and clouds in each object's
+    :func:`handle_frame`; an empty round writes an untrained checkpoint (the hand proposes nothing
+    this round), as the lift does."""
     hand = HandGeometry.load(hand_dir, device)
     table = _read(keys_path, "articulation round key poses")
     title = f"DexSimple articulation {hand.name}, round {round_index}"
@@ -177,8 +225,8 @@ def train_round(hand_dir: str | Path, keys_path: str | Path, object_dirs: Sequen
         return provenance
     objects = ArticulatedObjects(object_dirs, num_points, seed)
     codec = PoseCodec(hand.lower, hand.upper, float(model_cfg.get("pos_scale_m", 0.05)))
-    data = articulation_pose_set(table, objects.clouds, objects.tasks, codec, hand.device,
-                                 np.asarray(table.column("point_index").to_pylist()), str(keys_path))
+    data = articulation_pose_set(keys_in_frame(table, objects.frames), objects.network_clouds, objects.tasks, codec,
+                                 hand.device, np.asarray(table.column("point_index").to_pylist()), str(keys_path))
     params = TrainParams.from_config(train_cfg)
     torch.manual_seed(derive_seed(seed, "dexsimple_arti_init", hand.name, round_index) % (2**63))
     model = DexSimple(model_spec(hand, model_cfg, num_points)).to(hand.device)
@@ -188,6 +236,7 @@ def train_round(hand_dir: str | Path, keys_path: str | Path, object_dirs: Sequen
     provenance = {"task": "articulation", "round": int(round_index), "dataset": str(keys_path),
                   "dataset_rows": table.num_rows, "data_sha256": data.digest(),
                   "model_config_sha256": config_hash(model_cfg), "train_config_sha256": config_hash(train_cfg),
+                  "frame": HANDLE_FRAME,
                   "seed": int(seed), "device": str(device), "seconds": time.perf_counter() - t0}
     save_checkpoint(out_checkpoint, model, hand, codec, params, history, provenance)
     write_curves(history, curves_csv, curves_png, f"{title}: {table.num_rows} poses, {params.steps} steps")
@@ -197,28 +246,43 @@ def train_round(hand_dir: str | Path, keys_path: str | Path, object_dirs: Sequen
 
 
 # -- proposals -----------------------------------------------------------------------------------
-def num_proposals(dataset_size: int, scaling_ratio: float, max_proposals: int | None) -> int:
-    """pi x |round r-1|, capped at ``max_proposals`` (per hand and round)."""
-    n = int(math.ceil(float(scaling_ratio) * dataset_size))
+def num_proposals(dataset_size: int, scaling_ratio: float, max_proposals: int | None,
+                  min_proposals: int = 0) -> int:
+    """The proposal budget of one hand and round: pi x |round r-1|, raised to ``min_proposals``
+    (a hand with few successes still gets that many: pi x 1 = 10 proposals are too few to find a
+    second success, docs/generate.md), then capped at ``max_proposals`` (None: no cap; the cap
+    wins over the floor: a config that lowers only the cap gets the cap, one that sets the floor
+    above the cap is refused by the config check). A hand with an empty round r-1 gets none (its
+    checkpoint is untrained)."""
+    if isinstance(min_proposals, bool) or int(min_proposals) != min_proposals or int(min_proposals) < 0:
+        raise ConfigError(f"generate.articulation.min_proposals: expected an integer >= 0, got {min_proposals!r}")
+    if dataset_size <= 0:
+        return 0
+    n = max(int(math.ceil(float(scaling_ratio) * dataset_size)), int(min_proposals))
     return min(n, int(max_proposals)) if max_proposals is not None else n
 
 
 def sample_key_poses(model: DexSimple, codec: PoseCodec, hand: HandGeometry, objects: ArticulatedObjects,
                      conditions: list[dict], generator: torch.Generator) -> dict[str, np.ndarray]:
-    """One decoded pose per condition row (object frame = world frame): root position, 6D rotation,
-    joints clipped to the limits."""
+    """One decoded pose per condition row, sampled in the object's handle frame (the network's
+    clouds) and returned in the object frame = world frame: root position, 6D rotation, joints
+    clipped to the limits."""
     if not conditions:
         return {"root_pos": np.zeros((0, 3)), "root_rot6d": np.zeros((0, 6)), "q": np.zeros((0, hand.num_dof))}
     ids = sorted(objects.clouds)
     index = {o: i for i, o in enumerate(ids)}
     f32 = dict(device=hand.device, dtype=torch.float32)
-    points = torch.as_tensor(np.stack([objects.clouds[o].features() for o in ids]), **f32)
+    points = torch.as_tensor(np.stack([objects.network_clouds[o].features() for o in ids]), **f32)
     tasks = torch.as_tensor(np.stack([objects.tasks[o] for o in ids]), **f32)
     obj = torch.as_tensor([index[r["object_id"]] for r in conditions], device=hand.device)
     pidx = torch.as_tensor([r["point_index"] for r in conditions], device=hand.device)
     x = model.sample(points, Conditions(obj_index=obj, point_index=pidx, task=tasks[obj]), generator=generator)
     pos, rot, q = codec.decode(x[:, 0])
-    return {"root_pos": pos.cpu().numpy(), "root_rot6d": torch.cat([rot[:, :, 0], rot[:, :, 1]], -1).cpu().numpy(),
+    origin = np.stack([objects.frames[r["object_id"]][0] for r in conditions])  # (B, 3)
+    frame = np.stack([objects.frames[r["object_id"]][1] for r in conditions])  # (B, 3, 3)
+    pos_obj = origin + np.einsum("bij,bj->bi", frame, pos.cpu().numpy().astype(float))
+    rot_obj = frame @ rot.cpu().numpy().astype(float)
+    return {"root_pos": pos_obj, "root_rot6d": np.concatenate([rot_obj[:, :, 0], rot_obj[:, :, 1]], -1),
             "q": torch.minimum(torch.maximum(q, hand.lower), hand.upper).cpu().numpy()}
 
 
@@ -226,7 +290,9 @@ def post_optimise(hand: HandGeometry, scene: ArticulatedScene, sampled: dict[str
                   arti_cfg: dict[str, Any], post_cfg: dict[str, Any], seed: int, tag: str) -> dict[str, np.ndarray]:
     """E_post of one object's sampled poses (``rows`` of ``sampled``): the seed's E_arti with the
     task wrench term at the articulation weight, ``post_cfg``'s weights for the others, its steps
-    and annealing; contacts start at the candidates nearest the moving part."""
+    and annealing; contacts start at the candidates nearest the moving part. The result's joints
+    are projected onto the limits and its terms measured at the projected pose (``projected``:
+    (n,) the poses whose joints moved)."""
     n = len(rows)
     weights = {**post_cfg.get("weights", {}), "fc": float(arti_cfg.get("weights", {}).get("fc", 1.0))}
     energy = articulated_energy(hand, scene, n, EnergyWeights.from_config(weights), arti_cfg, seed, table_mesh())
@@ -237,10 +303,32 @@ def post_optimise(hand: HandGeometry, scene: ArticulatedScene, sampled: dict[str
     gen = torch.Generator(device=hand.device).manual_seed(derive_seed(seed, "arti_post_opt", hand.name, tag,
                                                                       scene.object_id) % (2**63))
     res = optimise(energy, pos, rot6d, q, ids, anneal, gen, log_every=max(1, anneal.steps // 5))
+    # the annealing steps leave joints past their limits (E_joint is a soft term); the planner and
+    # the simulator's drives cannot command them, so the key pose is projected onto the limits and
+    # every term is measured again at the projected pose (what articulation.keep judges)
+    q_limits = torch.minimum(torch.maximum(res.q, hand.lower), hand.upper)
+    projected = (q_limits != res.q).any(1)
+    with torch.no_grad():
+        terms = energy.terms(res.root_pos_world, res.root_rot6d, q_limits, res.contact_ids)
+    valid = res.valid & torch.isfinite(terms["energy"])
     out = {"root_pos": res.root_pos_world.cpu().numpy(),
-           "root_rot": rot6d_to_matrix(res.root_rot6d).detach().cpu().numpy(), "q": res.q.cpu().numpy(),
-           "contacts": res.contact_ids.cpu().numpy(), "valid": res.valid.cpu().numpy()}
-    out.update({k: res.terms[k].cpu().numpy() for k in (*ARTI_TERMS, "energy")})
+           "root_rot": rot6d_to_matrix(res.root_rot6d).detach().cpu().numpy(), "q": q_limits.cpu().numpy(),
+           "contacts": res.contact_ids.cpu().numpy(), "valid": valid.cpu().numpy(),
+           "projected": projected.cpu().numpy()}
+    out.update({k: terms[k].detach().cpu().numpy() for k in (*ARTI_TERMS, "energy")})
+    return out
+
+
+def rejections(res: dict[str, np.ndarray], keep: dict[str, float]) -> Counter:
+    """Why post-optimised poses are not kept: per ``max_<term>`` of ``keep``, the poses over it
+    (a pose over several counts under each), and ``non_finite``."""
+    out: Counter = Counter()
+    valid = np.asarray(res["valid"], bool)
+    out["non_finite"] += int((~valid).sum())
+    for key, limit in keep.items():
+        term = key.removeprefix("max_")
+        if term in res:
+            out[key] += int((valid & (np.asarray(res[term]) > float(limit))).sum())
     return out
 
 
@@ -255,9 +343,13 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, keys_path: str |
     hand = HandGeometry.load(hand_dir, device)
     dataset = _read(keys_path, "articulation round key poses")
     ckpt = load_checkpoint(checkpoint, hand)
+    frame = ckpt.meta.get("provenance", {}).get("frame")
+    if ckpt.model is not None and frame != HANDLE_FRAME:
+        raise ValueError(f"{checkpoint}: an articulation checkpoint trained in the {frame or 'object'} frame, not the "
+                         f"{HANDLE_FRAME} frame this code samples in (made before the handle frame): retrain it")
     block = gen_cfg["articulation"]
-    n = num_proposals(dataset.num_rows, gen_cfg["scaling_ratio"], block.get("max_proposals")) \
-        if ckpt.model is not None else 0
+    n = num_proposals(dataset.num_rows, gen_cfg["scaling_ratio"], block.get("max_proposals"),
+                      block.get("min_proposals", 0)) if ckpt.model is not None else 0
     objects = ArticulatedObjects(object_dirs, int(block["num_points"]), seed)
     stored: dict[str, list[int]] = {}
     for o, p in zip(dataset.column("object_id").to_pylist(), dataset.column("point_index").to_pylist()):
@@ -272,7 +364,8 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, keys_path: str |
     sampled = sample_key_poses(ckpt.model, ckpt.codec, hand, objects, conditions, gen) if conditions else None
     schema = keys_schema(hand.name, hand.joint_names, proposals=True)
     cols: dict[str, list] = {f.name: [] for f in schema}
-    non_finite = 0
+    non_finite = projected = 0
+    rejected = Counter(dict.fromkeys(("non_finite", *arti_cfg.get("keep", {})), 0))  # every filter, 0s too
     by_object: dict[str, list[int]] = {}
     for i, c in enumerate(conditions):
         by_object.setdefault(c["object_id"], []).append(i)
@@ -281,6 +374,8 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, keys_path: str |
         res = post_optimise(hand, scene, sampled, np.asarray(rows), arti_cfg, gen_cfg["post_opt"], seed,
                             f"round{round_index}")
         non_finite += int((~res["valid"]).sum())
+        projected += int(res["projected"].sum())
+        rejected.update(rejections(res, arti_cfg.get("keep", {})))
         mask = keep_mask(res, arti_cfg.get("keep", {}))
         for k, i in enumerate(np.flatnonzero(mask)):
             c = conditions[rows[i]]
@@ -304,10 +399,13 @@ def propose_round(hand_dir: str | Path, checkpoint: str | Path, keys_path: str |
     write_parquet(out_path, table)
     summary = {"task": "articulation", "hand": hand.name, "round": int(round_index), "dataset_size": dataset.num_rows,
                "proposals": n, "kept": table.num_rows, "non_finite": non_finite,
+               "joints_projected": projected, "rejected_by": dict(sorted(rejected.items())),
+               "proposals_per_object": dict(sorted(Counter(c["object_id"] for c in conditions).items())),
                "seconds": time.perf_counter() - t0, "objects_with_proposals": len(by_object)}
     if summary_path is not None:
         write_json(summary_path, summary)
-    log.info("%s articulation round %d: %d proposals, %d kept", hand.name, round_index, n, table.num_rows)
+    log.info("%s articulation round %d: %d proposals, %d kept (over articulation.keep: %s; joints projected onto "
+             "the limits: %d)", hand.name, round_index, n, table.num_rows, summary["rejected_by"], projected)
     return summary
 
 
