@@ -252,6 +252,34 @@ def table_rows(title: str, ref_name: str, other_name: str, rows: list[dict], ref
     return "\n".join(lines), res
 
 
+def merge_runs(paths: list[Path]) -> dict:
+    """One report of several runs' --json on disjoint held-out items of one study split (e.g. one run
+    per hand): their labels concatenated; the settings chosen must agree, the items must not overlap."""
+    runs = [json.loads(Path(p).read_text()) for p in paths]
+    first = runs[0]
+    for path, run in zip(paths[1:], runs[1:]):
+        for key in ("split_seed", "chosen"):
+            if run.get(key) != first.get(key):
+                sys.exit(f"{path}: {key} {run.get(key)!r} differs from {paths[0]}'s {first.get(key)!r}")
+        if set(run["labels"]) != set(first["labels"]):
+            sys.exit(f"{path}: labels of {sorted(run['labels'])}, {paths[0]} has {sorted(first['labels'])}")
+    seen: set[int] = set()
+    for path, run in zip(paths, runs):
+        if seen & set(run["labels"]["held_items"]):
+            sys.exit(f"{path}: held-out items overlap an earlier file's")
+        seen |= set(run["labels"]["held_items"])
+    merged = {**first, "labels": {k: [x for run in runs for x in run["labels"][k]] for k in first["labels"]},
+              "held_items": sum(run["held_items"] for run in runs),
+              "machine": "; ".join(dict.fromkeys(run["machine"] for run in runs)),
+              "rates": {name: {"rollouts": sum(run["rates"][name]["rollouts"] for run in runs),
+                               "seconds": sum(run["rates"][name]["seconds"] for run in runs)}
+                        for name in first["rates"] if all(name in run["rates"] for run in runs)}}
+    for rate in merged["rates"].values():
+        rate["rollouts_per_s"] = rate["rollouts"] / rate["seconds"]
+    merged["grid"] = [c for run in runs for c in run["grid"]]
+    return merged
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("study", type=Path, help="a study folder of benchmarks/agreement_pool.py")
@@ -273,8 +301,9 @@ def main() -> None:
                    help="labels of an earlier run (its --json; NAME: the engine's name there, e.g. "
                         "mujoco=data/agreement-study/results/mujoco-c.json), compared as if run here; "
                         "the held-out items must be the same")
-    p.add_argument("--from-json", type=Path,
-                   help="no simulation: print the report of an earlier run's --json again (on its held-out items)")
+    p.add_argument("--from-json", type=Path, nargs="+",
+                   help="no simulation: print the report of earlier runs' --json again (on their held-out items); "
+                        "several: runs on disjoint items (e.g. one per --hands) merged into one report")
     p.add_argument("--load", type=Path, nargs="*", default=[],
                    help="Python files to run first (each may register a backend with register_backend)")
     args = p.parse_args()
@@ -303,11 +332,11 @@ def main() -> None:
 
     sap = sapien_labels(rows)
     if args.from_json:
-        old = json.loads(args.from_json.read_text())
+        old = merge_runs(args.from_json)
         held_sel = old["labels"]["held_items"]
         runs = {k: v for k, v in old["labels"].items() if k != "held_items"}
         old["held"] = {}
-        print(f"{args.from_json}: {old['machine']}; chosen {old['chosen']}")
+        print(f"{', '.join(map(str, args.from_json))}: {old['machine']}; chosen {old['chosen']}")
         print_report(old, [rows[i] for i in held_sel], [sap[i] for i in held_sel], runs, old["chosen"])
         if args.json:
             args.json.write_text(json.dumps(old, indent=1, default=float))
