@@ -90,14 +90,17 @@ for tool in srun sbatch squeue scancel sinfo scontrol sacct; do
   printf '#!/bin/sh\nSLURM_CONF=%s exec %s "$@"\n' "$dir/slurm.conf" "$(command -v "$tool")" > "$dir/bin/$tool"
   chmod +x "$dir/bin/$tool"
 done
-for _ in $(seq 60); do
-  state="$(sinfo -h -N -o %t 2> /dev/null || true)"
+alive() { [ -f "$dir/$1.pid" ] && kill -0 "$(cat "$dir/$1.pid")" 2> /dev/null; }
+for i in $(seq 60); do
+  state="$(timeout 5 sinfo -h -N -o %t 2> /dev/null || true)"
   [ "$state" = idle ] && break
+  # a daemon that exited (a bad slurm.conf: its log says why) ends the wait at once
+  if [ "$i" -gt 4 ] && ! { alive slurmctld && alive slurmd; }; then state="${state:-down}"; break; fi
   sleep 0.5
 done
 if [ "$state" != idle ]; then
   echo "slurm.sh: the node did not come up (state ${state:-unknown}); logs in $dir/log" >&2
-  tail -5 "$dir/log/slurmctld.log" "$dir/log/slurmd.log" >&2 || true
+  tail -n 5 "$dir/log/slurmctld.log" "$dir/log/slurmd.log" >&2 || true
   stop
   exit 1
 fi

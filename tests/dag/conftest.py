@@ -1,11 +1,25 @@
-"""Every test under tests/dag runs the real Snakemake workflow: marked ``dag``."""
+"""Every test under tests/dag runs the real Snakemake workflow: marked ``dag``.
+
+``smoke_build``: one local build (``snakemake --cores 2``) of the smoke config (config/ci.yaml with
+config/slurm-smoke.yaml: every rule kind of the release, each once; tests/dag/smoke.py), shared by
+the session: the report test makes its report from it, the SLURM test compares its release with it."""
 
 from __future__ import annotations
 
 import pytest
+
+from smoke import SmokeRun, smoke_run, snakemake
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if "tests/dag/" in str(item.fspath).replace("\\", "/"):
             item.add_marker(pytest.mark.dag)
+
+
+@pytest.fixture(scope="session")
+def smoke_build(tmp_path_factory) -> SmokeRun:
+    """The smoke config built locally, to the release (``snakemake --cores 2``), once per session."""
+    run = smoke_run(tmp_path_factory.mktemp("smoke") / "local")
+    snakemake(run, "--cores", "2")
+    return run

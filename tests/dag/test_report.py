@@ -3,39 +3,18 @@ with report() are in the zip, with their captions and the workflow description (
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import zipfile
-from pathlib import Path
 
-import yaml
+from smoke import snakemake
 
-REPO = Path(__file__).resolve().parents[2]
 TARGETS = ["seed", "simulate"]
 
 
-def _snakemake(run_dir: Path, overlay: Path, *args: str) -> str:
-    cmd = [sys.executable, "-m", "snakemake", *TARGETS, "--snakefile", str(REPO / "Snakefile"),
-           "--directory", str(run_dir), "--cores", "2", *args, "--configfile", str(overlay)]
-    res = subprocess.run(cmd, cwd=run_dir, capture_output=True, text=True)
-    out = res.stdout + res.stderr
-    assert res.returncode == 0, out[-4000:]
-    return out
-
-
-def test_report_zip_holds_the_tagged_files_and_captions(tmp_path):
-    cfg = yaml.safe_load((REPO / "config" / "ci.yaml").read_text())
-    cfg["workdir"] = str(tmp_path / "work")
-    cfg["kernel_cache"] = str(tmp_path / "work" / "cache")
-    cfg["objects"]["sources"] = [{"type": "procedural", "name": "proc", "count": 1, "families": ["box"]}]
-    cfg["articulation"]["objects"] = {"count": 1, "families": ["drawer"]}
-    overlay = tmp_path / "overlay.yaml"
-    overlay.write_text(yaml.safe_dump(cfg))
-    run_dir = tmp_path / "run"
-    run_dir.mkdir()
-    _snakemake(run_dir, overlay)
+def test_report_zip_holds_the_tagged_files_and_captions(smoke_build, tmp_path):
+    """The report of the seed and simulate targets of the session's smoke build (a procedural box,
+    an articulated drawer, the inspire hand: tests/dag/conftest.py), made after the run."""
     zip_path = tmp_path / "report.zip"
-    _snakemake(run_dir, overlay, "--report", str(zip_path))
+    snakemake(smoke_build, *TARGETS, "--report", str(zip_path))
 
     with zipfile.ZipFile(zip_path) as z:
         names = z.namelist()

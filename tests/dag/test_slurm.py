@@ -1,33 +1,31 @@
 """A real SLURM run (issue #16): a single-node SLURM cluster on this machine (.ci/slurm.sh: MUNGE,
-slurmctld, slurmd), the CI config submitted through config/profiles/slurm, every job that is not a
-local rule run by sbatch; the release verifies and has the content digest of the same config run
-locally. Skipped only where SLURM and MUNGE are not installed or slurmd cannot run (not root):
-environments/install.sh installs them as root on Debian/Ubuntu."""
+slurmctld, slurmd), the smoke config (config/ci.yaml with config/slurm-smoke.yaml: every rule kind
+of the release, each once) submitted through config/profiles/slurm, every job that is not a local
+rule run by sbatch; the release verifies and has the content digest of the same config built
+locally (the session's ``smoke_build``, tests/dag/conftest.py). Skipped only where SLURM and MUNGE
+are not installed or slurmd cannot run (not root): environments/install.sh installs them as root
+on Debian/Ubuntu."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import socket
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-import yaml
 
-from dexdata.release import verify_release
+from dexdata.release import release_info, release_manifest, verify_release
+from smoke import smoke_run, snakemake
 
 REPO = Path(__file__).resolve().parents[2]
-CI = REPO / "config" / "ci.yaml"
 TOOLS = ("munged", "mungekey", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo")
 MISSING = [t for t in TOOLS if shutil.which(t) is None]
 
 pytestmark = [
-    # two builds of the CI config (SLURM, then local): ~30 + ~18 min on a loaded 2-core machine, more
-    # than the whole default suite; `python -m pytest -m slow tests/dag/test_slurm.py` runs it
-    pytest.mark.slow,
     pytest.mark.skipif(bool(MISSING), reason=f"SLURM/MUNGE not installed ({', '.join(MISSING)} missing): "
                                              "as root, `bash environments/install.sh` apt-gets slurm-wlm and munge"),
     pytest.mark.skipif(os.geteuid() != 0, reason="slurmd of the single-node cluster needs root"),
@@ -64,30 +62,6 @@ def slurm(tmp_path_factory):
     subprocess.run(["bash", str(REPO / ".ci" / "slurm.sh"), "stop", str(folder)], env=env, check=False)
 
 
-def _overlay(tmp_path: Path, name: str) -> Path:
-    path = tmp_path / f"{name}.yaml"
-    path.write_text(yaml.safe_dump({"workdir": str(tmp_path / name / "work"),
-                                    "kernel_cache": str(tmp_path / name / "work" / "cache"),
-                                    "release": {"root": str(tmp_path / name / "releases")}}))
-    return path
-
-
-def _snakemake(tmp_path: Path, name: str, env: dict, *args: str) -> str:
-    run_dir = tmp_path / name
-    run_dir.mkdir(exist_ok=True)
-    cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(REPO / "Snakefile"), "--directory", str(run_dir),
-           "--configfile", str(CI), str(_overlay(tmp_path, name)), *args]
-    res = subprocess.run(cmd, cwd=run_dir, env=env, capture_output=True, text=True)
-    out = res.stdout + res.stderr
-    assert res.returncode == 0, out[-6000:]
-    return out
-
-
-def _release(tmp_path: Path, name: str) -> Path:
-    ci = yaml.safe_load(CI.read_text())["release"]
-    return tmp_path / name / "releases" / ci["name"] / "0.1.0"
-
-
 def _planned(out: str) -> dict[str, int]:
     """rule -> jobs, from the 'Job stats' table of a run's output."""
     counts, table = {}, out.split("Job stats:", 1)[1].splitlines()
@@ -99,35 +73,70 @@ def _planned(out: str) -> dict[str, int]:
     return counts
 
 
-def test_the_ci_config_through_the_slurm_profile_matches_the_local_run(slurm, tmp_path):
-    out = _snakemake(tmp_path, "slurm", slurm, "--profile", str(REPO / "config" / "profiles" / "slurm"),
-                     # no slurmdbd here: job states from slurmctld (squeue; MinJobAge keeps them an hour)
-                     "--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "2",
-                     "--slurm-keep-successful-logs")  # the SLURM logs: proof that sbatch ran each job
+def _slurm_jobs(env: dict) -> dict[str, tuple[str, str]]:
+    """SLURM job id -> (state, comment) of every job slurmctld knows (MinJobAge keeps finished ones
+    an hour; no slurmdbd here). The executor's comment is ``rule_<rule>_wildcards_<values>``."""
+    out = subprocess.run(["squeue", "--states=all", "--noheader", "--format=%i|%T|%k"], env=env,
+                         capture_output=True, text=True, check=True).stdout
+    return {i: (state, comment) for i, state, comment in (line.split("|", 2) for line in out.splitlines())}
+
+
+def test_the_smoke_config_through_the_slurm_profile_matches_the_local_build(slurm, smoke_build, tmp_path):
+    # the local build's warp kernel cache: compiled kernels are no content of the release, and the
+    # SLURM jobs then load them instead of compiling each (docs/decisions.md)
+    run = smoke_run(tmp_path / "slurm", kernel_cache=smoke_build.kernel_cache)
+    out = snakemake(run, "--profile", str(REPO / "config" / "profiles" / "slurm"),
+                    # no slurmdbd here: job states from slurmctld (squeue; MinJobAge keeps them an hour)
+                    "--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "1",
+                    "--slurm-keep-successful-logs",  # the SLURM logs: proof that sbatch ran each job
+                    env=slurm)
     planned = _planned(out)
-    local_rules = {"all", "release_config"}  # the target rule and the local rule that writes a file
+    # the jobs the executor ran itself, not through sbatch ("localrule <name>:" in its output): the
+    # target rule and release_config, which writes the resolved config
+    local_rules = set(re.findall(r"^localrule (\w+):", out, flags=re.M))
+    assert local_rules == {"all", "release_config"}, local_rules
     submitted = {rule: n for rule, n in planned.items() if rule not in local_rules}
-    assert sum(submitted.values()) >= 30 and {"seed_grasps", "simulate_lift", "train_dexsimple", "release"} <= set(
-        submitted)
-    # every submitted job ran under sbatch: one SLURM log per job (the plugin's --output), and SLURM
-    # knows each of them as completed
-    logs = sorted((tmp_path / "slurm" / ".snakemake" / "slurm_logs").rglob("*.log"))
+    # every rule kind of the release, each once
+    assert set(submitted) >= {"prepare_object", "decompose_object", "sample_object_points", "check_object_poses",
+                              "index_objects", "hand_model", "fit_hand_spheres", "find_hand_contacts",
+                              "index_hands", "make_articulated", "seed_grasps", "seed_articulation",
+                              "plan_trajectories", "plan_articulation", "simulate_lift", "simulate_articulation",
+                              "seed_dataset", "arti_seed_dataset", "release"}, submitted
+    # every submitted job ran under sbatch: one SLURM log per job (the plugin's --output, named by the
+    # SLURM job id), and slurmctld knows each of those jobs, by its rule, as completed
+    logs = sorted((run.run_dir / ".snakemake" / "slurm_logs").rglob("*.log"))
+    jobs = _slurm_jobs(slurm)
     by_rule: dict[str, int] = {}
     for log in logs:
-        rule = log.relative_to(tmp_path / "slurm" / ".snakemake" / "slurm_logs").parts[0].removeprefix("rule_")
+        rule = log.relative_to(run.run_dir / ".snakemake" / "slurm_logs").parts[0].removeprefix("rule_")
         by_rule[rule] = by_rule.get(rule, 0) + 1
+        state, comment = jobs[log.stem]
+        assert state == "COMPLETED" and comment.split("_wildcards_")[0] == f"rule_{rule}", (log, state, comment)
     assert by_rule == submitted, (by_rule, submitted)
-    states = subprocess.run(["squeue", "--states=all", "--noheader", "--format=%T"], env=slurm,
-                            capture_output=True, text=True, check=True).stdout.split()
-    assert states.count("COMPLETED") >= sum(submitted.values()) and "FAILED" not in states, states
-    rel = _release(tmp_path, "slurm")
-    assert verify_release(rel) == []
-    # the same config run locally publishes the same content
-    _snakemake(tmp_path, "local", {k: v for k, v in slurm.items() if k != "SLURM_CONF"}, "--cores", "2")
-    local = _release(tmp_path, "local")
-    assert verify_release(local) == []
-    digests = [json.loads((r / "meta" / "manifest.json").read_text())["content_sha256"] for r in (rel, local)]
-    assert digests[0] == digests[1]
-    receipts = [json.loads((tmp_path / n / "work" / "release" / rel.parent.name / "0.1.0.json").read_text())
-                for n in ("slurm", "local")]
-    assert receipts[0]["content_sha256"] == receipts[1]["content_sha256"] == digests[0]
+    assert len(jobs) == sum(submitted.values()), jobs  # nothing else was submitted (no retry, no failure)
+    # the release verifies and holds what the same config built locally holds (the session's
+    # smoke_build): the content digests of the two manifests and of the two release jobs' receipts
+    assert verify_release(run.release) == [] and verify_release(smoke_build.release) == []
+    digests = [release_manifest(r.release)["content_sha256"] for r in (run, smoke_build)]
+    receipts = [json.loads(r.receipt.read_text())["content_sha256"] for r in (run, smoke_build)]
+    assert digests[0] == digests[1] == receipts[0] == receipts[1], (digests, receipts)
+    assert release_info(run.release)["counts"] == release_info(smoke_build.release)["counts"]
+    # the assets the SLURM jobs derived (meshes, CoACD parts, point clouds, stable poses, spheres,
+    # contacts, tables: the manifest's inputs_sha256) are the local build's, byte for byte; only
+    # the stage reports' measured wall seconds may differ
+    inputs = [release_manifest(r.release)["inputs_sha256"] for r in (run, smoke_build)]
+    assert sorted(inputs[0]) == sorted(inputs[1]) and len(inputs[0]) >= 30, inputs
+    differ = [name for name in inputs[0] if inputs[0][name] != inputs[1][name]]
+    assert all(name.endswith(".json") for name in differ), differ
+    for name in differ:
+        a, b = (_without_seconds(json.loads((r.work / name).read_text())) for r in (run, smoke_build))
+        assert a == b, name
+
+
+def _without_seconds(value):
+    """A JSON value with every ``seconds`` key (a measured wall time) left out, at any depth."""
+    if isinstance(value, dict):
+        return {k: _without_seconds(v) for k, v in value.items() if k != "seconds"}
+    if isinstance(value, list):
+        return [_without_seconds(v) for v in value]
+    return value

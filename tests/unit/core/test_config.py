@@ -227,17 +227,18 @@ def test_check_config_files_lists_every_bad_file(tmp_path, repo_root):
 
 
 def test_the_shipped_configs_publish_and_work_apart(repo_root):
-    """config.yaml, ci.yaml and gpu.yaml, run one after another in one checkout, write to their own
-    work folders and publish their own releases (<root>/<name>/<version>): a CI run after a default
-    run does not meet the default's published version (issue #16: both were dexdata-default 0.1.0),
-    and the default keeps its name."""
-    configs = {name: load_config(*([repo_root / "config" / name] if name != "config.yaml" else []))
-               for name in ("config.yaml", "ci.yaml", "gpu.yaml")}
+    """config.yaml, ci.yaml, gpu.yaml and the SLURM smoke overlay (ci.yaml + slurm-smoke.yaml), run
+    one after another in one checkout, write to their own work folders and publish their own
+    releases (<root>/<name>/<version>): a CI run after a default run does not meet the default's
+    published version (issue #16: both were dexdata-default 0.1.0), and the default keeps its name."""
+    overlays = {"config.yaml": [], "ci.yaml": ["ci.yaml"], "gpu.yaml": ["gpu.yaml"],
+                "slurm-smoke.yaml": ["ci.yaml", "slurm-smoke.yaml"]}
+    configs = {name: load_config(*[repo_root / "config" / f for f in files]) for name, files in overlays.items()}
     assert configs["config.yaml"]["release"]["name"] == "dexdata-default"
     releases = {n: (c["release"]["root"], c["release"]["name"], c["release"]["version"]) for n, c in configs.items()}
-    assert len(set(releases.values())) == 3, releases
-    assert len({c["release"]["name"] for c in configs.values()}) == 3, releases
-    assert len({c["workdir"] for c in configs.values()}) == 3
+    assert len(set(releases.values())) == 4, releases
+    assert len({c["release"]["name"] for c in configs.values()}) == 4, releases
+    assert len({c["workdir"] for c in configs.values()}) == 4
 
 
 def test_the_resolved_config_file_round_trips_and_bad_files_are_named(tmp_path):
