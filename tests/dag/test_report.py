@@ -4,6 +4,7 @@ with report() are in the zip, with their captions and the workflow description (
 from __future__ import annotations
 
 import zipfile
+from pathlib import Path
 
 from smoke import snakemake
 
