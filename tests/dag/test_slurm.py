@@ -81,7 +81,7 @@ def _slurm_jobs(env: dict) -> dict[str, tuple[str, str]]:
     return {i: (state, comment) for i, state, comment in (line.split("|", 2) for line in out.splitlines())}
 
 
-def test_the_smoke_config_through_the_slurm_profile_matches_the_local_build(slurm, smoke_build, tmp_path):
+def test_the_smoke_config_through_the_slurm_profile_matches_the_local_build(smoke_build, slurm, tmp_path):
     # the local build's warp kernel cache: compiled kernels are no content of the release, and the
     # SLURM jobs then load them instead of compiling each (docs/decisions.md)
     run = smoke_run(tmp_path / "slurm", kernel_cache=smoke_build.kernel_cache)
