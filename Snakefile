@@ -39,6 +39,7 @@ include: "rules/simulate.smk"
 include: "rules/generate.smk"
 include: "rules/release.smk"
 include: "rules/evaluate.smk"
+include: "rules/benchmark.smk"
 
 
 # a failed job's reason (from its log) in Snakemake's output, not only the log's path

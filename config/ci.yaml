@@ -48,5 +48,14 @@ evaluate:
   hands: [inspire]
   steps: 20
   samples_per_item: 4
+benchmark:                    # a few steps and one episode: the target runs, not the numbers
+  tasks: [lift]
+  hands: [inspire]
+  splits: [train]
+  episodes: 1
+  network: {horizon: 8, num_points: 64, global_points: 64, pointnet_layers: [3, 16, 32, 64, 32],
+            hidden_layers: [32, 32], latent_dim: 8}
+  train: {steps: 3, batch_size: 8, log_every: 1}
+  scaling: {policies: [dexsimple], fractions: [0.5, 1.0]}
 release:
   name: dexdata-ci            # its own release: a ci run beside a default run publishes no clash

@@ -226,6 +226,34 @@ evaluate:
   samples_per_item: 64        # grasps sampled per test (object, scale, stable pose)
   ablations: [no_sdf, no_dis] # variants besides `full`: no_sdf (SDF loss weight 0), no_dis (distance loss weight 0)
 
+benchmark:
+  # The Dex1B benchmark (docs/benchmark.md, `snakemake --cores 2 benchmark`, not part of the default
+  # target): BC w. PointNet and DexSimple as a policy trained on a release's training demonstrations
+  # and evaluated closed-loop in the dexdata.envs environments (CPU PhysX), per task, hand and split.
+  release: null               # the release folder; null = the one this config builds (release.root/name/version)
+  tasks: [lift, articulation] # benchmark tasks
+  hands: null                 # null = hands.build; each needs demonstrations of every task in the release
+  policies: [bc_pointnet, dexsimple]
+  splits: [train, test_seen, test_unseen]  # the envs' splits (train objects: train / held-out demos; test objects)
+  episodes: 20                # closed-loop episodes per split, reset with fixed seeds
+  temporal_decay: 0.01        # ACT's temporal ensembling: weight exp(-m i) of the i-th oldest prediction
+  network:
+    horizon: 50               # actions per predicted chunk (the paper's n = 50)
+    num_points: 512           # points of the single-view object cloud
+    global_points: 256        # leading points the PointNet pools over (the 128 -> 1024 layer is the CPU cost)
+    pointnet_layers: [3, 64, 128, 1024, 256]  # the paper's PointNet
+    hidden_layers: [256, 512, 256]            # BC head; DexSimple's encoder and decoder (the paper's CVAE)
+    latent_dim: 256           # DexSimple's latent
+  train:
+    steps: 2000               # AdamW steps per policy
+    batch_size: 64            # control steps per batch
+    lr: 0.0001
+    weight_decay: 0.0001
+    log_every: 100            # log a line every that many steps (0: never)
+  scaling:
+    policies: [dexsimple]     # trained again on each fraction for the data-scaling curve
+    fractions: [0.01, 0.1, 1.0]  # shares of the training demonstrations (nested; at least 1 demonstration)
+
 resources:
   # What the heavy jobs (CoACD, repair, seed, planning, simulation, training) declare to a scheduler:
   # runtime and mem_mb grow with the job's input (faces, input MB, starts x steps, rows), from cost

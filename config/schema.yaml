@@ -591,6 +591,79 @@ properties:
         items: {enum: [no_sdf, no_dis]}
         uniqueItems: true
         default: [no_sdf, no_dis]
+  benchmark:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: policies trained on a release and evaluated closed-loop in dexdata.envs (dexdata.policy, target benchmark, docs/benchmark.md)
+    properties:
+      release:
+        type: [string, "null"]
+        default: null
+        description: the release folder to train and evaluate on; null = the release this config builds (release.root/name/version)
+      tasks:
+        type: array
+        items: {enum: [lift, articulation]}
+        uniqueItems: true
+        minItems: 1
+        default: [lift, articulation]
+      hands:
+        type: [array, "null"]
+        items: {type: string}
+        uniqueItems: true
+        default: null
+        description: hands to benchmark; null = hands.build (each must have demonstrations of every task in the release)
+      policies:
+        type: array
+        items: {enum: [bc_pointnet, dexsimple]}
+        uniqueItems: true
+        minItems: 1
+        default: [bc_pointnet, dexsimple]
+      splits:
+        type: array
+        items: {enum: [train, test_seen, test_unseen]}
+        uniqueItems: true
+        minItems: 1
+        default: [train, test_seen, test_unseen]
+      episodes: {$ref: "#/$defs/pos_int", default: 20, description: closed-loop episodes per split (fixed seeds)}
+      temporal_decay: {$ref: "#/$defs/nonneg_number", default: 0.01, description: ACT's temporal ensembling weight exp(-m i) (m; 0 = plain mean)}
+      network:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          horizon: {$ref: "#/$defs/pos_int", default: 50, description: actions per predicted chunk (the paper's n)}
+          num_points: {$ref: "#/$defs/pos_int", default: 512, description: points of the single-view object cloud}
+          global_points: {$ref: "#/$defs/pos_int", default: 256, description: leading cloud points the PointNet pools over (CPU cost)}
+          pointnet_layers: {type: array, items: {$ref: "#/$defs/pos_int"}, minItems: 5, maxItems: 5, default: [3, 64, 128, 1024, 256]}
+          hidden_layers: {type: array, items: {$ref: "#/$defs/pos_int"}, minItems: 1, default: [256, 512, 256]}
+          latent_dim: {$ref: "#/$defs/pos_int", default: 256, description: DexSimple latent size}
+      train:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          steps: {$ref: "#/$defs/pos_int", default: 2000}
+          batch_size: {$ref: "#/$defs/pos_int", default: 64}
+          lr: {$ref: "#/$defs/pos_number", default: 0.0001}
+          weight_decay: {$ref: "#/$defs/nonneg_number", default: 0.0001}
+          log_every: {type: integer, minimum: 0, default: 100}
+      scaling:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: the data-scaling curve (the same training on shares of the training demonstrations)
+        properties:
+          policies:
+            type: array
+            items: {enum: [bc_pointnet, dexsimple]}
+            uniqueItems: true
+            default: [dexsimple]
+          fractions:
+            type: array
+            items: {type: number, exclusiveMinimum: 0, maximum: 1}
+            uniqueItems: true
+            default: [0.01, 0.1, 1.0]
   resources:
     type: object
     additionalProperties: false

@@ -876,8 +876,11 @@ def get_release_input(wildcards):
 
 def release_config():
     """The resolved config the release records, but kernel_cache (a cache location, passed apart
-    as KERNEL_CACHE: moving the cache reruns nothing)."""
-    return ConfigValue({k: v for k, v in config.items() if k != "kernel_cache"})
+    as KERNEL_CACHE: moving the cache reruns nothing) and benchmark (it reads a release, it does
+    not make one: a benchmark setting reruns no release)."""
+    return ConfigValue(
+        {k: v for k, v in config.items() if k not in ("kernel_cache", "benchmark")}
+    )
 
 
 def hand_licences():

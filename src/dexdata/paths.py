@@ -123,3 +123,15 @@ EVAL_CURVES_CSV = EVAL_MODELS_DIR + "/{variant}_curves.csv"
 EVAL_CURVES_PNG = EVAL_MODELS_DIR + "/{variant}_curves.png"
 EVAL_SUMMARY_CSV = "evaluate/results.csv"  # every hand's rows
 EVAL_SUMMARY_MD = "evaluate/results.md"
+
+# -- benchmark (policies trained on a release, evaluated closed-loop: docs/benchmark.md) --
+BENCH_DIR = "benchmark/{task}/{hand}"
+BENCH_OBS = BENCH_DIR + "/observations.parquet"  # the release's demonstrations as the env observes them
+BENCH_RUN_DIR = BENCH_DIR + "/{policy}/data-{fraction}"  # one policy trained on a fraction of the train demos
+BENCH_MODEL = BENCH_RUN_DIR + "/policy.pt"
+BENCH_CURVES_CSV = BENCH_RUN_DIR + "/training_curves.csv"
+BENCH_CURVES_PNG = BENCH_RUN_DIR + "/training_curves.png"
+BENCH_EPISODES = BENCH_RUN_DIR + "/episodes.parquet"  # one row per closed-loop episode
+BENCH_RESULTS = "benchmark/results.parquet"  # success rate per task, hand, policy, fraction, split
+BENCH_RESULTS_MD = "benchmark/results.md"
+BENCH_SCALING_PNG = "benchmark/scaling.png"  # success vs training demonstrations

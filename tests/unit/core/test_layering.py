@@ -37,6 +37,8 @@ LAYERS = [
     {"generate", "evaluate"},
     {"release"},
     {"export", "view", "cli", "__init__"},
+    {"envs"},
+    {"policy"},
 ]
 # engine -> the backend packages that may import it (MuJoCo Warp steps the mujoco package's MjModel)
 ENGINES = {"sapien": ("physics.sapien",), "mujoco": ("physics.mujoco", "physics.mjwarp"),

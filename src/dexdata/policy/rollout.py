@@ -1,0 +1,85 @@
+"""Closed-loop evaluation of a policy in the benchmark environments (:mod:`dexdata.envs`).
+
+One environment per (task, hand, split) (``gym.make("DexLift-<hand>-v1", release=..., split=...,
+num_points=...)``, CPU PhysX); N episodes, episode i reset with the fixed seed
+``derive_seed(seed, "policy.eval", task, hand, split, i)`` (31 bits, as gymnasium takes it). Every
+step the policy sees the observation (``qpos``, the single-view ``object_points_world_m``), gives
+a chunk of the next H joint targets, and the env executes the temporally ensembled action
+(:class:`~dexdata.policy.ensemble.TemporalEnsembler`). An episode ends when the env says
+terminated or truncated; its success is ``info["success"]`` of the last step.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import dexdata.envs  # noqa: F401 (registers the DexLift-* / DexArticulate-* environments)
+from dexdata.policy.data import centre_cloud
+from dexdata.policy.ensemble import TemporalEnsembler
+from dexdata.policy.train import Policy
+from dexdata.seeding import derive_seed
+
+log = logging.getLogger(__name__)
+
+ENV_IDS = {"lift": "DexLift-{hand}-v1", "articulation": "DexArticulate-{hand}-v1"}
+
+
+def env_id(task: str, hand: str) -> str:
+    if task not in ENV_IDS:
+        raise ValueError(f"benchmark task {task!r}: not one of {sorted(ENV_IDS)}")
+    return ENV_IDS[task].format(hand=hand)
+
+
+def episode_seed(seed: int, task: str, hand: str, split: str, episode: int) -> int:
+    return derive_seed(seed, "policy.eval", task, hand, split, episode) % (2**31)
+
+
+def _first(x) -> np.ndarray:
+    """The first environment's value of an observation entry (torch or numpy, leading num_envs)."""
+    x = x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else np.asarray(x)
+    return x[0] if x.ndim and x.shape[0] == 1 else x
+
+
+def run_episode(env, policy: Policy, seed: int, decay: float) -> dict:
+    """One closed-loop episode: ``steps``, ``success``, ``wall_s``."""
+    t0 = time.perf_counter()
+    obs, info = env.reset(seed=seed)
+    ens = TemporalEnsembler(1, policy.spec.horizon, policy.spec.num_dof, decay)
+    steps, done = 0, False
+    while not done:
+        qpos = _first(obs["qpos"]).astype(np.float32)
+        if qpos.shape != (policy.spec.num_dof,):
+            raise ValueError(f"the env's qpos has shape {qpos.shape}, the policy drives {policy.spec.num_dof} DoF")
+        pts = _first(obs["object_points_world_m"]).astype(np.float32)[:policy.spec.num_points]
+        centred, centroid = centre_cloud(pts)
+        chunk = policy.chunk(torch.from_numpy(centred)[None], torch.from_numpy(centroid)[None],
+                             torch.from_numpy(qpos)[None])
+        action = ens.step(chunk.numpy())
+        obs, _, terminated, truncated, info = env.step(torch.as_tensor(action, dtype=torch.float32))
+        steps += 1
+        done = bool(np.any(_first(terminated))) or bool(np.any(_first(truncated)))
+    return {"steps": steps, "success": bool(np.any(_first(info["success"]))), "wall_s": time.perf_counter() - t0}
+
+
+def evaluate_split(policy: Policy, release: str, task: str, hand: str, split: str, episodes: int, seed: int,
+                   decay: float) -> list[dict]:
+    """``episodes`` closed-loop episodes on ``split``: one dict per episode (episode, seed, steps,
+    success, wall_s)."""
+    if policy.spec.num_points < 1:
+        raise ValueError("policy without points")
+    env = gym.make(env_id(task, hand), release=str(release), split=split, num_points=policy.spec.num_points)
+    try:
+        rows = []
+        for i in range(episodes):
+            s = episode_seed(seed, task, hand, split, i)
+            rows.append({"episode": i, "seed": s, **run_episode(env, policy, s, decay)})
+            log.info("%s %s %s episode %d (seed %d): %s in %d steps (%.1f s)", task, hand, split, i, s,
+                     "success" if rows[-1]["success"] else "failure", rows[-1]["steps"], rows[-1]["wall_s"])
+        return rows
+    finally:
+        env.close()
