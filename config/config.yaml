@@ -236,6 +236,7 @@ benchmark:
   policies: [bc_pointnet, dexsimple]
   splits: [train, test_seen, test_unseen]  # the envs' splits (train objects: train / held-out demos; test objects)
   episodes: 20                # closed-loop episodes per split, reset with fixed seeds
+  split_seed: 0               # the envs' held-out draw of test_seen (the same for the training replays and the evaluation)
   temporal_decay: 0.01        # ACT's temporal ensembling: weight exp(-m i) of the i-th oldest prediction
   network:
     horizon: 50               # actions per predicted chunk (the paper's n = 50)

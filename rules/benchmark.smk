@@ -29,7 +29,7 @@ rule benchmark_observations:
     params:
         release=bench_release(),
         num_points=config["benchmark"]["network"]["num_points"],
-        seed=config["seed"],
+        split_seed=config["benchmark"]["split_seed"],
     shell:
         cli(
             "policy observations",
@@ -100,6 +100,7 @@ rule benchmark_evaluate:
         splits=config["benchmark"]["splits"],
         episodes=config["benchmark"]["episodes"],
         seed=config["seed"],
+        split_seed=config["benchmark"]["split_seed"],
         temporal_decay=config["benchmark"]["temporal_decay"],
     shell:
         cli(

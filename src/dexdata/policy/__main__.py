@@ -18,7 +18,7 @@ COMMANDS = {
     "observations": Command("a release's training demonstrations as the benchmark env observes them", {
         "release": RELEASE, "task": TASK, "hand": HAND,
         "num_points": Opt("int", "benchmark.network.num_points"),
-        "seed": SEED,
+        "split_seed": Opt("int", "benchmark.split_seed (the envs' held-out test_seen draw)"),
         "out": Opt("path", "observation table (Parquet)", rule=True),
     }),
     "train": Command("train one policy on a fraction of the training demonstrations", {
@@ -40,6 +40,7 @@ COMMANDS = {
         "splits": Opt("strs", "benchmark.splits"),
         "episodes": Opt("int", "benchmark.episodes (per split)"),
         "seed": SEED,
+        "split_seed": Opt("int", "benchmark.split_seed (the envs' held-out test_seen draw)"),
         "temporal_decay": Opt("float", "benchmark.temporal_decay (ACT's m)"),
         "threads": THREADS,
         "out": Opt("path", "episodes (Parquet)", rule=True),
@@ -63,14 +64,15 @@ def main(argv: list[str] | None = None) -> int:
     from dexdata.policy import stage
 
     if args.step == "observations":
-        result = stage.write_observations(args.release, args.task, args.hand, args.num_points, args.seed, args.out)
+        result = stage.write_observations(args.release, args.task, args.hand, args.num_points, args.split_seed,
+                                          args.out)
     elif args.step == "train":
         result = stage.train(args.observations, args.release, args.task, args.hand, args.policy, args.fraction,
                              args.network, args.train, args.seed, args.threads, args.out, args.curves_csv,
                              args.curves_png)
     elif args.step == "evaluate":
         result = stage.evaluate(args.model, args.release, args.task, args.hand, args.splits, args.episodes, args.seed,
-                                args.temporal_decay, args.threads, args.out)
+                                args.split_seed, args.temporal_decay, args.threads, args.out)
     else:
         result = len(stage.write_results(args.episodes, args.out, args.md, args.scaling_png))
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])

@@ -3,7 +3,7 @@
 The observation table (:func:`dexdata.envs.replay.observation_table`, one row per control step of
 a demonstration: ``demo_id``, ``step``, ``object_id``, ``split``, ``qpos`` (N_DOF),
 ``object_points_world_m`` (P, 3), ``action`` (N_DOF), ``success``) is what the policy sees in the
-environment and what it should do. Per step the policy input is
+environment and what it should do; only the demonstrations whose replay succeeded are learnt from. Per step the policy input is
 
 - the object cloud centred at its centroid (``points_centred_m`` (P, 3), world axes) and the
   centroid itself (``centroid_world_m`` (3,));
@@ -104,7 +104,7 @@ class ObservationSet:
     delta: torch.Tensor  # (M, H, D) action[t + k] - qpos[t]
     mask: torch.Tensor  # (M, H) bool, False on padding
     demo_ids: list[str]  # the demonstrations used
-    total_demos: int  # training demonstrations in the table (before the subset)
+    total_demos: int  # training demonstrations in the table whose replay succeeded (before the subset)
 
     def __len__(self) -> int:
         return int(self.qpos.shape[0])
@@ -152,15 +152,21 @@ def chunk_targets(qpos: np.ndarray, action: np.ndarray, horizon: int) -> tuple[n
 
 def observation_set(table: pa.Table, horizon: int, fraction: float, seed: int, path: str | Path = "",
                     split: str = "train") -> ObservationSet:
-    """The training steps of ``split``'s demonstrations (a ``fraction`` of them, :func:`demo_subset`)."""
+    """The training steps of ``split``'s demonstrations whose replay in the env succeeded (a
+    ``fraction`` of them, :func:`demo_subset`)."""
     path = Path(path) if path else Path("<observation table>")
     if horizon < 1:
         raise ValueError(f"action horizon {horizon} < 1")
     split_col = np.asarray(table.column("split").to_pylist())
     table = table.filter(pa.array(split_col == split))
+    if not table.num_rows:
+        raise ValueError(f"{path}: no {split!r} demonstrations in the observation table")
+    replayed = sorted(set(table.column("demo_id").to_pylist()))
+    table = table.filter(table.column("success"))
     all_ids = sorted(set(table.column("demo_id").to_pylist()))
     if not all_ids:
-        raise ValueError(f"{path}: no {split!r} demonstrations in the observation table")
+        raise ValueError(f"{path}: none of the {len(replayed)} {split!r} demonstrations succeeded when replayed "
+                         "in the env: nothing to learn from")
     chosen = demo_subset(all_ids, fraction, seed)
     ids = np.asarray(table.column("demo_id").to_pylist())
     steps = np.asarray(table.column("step").to_pylist())

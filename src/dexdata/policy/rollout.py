@@ -1,7 +1,8 @@
 """Closed-loop evaluation of a policy in the benchmark environments (:mod:`dexdata.envs`).
 
 One environment per (task, hand, split) (``gym.make("DexLift-<hand>-v1", release=..., split=...,
-num_points=...)``, CPU PhysX); N episodes, episode i reset with the fixed seed
+num_points=..., split_seed=...)``, CPU PhysX; ``split_seed`` the same held-out draw the training
+set's observation table was replayed with, so no ``test_seen`` demonstration is trained on); N episodes, episode i reset with the fixed seed
 ``derive_seed(seed, "policy.eval", task, hand, split, i)`` (31 bits, as gymnasium takes it). Every
 step the policy sees the observation (``qpos``, the single-view ``object_points_world_m``), gives
 a chunk of the next H joint targets, and the env executes the temporally ensembled action
@@ -18,22 +19,17 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-import dexdata.envs  # noqa: F401 (registers the DexLift-* / DexArticulate-* environments)
+from dexdata.envs import env_id  # importing dexdata.envs registers the DexLift-* / DexArticulate-* ids
+from dexdata.envs.source import in_split
 from dexdata.policy.data import centre_cloud
 from dexdata.policy.ensemble import TemporalEnsembler
 from dexdata.policy.train import Policy
+from dexdata.release.verify import load_release
 from dexdata.seeding import derive_seed
 
 log = logging.getLogger(__name__)
 
-ENV_IDS = {"lift": "DexLift-{hand}-v1", "articulation": "DexArticulate-{hand}-v1"}
-
-
-def env_id(task: str, hand: str) -> str:
-    if task not in ENV_IDS:
-        raise ValueError(f"benchmark task {task!r}: not one of {sorted(ENV_IDS)}")
-    return ENV_IDS[task].format(hand=hand)
-
+TEST_SEEN_FRACTION = 0.2  # the envs' default share of the train objects' demonstrations held out to test_seen
 
 def episode_seed(seed: int, task: str, hand: str, split: str, episode: int) -> int:
     return derive_seed(seed, "policy.eval", task, hand, split, episode) % (2**31)
@@ -49,6 +45,7 @@ def run_episode(env, policy: Policy, seed: int, decay: float) -> dict:
     """One closed-loop episode: ``steps``, ``success``, ``wall_s``."""
     t0 = time.perf_counter()
     obs, info = env.reset(seed=seed)
+    demo_id = info["demo_id"]
     ens = TemporalEnsembler(1, policy.spec.horizon, policy.spec.num_dof, decay)
     steps, done = 0, False
     while not done:
@@ -63,16 +60,27 @@ def run_episode(env, policy: Policy, seed: int, decay: float) -> dict:
         obs, _, terminated, truncated, info = env.step(torch.as_tensor(action, dtype=torch.float32))
         steps += 1
         done = bool(np.any(_first(terminated))) or bool(np.any(_first(truncated)))
-    return {"steps": steps, "success": bool(np.any(_first(info["success"]))), "wall_s": time.perf_counter() - t0}
+    return {"demo_id": str(demo_id), "steps": steps, "success": bool(np.any(_first(info["success"]))),
+            "wall_s": time.perf_counter() - t0}
+
+
+def split_size(release: str, task: str, hand: str, split: str, split_seed: int) -> int:
+    """Demonstrations of ``split`` (the envs' rule, :func:`dexdata.envs.source.in_split`, at the
+    envs' default held-out share)."""
+    rows = load_release(release, task, hand).to_table(columns=["demo_id", "split"]).to_pylist()
+    return sum(in_split(r["demo_id"], r["split"], split, split_seed, TEST_SEEN_FRACTION) for r in rows)
 
 
 def evaluate_split(policy: Policy, release: str, task: str, hand: str, split: str, episodes: int, seed: int,
-                   decay: float) -> list[dict]:
-    """``episodes`` closed-loop episodes on ``split``: one dict per episode (episode, seed, steps,
-    success, wall_s)."""
-    if policy.spec.num_points < 1:
-        raise ValueError("policy without points")
-    env = gym.make(env_id(task, hand), release=str(release), split=split, num_points=policy.spec.num_points)
+                   split_seed: int, decay: float) -> list[dict]:
+    """``episodes`` closed-loop episodes on ``split``: one dict per episode (episode, seed,
+    demo_id, steps, success, wall_s); none where the split has no demonstration (a release whose
+    objects are all train ones has no ``test_unseen``)."""
+    if split_size(release, task, hand, split, split_seed) == 0:
+        log.warning("%s %s: split %s has no demonstrations in %s: no episodes", task, hand, split, release)
+        return []
+    env = gym.make(env_id(task, hand), release=str(release), split=split, num_points=policy.spec.num_points,
+                   split_seed=split_seed, test_seen_fraction=TEST_SEEN_FRACTION)
     try:
         rows = []
         for i in range(episodes):

@@ -22,6 +22,7 @@ RUN_FIELDS = [
 EPISODE_FIELDS = RUN_FIELDS + [
     column("episode", pa.int32(), "", "episode index within the split"),
     column("seed", pa.int64(), "", "the env's reset seed (derive_seed of the benchmark seed and the episode)"),
+    column("demo_id", pa.string(), "", "the demonstration whose scene the env reset to (its seed's pick)"),
     column("steps", pa.int32(), "", "control steps until the episode ended"),
     column("success", pa.bool_(), "", "the env's success at the last step (the filter's rule)"),
     column("wall_s", pa.float64(), "s", "wall time of the episode (policy and physics)"),

@@ -42,15 +42,18 @@ def release_digest(release: str | Path) -> str:
     return digest
 
 
-def write_observations(release: str | Path, task: str, hand: str, num_points: int, seed: int, out: str | Path) -> dict:
+def write_observations(release: str | Path, task: str, hand: str, num_points: int, split_seed: int,
+                       out: str | Path) -> dict:
     """The train split of ``task`` / ``hand`` as the env observes it (one row per control step)."""
     check_release_has(release, task, hand)
-    table = observation_table(str(release), task, hand, "train", num_points, seed)
+    table = observation_table(str(release), task, hand, "train", num_points, split_seed)
     if table.num_rows == 0:
         raise ValueError(f"{release}: no train-split {task} demonstrations of {hand!r} to learn from "
                          "(every demonstration of this task and hand is a test one)")
     write_parquet(out, table)
-    return {"rows": table.num_rows, "demos": len(set(table.column("demo_id").to_pylist()))}
+    ok = table.filter(table.column("success"))
+    return {"rows": table.num_rows, "demos": len(set(table.column("demo_id").to_pylist())),
+            "replayed_successfully": len(set(ok.column("demo_id").to_pylist()))}
 
 
 def train(observations: str | Path, release: str | Path, task: str, hand: str, policy: str, fraction: float,
@@ -79,7 +82,7 @@ def train(observations: str | Path, release: str | Path, task: str, hand: str, p
 
 
 def evaluate(model: str | Path, release: str | Path, task: str, hand: str, splits: Sequence[str], episodes: int,
-             seed: int, temporal_decay: float, threads: int, out: str | Path) -> dict:
+             seed: int, split_seed: int, temporal_decay: float, threads: int, out: str | Path) -> dict:
     """``episodes`` closed-loop episodes per split; the run's training facts in the file's metadata."""
     torch.set_num_threads(max(1, threads))
     policy = load_policy(model, hand, task)
@@ -92,7 +95,8 @@ def evaluate(model: str | Path, release: str | Path, task: str, hand: str, split
     rows = []
     for split in splits:
         rows += [{**base, "split": split, **r}
-                 for r in evaluate_split(policy, str(release), task, hand, split, episodes, seed, temporal_decay)]
+                 for r in evaluate_split(policy, str(release), task, hand, split, episodes, seed, split_seed,
+                                        temporal_decay)]
     table = to_table(rows, EPISODE_SCHEMA)
     run = {**base, "splits": list(splits), "release_sha256": digest, "train_steps": len(policy.meta["history"]),
            "final_loss": policy.meta["history"][-1]["loss"], "train_s": policy.meta["train_s"]}
