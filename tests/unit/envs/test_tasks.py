@@ -143,7 +143,8 @@ def test_unknown_task_or_hand_names_the_registry():
 
 
 def test_release_without_the_task_or_hand(built):
-    with pytest.raises(ReleaseError, match=r"data/lift/shadow: the release has no lift demonstrations of hand 'shadow'"):
+    with pytest.raises(ReleaseError,
+                       match=r"data/lift/shadow: the release has no lift demonstrations of hand 'shadow'"):
         gym.make("DexLift-shadow-v1", release=str(built["release"]))
     with pytest.raises(ReleaseError, match=r"data/articulation/inspire: the release has no articulation"):
         gym.make("DexArticulate-inspire-v1", release=str(built["release"]))
@@ -157,3 +158,17 @@ def test_missing_work_folder(built, tmp_path):
     with pytest.raises(ReleaseError, match=r"manifest.json: the work folder .*data/work the release was built from "
                                            r"does not exist"):
         gym.make(LIFT, release=str(copy))
+
+
+def test_missing_object_files_name_the_folder(built, tmp_path):
+    data = tmp_path / "data"
+    shutil.copytree(built["work"].parent, data)
+    for coacd in (data / "work" / "assets" / "objects").glob("*/coacd"):
+        shutil.rmtree(coacd)
+    release = data / "releases" / "env-release" / "0.1.0"
+    with pytest.raises(ReleaseError, match=r"assets/objects/proc-cylinder-000[01]/coacd: object .* has no convex "
+                                           r"parts in the release's work folder"):
+        gym.make(LIFT, release=str(release))
+    shutil.rmtree(data / "work" / "assets" / "hands")
+    with pytest.raises(ReleaseError, match=r"hands/inspire/model/model.json: hand 'inspire' model not found"):
+        gym.make(LIFT, release=str(release))
