@@ -70,3 +70,36 @@ def test_a_named_folder_that_is_no_release_stops_the_plan(tmp_path):
     with pytest.raises(Exception) as e:
         _plan(_overlay(tmp_path, release=str(tmp_path / "nothing")), tmp_path)
     assert "is not a dexdata release (no meta/manifest.json)" in str(e.value) + repr(e.value.__cause__)
+
+
+@pytest.mark.slow  # ~80 s of CPU (SAPIEN filter labels, replays, 3 trainings, 3 x 2 episodes)
+@pytest.mark.physics
+def test_real_run_on_a_small_release_writes_the_results(tmp_path):
+    """The target for real on the envs' small release (3 filter-labelled Inspire lifts): the CI
+    settings, a named release, one split: observations, three trainings, three evaluations, the
+    report."""
+    import importlib.util
+
+    import pyarrow.parquet as pq
+    from snakemake.settings.types import ExecutionSettings
+
+    spec = importlib.util.spec_from_file_location("_env_inputs", REPO / "tests" / "unit" / "envs" / "_env_inputs.py")
+    env_inputs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(env_inputs)
+    release = env_inputs.make_release(tmp_path / "built")["release"]
+    overlay = _overlay(tmp_path, release=str(release), splits=["train", "test_unseen"])
+    with SnakemakeApi(OutputSettings(quiet=None)) as api:
+        wf = api.workflow(resource_settings=ResourceSettings(cores=2),
+                          config_settings=ConfigSettings(configfiles=[overlay]),
+                          snakefile=REPO / "Snakefile", workdir=tmp_path)
+        wf.dag(DAGSettings(targets={"benchmark"})).execute_workflow(
+            executor="local", execution_settings=ExecutionSettings(latency_wait=1))
+    bench = tmp_path / "work" / "benchmark"
+    rows = pq.read_table(bench / "results.parquet").to_pylist()
+    assert sorted((r["policy"], r["fraction"], r["split"]) for r in rows) == [
+        ("bc_pointnet", 1.0, "test_unseen"), ("bc_pointnet", 1.0, "train"), ("dexsimple", 0.5, "test_unseen"),
+        ("dexsimple", 0.5, "train"), ("dexsimple", 1.0, "test_unseen"), ("dexsimple", 1.0, "train")]
+    assert all(r["episodes"] == 1 and r["train_steps"] == 3 for r in rows)
+    assert "| lift | inspire | dexsimple | train |" in (bench / "results.md").read_text()
+    assert (bench / "scaling.png").read_bytes()[:4] == b"\x89PNG"
+    assert (bench / "lift" / "inspire" / "dexsimple" / "data-0.5" / "training_curves.png").is_file()
