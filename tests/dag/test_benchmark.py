@@ -44,7 +44,8 @@ def test_ci_benchmark_trains_both_policies_and_the_scaling_fractions(tmp_path):
     assert runs == [("bc_pointnet", "1.0"), ("dexsimple", "0.5"), ("dexsimple", "1.0")]
     assert sorted((w["policy"], w["fraction"]) for n, w, _ in jobs if n == "benchmark_evaluate") == runs
     assert [w for n, w, _ in jobs if n == "benchmark_observations"] == [{"task": "lift", "hand": "inspire"}]
-    train = next(j for n, w, j in jobs if n == "benchmark_train" and w["policy"] == "dexsimple" and w["fraction"] == "0.5")
+    train = next(j for n, w, j in jobs
+                 if n == "benchmark_train" and w["policy"] == "dexsimple" and w["fraction"] == "0.5")
     shell = train.shellcmd
     assert "python -m dexdata.policy train" in shell and "--fraction 0.5" in shell and "--policy dexsimple" in shell
     assert "--release" in shell and str(REPO / "data" / "releases" / "dexdata-ci" / "0.1.0") in shell

@@ -3,7 +3,8 @@
 The observation table (:func:`dexdata.envs.replay.observation_table`, one row per control step of
 a demonstration: ``demo_id``, ``step``, ``object_id``, ``split``, ``qpos`` (N_DOF),
 ``object_points_world_m`` (P, 3), ``action`` (N_DOF), ``success``) is what the policy sees in the
-environment and what it should do; only the demonstrations whose replay succeeded are learnt from. Per step the policy input is
+environment and what it should do; only the demonstrations whose replay succeeded are learnt
+from. Per step the policy input is
 
 - the object cloud centred at its centroid (``points_centred_m`` (P, 3), world axes) and the
   centroid itself (``centroid_world_m`` (3,));
@@ -180,7 +181,8 @@ def observation_set(table: pa.Table, horizon: int, fraction: float, seed: int, p
         rows = np.flatnonzero(ids == d)
         rows = rows[np.argsort(steps[rows], kind="stable")]
         if not np.array_equal(steps[rows], np.arange(len(rows))):
-            raise ValueError(f"{path}: demonstration {d!r} has steps {steps[rows].tolist()[:8]}..., not 0..{len(rows) - 1}")
+            raise ValueError(f"{path}: demonstration {d!r} has steps {steps[rows].tolist()[:8]}..., "
+                             f"not 0..{len(rows) - 1}")
         delta, mask = chunk_targets(qpos_all[rows], act_all[rows], horizon)
         centred, centroid = centre_cloud(pts_all[rows])
         pts.append(centred)

@@ -66,7 +66,8 @@ def markdown_tables(rows: list[dict]) -> str:
         for s in splits:
             by = {r["fraction"]: r for r in mine if r["split"] == s}
             lines.append(f"| {k[0]} | {k[1]} | {k[2]} | {s} | " + " | ".join(
-                f"{_pct(by[f]['success_rate'])} (n={by[f]['train_demos']})" if f in by else "-" for f in fractions) + " |")
+                f"{_pct(by[f]['success_rate'])} (n={by[f]['train_demos']})" if f in by else "-"
+                for f in fractions) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -101,7 +102,8 @@ def scaling_figure(rows: list[dict], png_path: str | Path) -> None:
     plt.close(fig)
 
 
-def write_results(episodes: Sequence[str | Path], out: str | Path, md: str | Path, scaling_png: str | Path) -> list[dict]:
+def write_results(episodes: Sequence[str | Path], out: str | Path, md: str | Path,
+                  scaling_png: str | Path) -> list[dict]:
     rows = [r for p in episodes for r in run_rows(p)]
     rows.sort(key=lambda r: (r["task"], r["hand"], r["policy"], r["fraction"], r["split"]))
     write_parquet(out, to_table(rows, RESULT_SCHEMA))

@@ -2,8 +2,9 @@
 
 One environment per (task, hand, split) (``gym.make("DexLift-<hand>-v1", release=..., split=...,
 num_points=..., split_seed=...)``, CPU PhysX; ``split_seed`` the same held-out draw the training
-set's observation table was replayed with, so no ``test_seen`` demonstration is trained on); N episodes, episode i reset with the fixed seed
-``derive_seed(seed, "policy.eval", task, hand, split, i)`` (31 bits, as gymnasium takes it). Every
+set's observation table was replayed with, so no ``test_seen`` demonstration is trained on); N
+episodes, episode i reset with the fixed seed ``derive_seed(seed, "policy.eval", task, hand,
+split, i)`` (31 bits, as gymnasium takes it). Every
 step the policy sees the observation (``qpos``, the single-view ``object_points_world_m``), gives
 a chunk of the next H joint targets, and the env executes the temporally ensembled action
 (:class:`~dexdata.policy.ensemble.TemporalEnsembler`). An episode ends when the env says

@@ -76,7 +76,8 @@ def train_policy(spec: PolicySpec, data: ObservationSet, params: TrainParams, se
         raise ValueError(f"training set of {data.num_dof} DoF x {data.delta.shape[1]} actions, "
                          f"policy of {spec.num_dof} x {spec.horizon}")
     if data.points_centred_m.shape[1] < spec.num_points:
-        raise ValueError(f"training clouds have {data.points_centred_m.shape[1]} points, the policy needs {spec.num_points}")
+        raise ValueError(f"training clouds have {data.points_centred_m.shape[1]} points, "
+                         f"the policy needs {spec.num_points}")
     with torch.random.fork_rng(devices=[]):  # the initial weights, the global generator untouched
         torch.manual_seed(seed % (2**63))
         net = build_policy(spec)
@@ -94,7 +95,8 @@ def train_policy(spec: PolicySpec, data: ObservationSet, params: TrainParams, se
         idx = torch.randint(0, len(data), (params.batch_size,), generator=gen)
         terms = net.loss(points[idx], state[idx], target[idx], data.mask[idx], generator=gen)
         if not torch.isfinite(terms["loss"]):
-            raise FloatingPointError(f"policy training diverged at step {step}: {({k: float(v) for k, v in terms.items()})}")
+            values = {k: float(v) for k, v in terms.items()}
+            raise FloatingPointError(f"policy training diverged at step {step}: {values}")
         opt.zero_grad(set_to_none=True)
         terms["loss"].backward()
         opt.step()

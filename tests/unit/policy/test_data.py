@@ -64,7 +64,8 @@ def test_a_release_without_the_task_or_hand_is_a_clear_error(tmp_path):
     (rel / "meta").mkdir(parents=True)
     (rel / "meta" / "info.json").write_text(json.dumps({"counts": {"by_task_hand": {"lift/inspire": 4}}}))
     assert check_release_has(rel, "lift", "inspire") == 4
-    with pytest.raises(ReleaseError, match=r"no articulation demonstrations of hand 'inspire' .*holds: lift/inspire \(4\)"):
+    with pytest.raises(ReleaseError,
+                       match=r"no articulation demonstrations of hand 'inspire' .*holds: lift/inspire \(4\)"):
         check_release_has(rel, "articulation", "inspire")
     with pytest.raises(ReleaseError, match="no lift demonstrations of hand 'shadow'"):
         check_release_has(rel, "lift", "shadow")
