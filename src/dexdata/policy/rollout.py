@@ -8,7 +8,8 @@ split, i)`` (31 bits, as gymnasium takes it). Every
 step the policy sees the observation (``qpos``, the single-view ``object_points_world_m``), gives
 a chunk of the next H joint targets, and the env executes the temporally ensembled action
 (:class:`~dexdata.policy.ensemble.TemporalEnsembler`). An episode ends when the env says
-terminated or truncated; its success is ``info["success"]`` of the last step.
+terminated or truncated; its success is ``info["success"]`` of the last step, with the verdict's
+``failure_reason``.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def _first(x) -> np.ndarray:
 
 
 def run_episode(env, policy: Policy, seed: int, decay: float) -> dict:
-    """One closed-loop episode: ``steps``, ``success``, ``wall_s``."""
+    """One closed-loop episode: ``demo_id``, ``steps``, ``success``, ``failure_reason``, ``wall_s``."""
     t0 = time.perf_counter()
     obs, info = env.reset(seed=seed)
     demo_id = info["demo_id"]
@@ -62,7 +63,7 @@ def run_episode(env, policy: Policy, seed: int, decay: float) -> dict:
         steps += 1
         done = bool(np.any(_first(terminated))) or bool(np.any(_first(truncated)))
     return {"demo_id": str(demo_id), "steps": steps, "success": bool(np.any(_first(info["success"]))),
-            "wall_s": time.perf_counter() - t0}
+            "failure_reason": str(info.get("failure_reason", "")), "wall_s": time.perf_counter() - t0}
 
 
 def split_size(release: str, task: str, hand: str, split: str, split_seed: int) -> int:
@@ -88,7 +89,7 @@ def evaluate_split(policy: Policy, release: str, task: str, hand: str, split: st
             s = episode_seed(seed, task, hand, split, i)
             rows.append({"episode": i, "seed": s, **run_episode(env, policy, s, decay)})
             log.info("%s %s %s episode %d (seed %d): %s in %d steps (%.1f s)", task, hand, split, i, s,
-                     "success" if rows[-1]["success"] else "failure", rows[-1]["steps"], rows[-1]["wall_s"])
+                     rows[-1]["failure_reason"], rows[-1]["steps"], rows[-1]["wall_s"])
         return rows
     finally:
         env.close()

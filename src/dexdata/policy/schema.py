@@ -25,6 +25,7 @@ EPISODE_FIELDS = RUN_FIELDS + [
     column("demo_id", pa.string(), "", "the demonstration whose scene the env reset to (its seed's pick)"),
     column("steps", pa.int32(), "", "control steps until the episode ended"),
     column("success", pa.bool_(), "", "the env's success at the last step (the filter's rule)"),
+    column("failure_reason", pa.string(), "", "the env's verdict reason at the last step (ok on success)"),
     column("wall_s", pa.float64(), "s", "wall time of the episode (policy and physics)"),
 ]
 

@@ -16,6 +16,7 @@ def _episodes(path, policy, fraction, demos, outcomes):
     """An episodes file of one run: ``outcomes`` split -> successes of its episodes."""
     base = {"task": "lift", "hand": "inspire", "policy": policy, "fraction": fraction, "train_demos": demos}
     rows = [{**base, "split": s, "episode": i, "seed": 100 + i, "demo_id": f"d{i}", "steps": 10, "success": ok,
+             "failure_reason": "ok" if ok else "dropped",
              "wall_s": 0.5} for s, oks in outcomes.items() for i, ok in enumerate(oks)]
     table = to_table(rows, EPISODE_SCHEMA)
     run = {**base, "splits": list(outcomes), "release_sha256": "c0" * 32, "train_steps": 5, "final_loss": 0.25,

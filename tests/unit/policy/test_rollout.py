@@ -67,11 +67,12 @@ def test_the_oracle_replays_a_demonstration_through_the_ensembling(built):
         demo = env.unwrapped.source.demos[0]
         seed = 0  # test_unseen holds one demonstration: every seed picks it
         result = run_episode(env, OraclePolicy(demo.frames, horizon=5), seed, decay=0.3)
-        assert result["demo_id"] == demo.demo_id and result["success"]
+        assert result["demo_id"] == demo.demo_id and result["success"] and result["failure_reason"] == "ok"
         assert result["steps"] == len(demo.frames) + 13  # the frames, then the filter's hold
         open_hand = demo.frames.copy()
         open_hand[:, 6:] = demo.frames[0, 6:]
-        assert not run_episode(env, OraclePolicy(open_hand, horizon=5), seed, decay=0.3)["success"]
+        failed = run_episode(env, OraclePolicy(open_hand, horizon=5), seed, decay=0.3)
+        assert not failed["success"] and failed["failure_reason"] in ("dropped", "never_touched", "few_fingers")
     finally:
         env.close()
 
