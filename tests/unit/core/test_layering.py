@@ -38,6 +38,7 @@ LAYERS = [
     {"release"},
     {"export", "view", "cli", "__init__"},
     {"envs"},
+    {"policy"},
 ]
 # engine -> the backend packages that may import it (MuJoCo Warp steps the mujoco package's MjModel)
 ENGINES = {"sapien": ("physics.sapien",), "mujoco": ("physics.mujoco", "physics.mjwarp"),
