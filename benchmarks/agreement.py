@@ -6,8 +6,10 @@
         --grid defaults substeps32,solref0.000625 --json data/agreement-study/results/mujoco-c.json
     # a GPU box (no SAPIEN, no work folder): MuJoCo Warp with the chosen setting, against SAPIEN's
     # stored labels and the stored MuJoCo C ones
-    python benchmarks/agreement.py data/agreement-study --backends mjwarp --setting substeps32,solref0.000625 \
-        --stored mujoco=data/agreement-study/results/mujoco-c.json --json out.json
+    python benchmarks/agreement.py data/agreement-study --backends mjwarp --setting substeps32,solref0.000625,impratio10 \
+        --stored mujoco=data/agreement-study/results/mujoco-c-impratio10.json --json out.json
+    # one run per hand (in parallel), merged into one report
+    python benchmarks/agreement.py data/agreement-study --from-json shadow.json inspire.json ability.json
     # the report of a stored run again (no simulation)
     python benchmarks/agreement.py data/agreement-study --from-json data/agreement-study/results/mujoco-c.json
 
@@ -44,9 +46,10 @@ from agreement_pool import label_items, read_study, select_balanced, sim_inputs,
 from mujoco_calibration import agreement  # noqa: E402  (agreement, Cohen's kappa of (ref, other) pairs)
 
 # MujocoParams fields of each setting, over the first calibration's setting (16 substeps, solref
-# (0.00125, 2)): MujocoParams' defaults until 2026-12-18, named "defaults" by the study's grid and its
-# stored results; today's defaults are "substeps32,solref0.000625" (docs/decisions.md). "defaults" first.
-FIRST_CALIBRATION = {"substeps": 16, "solref": (0.00125, 2.0)}
+# (0.00125, 2), impratio 1): MujocoParams' defaults until 2026-12-18, named "defaults" by the study's grid
+# and its stored results; today's defaults are "substeps32,solref0.000625,impratio10" (docs/decisions.md).
+# "defaults" first.
+FIRST_CALIBRATION = {"substeps": 16, "solref": (0.00125, 2.0), "impratio": 1.0}
 GRID: dict[str, dict] = {name: {**FIRST_CALIBRATION, **fields} for name, fields in {
     "defaults": {},
     "substeps32,solref0.000625": {"substeps": 32, "solref": (0.000625, 2.0)},

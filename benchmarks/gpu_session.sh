@@ -27,7 +27,7 @@ step() {  # step <seconds> <log name> <command...>
     echo "$name: exit $? after $((SECONDS - t0)) s" | tee -a "$OUT/steps.txt"
 }
 step "${T_AGREEMENT:-300}" agreement-mjwarp python3 benchmarks/agreement.py data/agreement-study --backends mjwarp \
-    --setting substeps32,solref0.000625 --stored mujoco=data/agreement-study/results/mujoco-c.json \
+    --setting substeps32,solref0.000625,impratio10 --stored mujoco=data/agreement-study/results/mujoco-c-impratio10.json \
     --json "$OUT/agreement-mjwarp.json"
 for hand in shadow inspire ability; do
     step "${T_THROUGHPUT:-90}" "throughput-$hand" python3 benchmarks/mjwarp_throughput.py \

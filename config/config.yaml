@@ -154,6 +154,7 @@ simulate:
   mujoco:                     # MuJoCo's contacts and steps (the mujoco and mjwarp engines only; docs/configuration.md)
     substeps: 32              # MuJoCo steps per objects.sim step: 3200 Hz (16 with solref [0.00125, 2.0]: cheaper, agrees less)
     solref: [0.000625, 2.0]   # contact time constant [s] (2 substeps) and damping ratio
+    impratio: 10.0            # frictional-to-normal impedance ratio (elliptic cones; MuJoCo's own 1.0 slips more than PhysX)
   lift:
     hold_time_s: 0.5          # the last frame is held this long before the verdict
     lift_height_m: 0.4        # success: the object rose this much (less lift_tolerance_m) ...

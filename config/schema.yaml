@@ -307,7 +307,7 @@ properties:
           torsional_friction_m: {$ref: "#/$defs/nonneg_number", default: 0.01}
           rolling_friction: {$ref: "#/$defs/nonneg_number", default: 0.0}
           margin_m: {$ref: "#/$defs/nonneg_number", default: 0.0}
-          impratio: {type: number, minimum: 1, default: 1.0}
+          impratio: {type: number, minimum: 1, default: 10.0, description: frictional-to-normal impedance ratio of the elliptic cones (1 is MuJoCo's own default; 10 grips more firmly)}
           noslip_iterations: {type: integer, minimum: 0, default: 0}
           cone: {enum: [elliptic, pyramidal], default: elliptic, description: the friction cone (MuJoCo's option.cone)}
       rollout:

@@ -17,7 +17,7 @@ from test_generate import CI, TARGETS, _meshes, _overlay, _release, _run
 
 pytest.importorskip("mujoco")
 
-FAST_MUJOCO = {"substeps": 16, "solref": [0.00125, 2.0]}
+FAST_MUJOCO = {"substeps": 16, "solref": [0.00125, 2.0], "impratio": 1.0}  # the first calibration: cheaper
 
 
 def test_a_mujoco_build_publishes_a_verified_release_with_demonstrations(tmp_path):

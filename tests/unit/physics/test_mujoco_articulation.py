@@ -38,7 +38,11 @@ def test_scripted_openings_open(simulator, hand, folders):
     assert drawer.num_contact_fingers >= 2 and set(drawer.contact_fingers) <= simulator.finger_links
     assert drawer.touched_other_links == [] and drawer.start_penetration_m < 1e-3 and drawer.max_link_speed_m_s < 1.0
     assert len(drawer.joint_values) == 52 + 8 + 1 and drawer.sim_seconds == pytest.approx(60 * 4 * 0.01)
-    lid = rollout_articulation(simulator, scripted_opening(hand, placed(folders, LID), LID), placed(folders, LID))
+    # the lid's script ends with two fingertips 0.1 mm below the lid (impratio 10): MuJoCo (margin 0) counts
+    # only overlapping shapes as touching, SAPIEN anything within 0.5 mm; a 2 mm withdraw settles them on
+    # it (SAPIEN ok with it too; docs/simulate.md, "Articulation agreement")
+    lid = rollout_articulation(simulator, scripted_opening(hand, placed(folders, LID), LID, withdraw_m=0.002),
+                               placed(folders, LID))
     assert lid.success and lid.joint_type == "revolute" and 0.55 < lid.opening < 0.75, lid  # SAPIEN: 0.68 rad
     door = rollout_articulation(simulator, scripted_opening(hand, placed(folders, DOOR), DOOR), placed(folders, DOOR))
     assert door.success and door.final_joint_value < -0.6 and 0.6 < door.opening < 0.9, door  # SAPIEN: 0.78-0.81

@@ -38,9 +38,9 @@ class MujocoParams:
             ``"pyramidal"`` (MuJoCo's own default; PhysX's patch friction is a pyramid too).
     """
 
-    # 32 substeps (3200 Hz) and a time constant of 2 of them: the label agreement study's setting
-    # (docs/simulate.md, "Label agreement study": 88.6% / kappa 0.77 on 1,108 held-out lifts, against
-    # 16 substeps and 0.00125 s, the first calibration's, with Inspire's kappa 0.43 -> 0.65)
+    # 32 substeps (3200 Hz), a time constant of 2 of them and impratio 10: the label agreement study's
+    # setting (docs/simulate.md, "Label agreement study": 91.2% / kappa 0.82 on 1,108 held-out lifts;
+    # 88.6% / 0.77 with impratio 1, 16 substeps and 0.00125 s the first calibration's)
     solref: tuple[float, float] = (0.000625, 2.0)
     solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
     condim: int = 4
@@ -48,7 +48,7 @@ class MujocoParams:
     rolling_friction: float = 0.0
     margin_m: float = 0.0
     substeps: int = 32
-    impratio: float = 1.0
+    impratio: float = 10.0
     noslip_iterations: int = 0
     cone: str = "elliptic"
 
