@@ -40,7 +40,7 @@ def test_scripted_openings_open(simulator, hand, folders):
     assert len(drawer.joint_values) == 52 + 8 + 1 and drawer.sim_seconds == pytest.approx(60 * 4 * 0.01)
     # the lid's script ends with two fingertips 0.1 mm below the lid (impratio 10): MuJoCo (margin 0) counts
     # only overlapping shapes as touching, SAPIEN anything within 0.5 mm; a 2 mm withdraw settles them on
-    # it (SAPIEN ok with it too; docs/simulate.md, "Articulation agreement")
+    # it (SAPIEN ok with it too; docs/simulate.md, "MuJoCo C against SAPIEN on articulation")
     lid = rollout_articulation(simulator, scripted_opening(hand, placed(folders, LID), LID, withdraw_m=0.002),
                                placed(folders, LID))
     assert lid.success and lid.joint_type == "revolute" and 0.55 < lid.opening < 0.75, lid  # SAPIEN: 0.68 rad
