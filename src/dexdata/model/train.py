@@ -158,9 +158,11 @@ def load_checkpoint(path: str | Path, hand: HandGeometry) -> Checkpoint:
     return Checkpoint(model, PoseCodec(hand.lower, hand.upper, float(state["pos_scale_m"])), meta)
 
 
-def write_curves(history: list[dict[str, float]], csv_path: str | Path, png_path: str | Path, title: str) -> None:
-    """Training curves: every term per step as CSV, and a PNG (log scale, one line per term)."""
-    cols = ["step", *TERMS, "loss"]
+def write_curves(history: list[dict[str, float]], csv_path: str | Path, png_path: str | Path, title: str,
+                 columns: list[str] | None = None) -> None:
+    """Training curves: every term per step as CSV, and a PNG (log scale, one line per term).
+    ``columns``: the CSV's, ``step`` first (default: step, DexSimple's loss terms, loss)."""
+    cols = list(columns) if columns else ["step", *TERMS, "loss"]
     with atomic_path(csv_path) as tmp:
         with open(tmp, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=cols)
@@ -175,7 +177,7 @@ def write_curves(history: list[dict[str, float]], csv_path: str | Path, png_path
     if not history:
         ax.text(0.5, 0.5, "no training data", ha="center", va="center", transform=ax.transAxes)
     steps = [r["step"] for r in history]
-    for k in (*TERMS, "loss"):
+    for k in cols[1:]:
         vals = np.array([r[k] for r in history])
         if np.any(vals > 0):
             ax.plot(steps, np.maximum(vals, 1e-12), label=k, lw=1.2 if k == "loss" else 0.8)

@@ -9,18 +9,17 @@ parameters and config, the demonstrations used, the code version and the loss hi
 
 from __future__ import annotations
 
-import csv
 import logging
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
 from dexdata import __version__
 from dexdata.io import atomic_path
+from dexdata.model.train import write_curves as model_write_curves
 from dexdata.policy.data import Normaliser, ObservationSet, fit_normaliser
 from dexdata.policy.nets import PolicySpec, build_policy
 
@@ -150,31 +149,7 @@ def load_policy(path: str | Path, hand: str, task: str) -> Policy:
 
 
 def write_curves(history: list[dict[str, float]], csv_path: str | Path, png_path: str | Path, title: str) -> None:
-    """Training curves: every loss term per step as CSV, and a PNG (log scale, one line per term)."""
-    cols = list(history[0]) if history else ["step", "loss"]
-    with atomic_path(csv_path) as tmp:
-        with open(tmp, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=cols)
-            w.writeheader()
-            w.writerows(history)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    steps = [r["step"] for r in history]
-    for k in cols[1:]:
-        vals = np.array([r[k] for r in history])
-        if np.any(vals > 0):
-            ax.plot(steps, np.maximum(vals, 1e-12), label=k, lw=1.2 if k == "loss" else 0.8)
-    ax.set_yscale("log")
-    ax.set_xlabel("step")
-    ax.set_ylabel("loss term (unweighted)")
-    ax.set_title(title)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    with atomic_path(png_path) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
+    """Training curves: every loss term per step as CSV, and a PNG (log scale, one line per term):
+    :func:`dexdata.model.train.write_curves` over the history's own columns."""
+    model_write_curves(history, csv_path, png_path, title, columns=list(history[0]) if history else ["step", "loss"])
 
