@@ -364,8 +364,9 @@ def test_simulate_articulation_batch_and_table(hand, folders, backend, skip_unbu
     skip_unbuilt(backend, "articulation_rollouts")
     drawer, lid = placed(folders, DRAWER), placed(folders, LID)
     release = scripted_opening(hand, drawer, DRAWER, release=True)
+    # the lid with a 2 mm withdraw: fingertips settled on it in every engine (test_mujoco_articulation.py says why)
     trajectories = [scripted_opening(hand, drawer, DRAWER), {"frames": release.frames, "key_frame": release.key_frame},
-                    scripted_opening(hand, lid, LID)]
+                    scripted_opening(hand, lid, LID, withdraw_m=0.002)]
     results = simulate_articulation(hand.model_dir, trajectories, [drawer, drawer, lid], backend=backend)
     assert [r.failure_reason for r in results] == ["ok", "not_opened", "ok"]
     table = articulation_results_table(results)
