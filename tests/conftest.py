@@ -79,6 +79,16 @@ def mesh_dir(tmp_path: Path) -> Path:
 
 
 @pytest.fixture(scope="session")
+def lift_release(tmp_path_factory) -> dict:
+    """The benchmark environments' small release (``tests/_small_release.py``: three scripted Inspire
+    lifts of two cylinders, labelled by the real SAPIEN filter), built once per session for the
+    envs, policy and benchmark-DAG tests. Read it, never write into it (copy it to break it)."""
+    from _small_release import make_lift_release
+
+    return make_lift_release(tmp_path_factory.mktemp("lift-release"))
+
+
+@pytest.fixture(scope="session")
 def hand_assets(tmp_path_factory):
     """Build a configured hand's asset folders once per session: ``hand_assets("inspire")``."""
     from dexdata.config import REPO_ROOT as root

@@ -109,3 +109,14 @@ def write_parquet(path: str | Path, table: "pa.Table") -> None:
 
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp, compression="zstd", write_statistics=True)
+
+
+def write_figure_png(fig: Any, path: str | Path, dpi: int = 90) -> None:
+    """A matplotlib figure as a PNG at ``path`` (tight layout, atomic write), then closed so pyplot
+    drops its reference: the one tail of every training-curve and benchmark figure."""
+    import matplotlib.pyplot as plt  # matplotlib only where a figure is written (a heavy import)
+
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    plt.close(fig)

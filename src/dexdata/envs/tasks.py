@@ -36,6 +36,7 @@ from dexdata.config import DEFAULT_CONFIG_PATH, load_config
 from dexdata.envs.camera import CameraParams, ObjectCamera
 from dexdata.envs.source import ReleaseSource
 from dexdata.errors import ConfigError, ReleaseError
+from dexdata.hands.model import HandModel, link_collision_mesh
 from dexdata.physics import ArticulatedSimObject, SimObject
 from dexdata.physics.sapien.episode import SteppedRollout
 from dexdata.physics.sapien.rollout import TrajectorySimulator
@@ -49,6 +50,21 @@ TASK_PREFIX = {"lift": "DexLift", "articulation": "DexArticulate"}
 def env_id(task: str, hand: str) -> str:
     """The ``gym.make`` id of a task and hand: ``DexLift-<hand>-v1`` / ``DexArticulate-<hand>-v1``."""
     return f"{TASK_PREFIX[task]}-{hand}-{ENV_VERSION}"
+
+
+def hand_link_meshes(model: HandModel, model_dir) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Link name -> (vertices (V, 3) [m], faces (F, 3)) of every hand link with collision geometry,
+    in the link frame (:func:`dexdata.hands.model.link_collision_mesh`): what hides the object from
+    the camera. ReleaseError naming the model folder when a mesh cannot be read."""
+    out = {}
+    for name in model.links:
+        try:
+            mesh = link_collision_mesh(model, name)
+        except (OSError, ValueError) as exc:
+            raise ReleaseError(f"{model_dir}: hand link {name!r}: collision mesh cannot be read ({exc})") from exc
+        if len(mesh.faces):
+            out[name] = (np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64))
+    return out
 
 
 def _as_int(value, what: str) -> int:
@@ -66,6 +82,8 @@ class DexEnv(BaseEnv):
         num_points: points of ``object_points_world_m``.
         split_seed, test_seen_fraction: the held-out draw of ``test_seen``.
         camera: :class:`~dexdata.envs.camera.CameraParams` fields overriding the defaults.
+        hand_occlusion: the hand's links hide the object points behind them (the default, as in a
+            depth view); False: the cloud of the object alone.
         kernel_cache: warp's kernel cache folder (None: warp's default).
         obs_mode: ``state_dict`` (a dict of tensors, batch dimension first).
         reward_mode: ``sparse`` (success 1, fail -1) or ``none``.
@@ -78,7 +96,8 @@ class DexEnv(BaseEnv):
     hand: str = ""  # set by the registered per-hand classes
 
     def __init__(self, *args, release=None, split: str = "train", num_points: int = 512, split_seed: int = 0,
-                 test_seen_fraction: float = 0.2, camera: dict | None = None, kernel_cache: str | None = None,
+                 test_seen_fraction: float = 0.2, camera: dict | None = None, hand_occlusion: bool = True,
+                 kernel_cache: str | None = None,
                  obs_mode: str = "state_dict", reward_mode: str = "sparse", sim_backend: str = "cpu",
                  render_mode: str | None = None, num_envs: int = 1, **kwargs):
         if args:
@@ -108,6 +127,8 @@ class DexEnv(BaseEnv):
         self.simulator = TrajectorySimulator(self.source.hand_model_dir, self.rollout_params, self.sim_params)
         self.num_points = int(num_points)
         self.camera_params = CameraParams(**(camera or {}))
+        self.hand_occlusion = bool(hand_occlusion)
+        self._hand_meshes = hand_link_meshes(self.simulator.model, self.source.hand_model_dir) if hand_occlusion else {}
         self.kernel_cache = kernel_cache
         self._cameras: dict[tuple, ObjectCamera] = {}
         self._next_episode = 0
@@ -169,7 +190,7 @@ class DexEnv(BaseEnv):
             scale = key[1] if self.task == "lift" else 1.0
             parts = {n: (np.asarray(m.vertices, np.float64) * scale, np.asarray(m.faces))
                      for n, m in self.source.object_meshes(key[0]).items()}
-            self._cameras[key] = ObjectCamera(parts, self.camera_params, self.kernel_cache)
+            self._cameras[key] = ObjectCamera(parts, self.camera_params, self.kernel_cache, self._hand_meshes)
         return self._cameras[key]
 
     # -- ManiSkill hooks --------------------------------------------------------------------------
@@ -221,7 +242,8 @@ class DexEnv(BaseEnv):
 
     def _get_obs_state_dict(self, info: dict):
         r = self.rollout
-        points, self.num_visible_points = self._camera(self.demo).points(r.part_poses_world(), self.num_points)
+        links = r.hand_link_poses_world() if self.hand_occlusion else None
+        points, self.num_visible_points = self._camera(self.demo).points(r.part_poses_world(), self.num_points, links)
         obs = {"qpos": torch.tensor(r.hand_qpos(), dtype=torch.float32)[None],
                "object_points_world_m": torch.from_numpy(points)[None],
                "object_pose_world": torch.tensor(r.object_pose_world(), dtype=torch.float32)[None]}

@@ -57,7 +57,10 @@ class ModelSpec:
         return ModelSpec(**d)
 
 
-def _mlp(sizes: list[int]) -> nn.Sequential:
+def mlp(sizes: list[int]) -> nn.Sequential:
+    """Linear layers ``sizes[0] -> sizes[1] -> ... -> sizes[-1]``, each followed by a ReLU (the last
+    too: a head adds its own output ``nn.Linear``); DexSimple's encoder and decoder, the benchmark
+    BC policy's head."""
     layers: list[nn.Module] = []
     for a, b in zip(sizes[:-1], sizes[1:]):
         layers += [nn.Linear(a, b), nn.ReLU()]
@@ -84,10 +87,10 @@ class DexSimple(nn.Module):
         c = d + self._optional_dim()
         x = spec.num_frames * spec.pose_dim
         h = list(spec.cvae_layers)
-        self.encoder = _mlp([x + c, *h])
+        self.encoder = mlp([x + c, *h])
         self.enc_mu = nn.Linear(h[-1], spec.latent_dim)
         self.enc_logvar = nn.Linear(h[-1], spec.latent_dim)
-        self.decoder = _mlp([spec.latent_dim + d + c, *h])
+        self.decoder = mlp([spec.latent_dim + d + c, *h])
         self.dec_out = nn.Linear(h[-1], x)
 
     def _optional_dim(self) -> int:

@@ -22,7 +22,7 @@ import torch
 
 from dexdata import __version__
 from dexdata.grasp.hand import HandGeometry
-from dexdata.io import atomic_path
+from dexdata.io import atomic_path, write_figure_png
 from dexdata.model.cvae import Conditions, DexSimple, ModelSpec
 from dexdata.model.data import PoseSet
 from dexdata.model.losses import TERMS, LossWeights, contact_mask, dexsimple_losses
@@ -34,7 +34,36 @@ CHECKPOINT_FORMAT = "dexdata.dexsimple/1"
 
 
 @dataclass(frozen=True)
-class TrainParams:
+class OptimiserParams:
+    """The optimiser loop's parameters every trainer shares (DexSimple here, the benchmark's
+    policies in :mod:`dexdata.policy.train`); a trainer's own parameters subclass it, redeclaring
+    fields to give its defaults (a redeclared field keeps its place: ``asdict`` order is the
+    subclass's declaration order after these three)."""
+
+    steps: int = 300
+    batch_size: int = 64
+    lr: float = 1e-3
+
+    def __post_init__(self):
+        bad = [f"{k}={getattr(self, k)}" for k, ok in (("steps", self.steps >= 1), ("batch_size", self.batch_size >= 1),
+                                                        ("lr", self.lr > 0)) if not ok]
+        if bad:
+            raise ValueError(f"bad training parameters {', '.join(bad)} (steps and batch_size >= 1, lr > 0): {self}")
+
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any], block: str):
+        """An instance from a config block; ValueError naming ``block`` and its unknown keys."""
+        unknown = sorted(set(cfg) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"{block}: unknown keys {unknown} (known: {sorted(cls.__dataclass_fields__)})")
+        return cls(**cfg)
+
+
+@dataclass(frozen=True)
+class TrainParams(OptimiserParams):
+    """DexSimple's training (``generate.train``): the optimiser's, the loss weights, the contact
+    threshold [m] of the contact loss."""
+
     steps: int = 300
     batch_size: int = 64
     lr: float = 1e-3
@@ -42,15 +71,11 @@ class TrainParams:
     contact_threshold_m: float = 0.005
     log_every: int = 50
 
-    @staticmethod
-    def from_config(cfg: dict[str, Any]) -> "TrainParams":
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any], block: str = "generate.train") -> "TrainParams":
         cfg = dict(cfg)
         weights = LossWeights(**cfg.pop("weights", {}))
-        known = {f for f in TrainParams.__dataclass_fields__} - {"weights"}
-        unknown = sorted(set(cfg) - known)
-        if unknown:
-            raise ValueError(f"generate.train: unknown keys {unknown}")
-        return TrainParams(weights=weights, **cfg)
+        return super().from_config({**cfg, "weights": weights}, block)
 
 
 def config_hash(cfg: Any) -> str:
@@ -188,7 +213,4 @@ def write_curves(history: list[dict[str, float]], csv_path: str | Path, png_path
     ax.set_title(title)
     if history:
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    with atomic_path(png_path) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
+    write_figure_png(fig, png_path)

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-from dexdata.model.cvae import Conditions, DexSimple, ModelSpec, _mlp
+from dexdata.model.cvae import Conditions, DexSimple, ModelSpec, mlp
 from dexdata.model.losses import kl_loss, smooth_loss
 from dexdata.model.pointnet import PointNet
 
@@ -66,7 +66,7 @@ class BCPointNet(nn.Module):
         self.spec = spec
         self.pointnet = PointNet(spec.pointnet_layers)
         sizes = [self.pointnet.feature_dim + spec.num_dof + CENTROID_DIM, *spec.hidden_layers]
-        self.head = _mlp(sizes)
+        self.head = mlp(sizes)
         self.out = nn.Linear(sizes[-1], spec.horizon * spec.num_dof)
 
     def forward(self, points: torch.Tensor, state: torch.Tensor) -> torch.Tensor:

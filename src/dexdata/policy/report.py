@@ -11,7 +11,7 @@ from typing import Sequence
 
 import pyarrow.parquet as pq
 
-from dexdata.io import atomic_path, read_parquet, write_parquet
+from dexdata.io import atomic_path, read_parquet, write_figure_png, write_parquet
 from dexdata.policy.schema import RESULT_SCHEMA, to_table
 
 RUN_META = b"dexdata.benchmark_run"  # episodes-file metadata: the run's training facts (JSON)
@@ -96,10 +96,7 @@ def scaling_figure(rows: list[dict], png_path: str | Path) -> None:
     ax.set_title("Data scaling")
     if drawn:
         ax.legend(fontsize=6)
-    fig.tight_layout()
-    with atomic_path(png_path) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
+    write_figure_png(fig, png_path)
 
 
 def write_results(episodes: Sequence[str | Path], out: str | Path, md: str | Path,

@@ -19,6 +19,7 @@ import torch
 
 from dexdata import __version__
 from dexdata.io import atomic_path
+from dexdata.model.train import OptimiserParams
 from dexdata.model.train import write_curves as model_write_curves
 from dexdata.policy.data import Normaliser, ObservationSet, fit_normaliser
 from dexdata.policy.nets import PolicySpec, build_policy
@@ -29,16 +30,15 @@ CHECKPOINT_FORMAT = "dexdata.policy/1"
 
 
 @dataclass(frozen=True)
-class TrainParams:
+class TrainParams(OptimiserParams):
+    """A benchmark policy's training (``benchmark.train``): AdamW's steps, batch, learning rate and
+    weight decay (:class:`~dexdata.model.train.OptimiserParams` checks them)."""
+
     steps: int = 2000
     batch_size: int = 64
     lr: float = 1e-4
     weight_decay: float = 1e-4
     log_every: int = 100
-
-    def __post_init__(self):
-        if self.steps < 1 or self.batch_size < 1 or self.lr <= 0:
-            raise ValueError(f"bad policy training parameters: {self}")
 
 
 @dataclass

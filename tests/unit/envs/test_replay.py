@@ -1,5 +1,6 @@
-"""``dexdata.envs.replay.observation_table`` on the small real release of ``_env_inputs.py``: every
-test_unseen demonstration replayed in DexLift-inspire-v1 (real SAPIEN physics, real ray casts)."""
+"""``dexdata.envs.replay.observation_table`` on the small real release of ``tests/_small_release.py``
+(the session fixture ``lift_release``): every test_unseen demonstration replayed in
+DexLift-inspire-v1 (real SAPIEN physics, real ray casts)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from _env_inputs import DEMOS, make_release
+from _small_release import DEMOS
 from dexdata.envs import observation_schema, observation_table
 from dexdata.release.schema import trajectory_frames
 
@@ -16,8 +17,8 @@ pytestmark = pytest.mark.physics
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    return make_release(tmp_path_factory.mktemp("replay-release"))
+def built(lift_release):
+    return lift_release
 
 
 def test_observation_table_replays_every_demonstration(built, tmp_path):

@@ -1,6 +1,7 @@
 """The benchmark environments (:mod:`dexdata.envs.tasks`) on a small real release: real SAPIEN
 physics (the filter's TrajectorySimulator), real warp ray casts, a release built by
-``build_release`` from demonstrations the real filter labelled (``_env_inputs.py``)."""
+``build_release`` from demonstrations the real filter labelled (``tests/_small_release.py``, the
+session fixture ``lift_release``)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,9 @@ import pytest
 import torch
 from mani_skill.utils.wrappers.gymnasium import CPUGymWrapper
 
-from _env_inputs import DEMOS, HAND, make_release
+from _small_release import DEMOS, HAND
 from dexdata.config import load_config
-from dexdata.envs import env_id, make_env, register_all, registered_ids, registry_hands
+from dexdata.envs import ObjectCamera, env_id, make_env, register_all, registered_ids, registry_hands
 from dexdata.errors import ConfigError, ReleaseError
 
 pytestmark = pytest.mark.physics
@@ -22,8 +23,8 @@ LIFT = "DexLift-inspire-v1"
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    return make_release(tmp_path_factory.mktemp("env-release"))
+def built(lift_release):
+    return lift_release
 
 
 @pytest.fixture(scope="module")
@@ -103,6 +104,45 @@ def test_the_same_scene_with_the_hand_held_open_fails(built, env):
     assert bool(trunc[0]) and not bool(info["success"][0])
     assert info["failure_reason"] in ("dropped", "never_touched", "few_fingers")
     assert float(info["lift_height_m"][0]) < 0.1
+
+
+def test_the_hand_hides_the_object_points_behind_it(built, env):
+    """The cloud is ray cast against the object and the hand's links at their poses: at the grasp
+    the fingers hide part of the cylinder; the points left are the object-only view's points of the
+    same pixels; the same state gives the same cloud."""
+    _, info = env.reset(options={"demo_id": _train_demo(env)})
+    base = env.unwrapped
+    demo = base.demo
+    obs, *_ = replay(env, demo.frames[:demo.row["key_frame"] + 1])  # approach and close: the grasp
+    camera = base._camera(demo)
+    parts, links = base.rollout.part_poses_world(), base.rollout.hand_link_poses_world()
+    meshes = base.source.object_meshes(demo.row["object_id"])  # the lift object at its scale, as the env's
+    alone = ObjectCamera({n: (np.asarray(m.vertices) * demo.row["object_scale_m"], np.asarray(m.faces))
+                          for n, m in meshes.items()}, base.camera_params)
+    free, _ = alone.hits(parts)
+    seen, _ = camera.hits(parts, links)
+    assert base.num_visible_points == len(seen) and 0 < len(seen) < 0.9 * len(free)
+    assert {tuple(p) for p in seen.tolist()} <= {tuple(p) for p in free.tolist()}
+    assert len(camera.segments(parts, links)["occluder"][0]) > 0
+    cloud = obs["object_points_world_m"][0].numpy()
+    np.testing.assert_array_equal(cloud, camera.points(parts, 256, links)[0])
+    env.reset(options={"demo_id": demo.demo_id})
+    again, *_ = replay(env, demo.frames[:demo.row["key_frame"] + 1])
+    np.testing.assert_array_equal(again["object_points_world_m"][0].numpy(), cloud)  # deterministic
+
+
+def test_hand_occlusion_off_gives_the_object_alone(built):
+    e = gym.make(LIFT, release=str(built["release"]), split="test_unseen", num_points=64, hand_occlusion=False)
+    try:
+        obs, _ = e.reset(seed=0)
+        base = e.unwrapped
+        assert base._camera(base.demo).occluder_names == []
+        obs, *_ = replay(e, base.demo.frames[:base.demo.row["key_frame"] + 1])
+        parts = base.rollout.part_poses_world()
+        cloud = obs["object_points_world_m"][0].numpy()
+        np.testing.assert_array_equal(cloud, base._camera(base.demo).points(parts, 64)[0])
+    finally:
+        e.close()
 
 
 def test_reset_by_seed_is_deterministic(built, env):

@@ -4,9 +4,6 @@ the demonstration's own frames replays it through the ensembling and succeeds.""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import gymnasium as gym
 import numpy as np
 import pyarrow.parquet as pq
@@ -22,19 +19,15 @@ from dexdata.policy.rollout import run_episode, split_size
 
 pytestmark = pytest.mark.physics
 
-# the environments' own small real release (tests/unit/envs/_env_inputs.py: the SAPIEN filter's labels)
-_spec = importlib.util.spec_from_file_location("_env_inputs", Path(__file__).parents[1] / "envs" / "_env_inputs.py")
-_env_inputs = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_env_inputs)
-
 NETWORK = {"horizon": 6, "num_points": 32, "global_points": 32, "pointnet_layers": [3, 8, 16, 32, 16],
            "hidden_layers": [16, 16], "latent_dim": 4}
 TRAIN = {"steps": 2, "batch_size": 8, "log_every": 0}
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    return _env_inputs.make_release(tmp_path_factory.mktemp("policy-release"))
+def built(lift_release):
+    """The environments' small real release (tests/_small_release.py: the SAPIEN filter's labels)."""
+    return lift_release
 
 
 @pytest.fixture(scope="module")

@@ -165,6 +165,13 @@ class SteppedRollout:
                     for link in self.sim.art_links}
         return {"object": np.asarray(self.sim.object.entity_pose.to_transformation_matrix(), np.float64)}
 
+    def hand_link_poses_world(self) -> dict[str, np.ndarray]:
+        """Hand link name (the URDF's) -> (4, 4) pose of the link frame in the world: every link of
+        the hand's articulation (the floating base's frames too), the frames of the hand model's
+        collision geometry."""
+        return {link.name: np.asarray(link.entity_pose.to_transformation_matrix(), np.float64)
+                for link in self.sim.links}
+
     def joint_value(self) -> float:
         """The interactable joint's value [rad or m] (articulated objects)."""
         return float(self._values[-1])
