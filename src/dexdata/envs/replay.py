@@ -21,7 +21,7 @@ import pyarrow as pa
 from dexdata.envs.tasks import env_id
 from dexdata.tables import column, table_schema
 
-OBSERVATION_TABLE_VERSION = "1"
+OBSERVATION_TABLE_VERSION = "2"  # 2: the hand occludes the cloud (1: the object alone)
 
 
 def observation_schema(task: str, num_dof: int, num_points: int) -> pa.Schema:
@@ -34,7 +34,7 @@ def observation_schema(task: str, num_dof: int, num_points: int) -> pa.Schema:
         column("qpos", pa.list_(pa.float32(), num_dof), "m | rad",
                "hand joints before the step: root x, y, z, a, b, c (base frame), then the actuated joints"),
         column("object_points_world_m", pa.list_(pa.list_(pa.float32(), 3), num_points), "m",
-               "ray-cast single-view object points before the step (world frame)"),
+               "ray-cast single-view object points before the step, the hand's links occluding (world frame)"),
         column("object_pose_world", pa.list_(pa.float32(), 7), "m | 1",
                "object frame before the step: position, quaternion (w, x, y, z)"),
     ]

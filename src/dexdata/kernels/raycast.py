@@ -3,8 +3,8 @@ camera without a renderer (the benchmark environments' object point cloud, :mod:
 
 Each part is one ``wp.Mesh`` in its own frame, built once (:class:`RayCaster`); a cast takes the
 parts' world poses, so a moving object (a lifted body, an opening lid) costs no mesh rebuild. The
-kernel (:func:`closest_hit`) runs one thread per ray: it moves the ray into each part's frame (a
-rigid transform keeps lengths, so the hit distance is the same in both frames), asks
+kernel (:func:`closest_hit`) runs one thread per ray: it moves the ray into each part's frame (the
+poses' rigid inverses, 4 x 4 matrices computed in numpy for the whole cast; a rigid transform keeps lengths, so the hit distance is the same in both frames), asks
 ``wp.mesh_query_ray`` for the nearest hit closer than the best so far, and keeps the nearest over
 the parts. Outputs: the hit distance along the unit ray [m] (``inf``: no hit within ``max_t_m``),
 the hit face's unit normal in the world frame (the mesh's winding: outward for the repaired,
@@ -20,14 +20,13 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 import warp as wp
-from scipy.spatial.transform import Rotation
 
 
 @wp.kernel
-def closest_hit(mesh_ids: wp.array(dtype=wp.uint64), world_to_part: wp.array(dtype=wp.transform),
-                origins_world: wp.array(dtype=wp.vec3), directions_world: wp.array(dtype=wp.vec3),
-                max_t: float, t_out: wp.array(dtype=float), normal_out: wp.array(dtype=wp.vec3),
-                part_out: wp.array(dtype=wp.int32)):
+def closest_hit(mesh_ids: wp.array(dtype=wp.uint64), world_to_part: wp.array(dtype=wp.mat44),
+                part_to_world: wp.array(dtype=wp.mat44), origins_world: wp.array(dtype=wp.vec3),
+                directions_world: wp.array(dtype=wp.vec3), max_t: float, t_out: wp.array(dtype=float),
+                normal_out: wp.array(dtype=wp.vec3), part_out: wp.array(dtype=wp.int32)):
     i = wp.tid()
     origin = origins_world[i]
     direction = directions_world[i]
@@ -40,7 +39,7 @@ def closest_hit(mesh_ids: wp.array(dtype=wp.uint64), world_to_part: wp.array(dty
         if q.result:
             best = q.t
             hit = k
-            normal = wp.normalize(wp.transform_vector(wp.transform_inverse(xf), q.normal))
+            normal = wp.normalize(wp.transform_vector(part_to_world[k], q.normal))
     if hit >= 0:
         t_out[i] = best
     else:
@@ -49,10 +48,14 @@ def closest_hit(mesh_ids: wp.array(dtype=wp.uint64), world_to_part: wp.array(dty
     part_out[i] = hit
 
 
-def _transform(matrix: np.ndarray) -> wp.transform:
-    """A ``wp.transform`` from a (4, 4) rigid transform (warp quaternions are x, y, z, w)."""
-    quat_xyzw = Rotation.from_matrix(matrix[:3, :3]).as_quat()
-    return wp.transform(wp.vec3(*matrix[:3, 3].tolist()), wp.quat(*quat_xyzw.tolist()))
+def rigid_inverse(poses: np.ndarray) -> np.ndarray:
+    """(K, 4, 4) inverses of rigid transforms ``poses`` (K, 4, 4): [R^T, -R^T t]."""
+    rot_t = np.transpose(poses[:, :3, :3], (0, 2, 1))
+    out = np.zeros_like(poses)
+    out[:, :3, :3] = rot_t
+    out[:, :3, 3] = -np.einsum("kij,kj->ki", rot_t, poses[:, :3, 3])
+    out[:, 3, 3] = 1.0
+    return out
 
 
 class RayCaster:
@@ -107,13 +110,14 @@ class RayCaster:
         if n == 0 or not names:
             return np.full(n, np.inf, np.float32), np.zeros((n, 3), np.float32), np.full(n, -1, np.int32)
         ids = np.array([self._meshes[self._index[name]].id for name in names], np.uint64)
-        inv = [_transform(np.linalg.inv(np.asarray(part_poses_world[name], np.float64))) for name in names]
+        poses = np.stack([np.asarray(part_poses_world[name], np.float64) for name in names])  # (K, 4, 4)
         t = wp.zeros(n, dtype=float, device=self.device)
         normals = wp.zeros(n, dtype=wp.vec3, device=self.device)
         part = wp.zeros(n, dtype=wp.int32, device=self.device)
         wp.launch(closest_hit, dim=n, device=self.device,
                   inputs=[wp.array(ids, dtype=wp.uint64, device=self.device),
-                          wp.array(inv, dtype=wp.transform, device=self.device),
+                          wp.array(rigid_inverse(poses).astype(np.float32), dtype=wp.mat44, device=self.device),
+                          wp.array(poses.astype(np.float32), dtype=wp.mat44, device=self.device),
                           wp.array(origins, dtype=wp.vec3, device=self.device),
                           wp.array(dirs, dtype=wp.vec3, device=self.device), float(max_t_m)],
                   outputs=[t, normals, part])
