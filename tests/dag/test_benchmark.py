@@ -6,10 +6,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import pytest
 import yaml
 from snakemake.api import SnakemakeApi
-from snakemake.settings.types import ConfigSettings, DAGSettings, OutputSettings, ResourceSettings
+from snakemake.settings.types import (ConfigSettings, DAGSettings, ExecutionSettings, OutputSettings,
+                                      ResourceSettings)
 
 REPO = Path(__file__).resolve().parents[2]
 BENCH_RULES = {"benchmark_observations", "benchmark_train", "benchmark_evaluate", "benchmark_report", "benchmark"}
@@ -73,24 +75,15 @@ def test_a_named_folder_that_is_no_release_stops_the_plan(tmp_path):
     assert "is not a dexdata release (no meta/manifest.json)" in str(e.value) + repr(e.value.__cause__)
 
 
-@pytest.mark.slow  # ~80 s of CPU (SAPIEN filter labels, replays, 3 trainings, 3 x 2 episodes)
 @pytest.mark.physics
-def test_real_run_on_a_small_release_writes_the_results(tmp_path):
-    """The target for real on the envs' small release (3 filter-labelled Inspire lifts): the CI
-    settings, a named release, one split: observations, three trainings, three evaluations, the
-    report."""
-    import importlib.util
-
-    import pyarrow.parquet as pq
-    from snakemake.settings.types import ExecutionSettings
-
-    spec = importlib.util.spec_from_file_location("_env_inputs", REPO / "tests" / "unit" / "envs" / "_env_inputs.py")
-    env_inputs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(env_inputs)
-    release = env_inputs.make_release(tmp_path / "built")["release"]
-    overlay = _overlay(tmp_path, release=str(release), splits=["train", "test_unseen"])
+def test_real_run_on_a_small_release_writes_the_results(lift_release, tmp_path):
+    """The target for real on the envs' small release (3 filter-labelled Inspire lifts, the session
+    fixture): the CI settings, a named release, two splits: observations, three trainings, three
+    evaluations, the report. In the default suite: ~60 s on 2 cores (docs/benchmarks.md); the
+    trainings at one thread each (``--set-threads benchmark_train=1``), so two run at once."""
+    overlay = _overlay(tmp_path, release=str(lift_release["release"]), splits=["train", "test_unseen"])
     with SnakemakeApi(OutputSettings(quiet=None)) as api:
-        wf = api.workflow(resource_settings=ResourceSettings(cores=2),
+        wf = api.workflow(resource_settings=ResourceSettings(cores=2, overwrite_threads={"benchmark_train": 1}),
                           config_settings=ConfigSettings(configfiles=[overlay]),
                           snakefile=REPO / "Snakefile", workdir=tmp_path)
         wf.dag(DAGSettings(targets={"benchmark"})).execute_workflow(
@@ -101,6 +94,13 @@ def test_real_run_on_a_small_release_writes_the_results(tmp_path):
         ("bc_pointnet", 1.0, "test_unseen"), ("bc_pointnet", 1.0, "train"), ("dexsimple", 0.5, "test_unseen"),
         ("dexsimple", 0.5, "train"), ("dexsimple", 1.0, "test_unseen"), ("dexsimple", 1.0, "train")]
     assert all(r["episodes"] == 1 and r["train_steps"] == 3 for r in rows)
-    assert "| lift | inspire | dexsimple | train |" in (bench / "results.md").read_text()
+    assert {r["release_sha256"] for r in rows} == {json.loads(
+        (lift_release["release"] / "meta" / "manifest.json").read_text())["content_sha256"]}
+    md = (bench / "results.md").read_text()
+    assert "| lift | inspire | dexsimple | train |" in md and "| lift | inspire | bc_pointnet | 2 |" in md
     assert (bench / "scaling.png").read_bytes()[:4] == b"\x89PNG"
-    assert (bench / "lift" / "inspire" / "dexsimple" / "data-0.5" / "training_curves.png").is_file()
+    for policy, fraction in (("bc_pointnet", "1.0"), ("dexsimple", "0.5"), ("dexsimple", "1.0")):
+        run = bench / "lift" / "inspire" / policy / f"data-{fraction}"
+        assert (run / "training_curves.png").read_bytes()[:4] == b"\x89PNG"
+        curves = (run / "training_curves.csv").read_text().splitlines()
+        assert curves[0].startswith("step,") and [c.split(",")[0] for c in curves[1:]] == ["0", "1", "2"]

@@ -24,6 +24,8 @@ instability), never an early success.
 
 from __future__ import annotations
 
+import gc
+
 import gymnasium as gym
 import numpy as np
 import torch
@@ -260,6 +262,20 @@ class DexEnv(BaseEnv):
 
     def _load_lighting(self, options):
         return None  # no renderer
+
+    def _clear(self):
+        """ManiSkill 3.0's ``BaseEnv._clear`` (viewer closed, agent, sensors, cameras, scene and
+        hidden objects dropped) with a young-generation ``gc.collect(1)`` in place of its full
+        collection, which is there to free GPU memory: on CPU PhysX the old scene goes with its
+        last reference, and a full collection in a process holding torch, SAPIEN and warp costs
+        ~0.25 s on every reset and close (docs/decisions.md)."""
+        self._close_viewer()
+        self.agent = None
+        self._sensors = dict()
+        self._human_render_cameras = dict()
+        self.scene = None
+        self._hidden_objects = []
+        gc.collect(1)
 
 
 class DexLiftEnv(DexEnv):
