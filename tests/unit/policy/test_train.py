@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import csv
+from dataclasses import asdict
 
 import numpy as np
 import pytest
 import torch
 
+from dexdata.model.train import OptimiserParams
+from dexdata.model.train import TrainParams as ModelTrainParams
 from dexdata.policy.data import observation_set, read_observations
 from dexdata.policy.nets import PolicySpec
 from dexdata.policy.train import Policy, TrainParams, load_policy, save_policy, train_policy, write_curves
@@ -71,3 +74,25 @@ def test_curves_csv_and_png(data, tmp_path):
 def test_shape_mismatch_is_refused(data):
     with pytest.raises(ValueError, match="policy of 9 x 5"):
         train_policy(PolicySpec(kind="bc_pointnet", **{**SMALL, "num_dof": 9}), data, TrainParams(steps=1), 0)
+
+
+def test_training_parameters_share_the_models_checks():
+    """One parameter shape for both trainers (dexdata.model.train.OptimiserParams): the benchmark's
+    defaults, its fields in order, the shared checks and the config block's unknown keys."""
+    assert TrainParams() == TrainParams(steps=2000, batch_size=64, lr=1e-4, weight_decay=1e-4, log_every=100)
+    assert list(asdict(TrainParams())) == ["steps", "batch_size", "lr", "weight_decay", "log_every"]
+    assert isinstance(TrainParams(), OptimiserParams) and isinstance(ModelTrainParams(), OptimiserParams)
+    assert list(asdict(ModelTrainParams())) == ["steps", "batch_size", "lr", "weights", "contact_threshold_m",
+                                                "log_every"]  # as before: DexSimple's checkpoints are unchanged
+    for bad in ({"steps": 0}, {"batch_size": 0}, {"lr": 0.0}):
+        key = next(iter(bad))
+        with pytest.raises(ValueError, match=f"bad training parameters {key}="):
+            TrainParams(**bad)
+        with pytest.raises(ValueError, match=f"bad training parameters {key}="):
+            ModelTrainParams(**bad)
+    assert TrainParams.from_config({"steps": 3}, "benchmark.train").steps == 3
+    with pytest.raises(ValueError, match=r"benchmark.train: unknown keys \['stpes'\]"):
+        TrainParams.from_config({"stpes": 3}, "benchmark.train")
+    with pytest.raises(ValueError, match=r"generate.train: unknown keys \['stpes'\]"):
+        ModelTrainParams.from_config({"stpes": 3, "weights": {"kl": 0.1}})
+    assert ModelTrainParams.from_config({"steps": 5, "weights": {"kl": 0.1}}).weights.kl == 0.1
