@@ -8,7 +8,7 @@ hand registry (docs/benchmark.md, "Environments").
 * :mod:`~dexdata.envs.replay`: :func:`observation_table`, every demonstration replayed in the env.
 """
 
-from dexdata.envs.camera import CameraParams, ObjectCamera
+from dexdata.envs.camera import CameraParams, ObjectCamera, hand_link_meshes
 from dexdata.envs.replay import observation_schema, observation_table
 from dexdata.envs.source import SPLITS, ReleaseSource
 from dexdata.envs.tasks import DexArticulateEnv, DexEnv, DexLiftEnv, env_id, make_env, register_all, registry_hands
@@ -22,5 +22,5 @@ def registered_ids() -> list[str]:
 
 
 __all__ = ["CameraParams", "DexArticulateEnv", "DexEnv", "DexLiftEnv", "ObjectCamera", "REGISTERED_IDS",
-           "ReleaseSource", "SPLITS", "env_id", "make_env", "observation_schema", "observation_table", "register_all",
-           "registered_ids", "registry_hands"]
+           "ReleaseSource", "SPLITS", "env_id", "hand_link_meshes", "make_env", "observation_schema",
+           "observation_table", "register_all", "registered_ids", "registry_hands"]

@@ -23,9 +23,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from dexdata.errors import ReleaseError
+from dexdata.hands.model import HandModel, link_collision_mesh
 from dexdata.kernels.raycast import RayCaster
 from dexdata.kernels_setup import init_warp
 
@@ -76,6 +79,22 @@ def box_corners(vertices: np.ndarray) -> np.ndarray:
     v = np.asarray(vertices, np.float64)
     lo, hi = v.min(axis=0), v.max(axis=0)
     return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
+
+def hand_link_meshes(model: HandModel, model_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Link name -> (vertices (V, 3) [m], faces (F, 3)) of every hand link with collision geometry,
+    in the link frame (:func:`dexdata.hands.model.link_collision_mesh`): the ``occluders`` of an
+    :class:`ObjectCamera`, posed by the links' world poses (any backend's: the URDF's link frames).
+    ReleaseError naming the model folder when a mesh cannot be read."""
+    out = {}
+    for name in model.links:
+        try:
+            mesh = link_collision_mesh(model, name)
+        except (OSError, ValueError) as exc:
+            raise ReleaseError(f"{model_dir}: hand link {name!r}: collision mesh cannot be read ({exc})") from exc
+        if len(mesh.faces):
+            out[name] = (np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64))
+    return out
 
 
 OBJECT_KEY, OCCLUDER_KEY = "object/", "occluder/"  # the caster's part names: object parts, occluders

@@ -35,10 +35,9 @@ from mani_skill.envs.scene import ManiSkillScene
 from mani_skill.utils.registration import register_env
 
 from dexdata.config import DEFAULT_CONFIG_PATH, load_config
-from dexdata.envs.camera import CameraParams, ObjectCamera
+from dexdata.envs.camera import CameraParams, ObjectCamera, hand_link_meshes
 from dexdata.envs.source import ReleaseSource
 from dexdata.errors import ConfigError, ReleaseError
-from dexdata.hands.model import HandModel, link_collision_mesh
 from dexdata.physics import ArticulatedSimObject, SimObject
 from dexdata.physics.sapien.episode import SteppedRollout
 from dexdata.physics.sapien.rollout import TrajectorySimulator
@@ -52,21 +51,6 @@ TASK_PREFIX = {"lift": "DexLift", "articulation": "DexArticulate"}
 def env_id(task: str, hand: str) -> str:
     """The ``gym.make`` id of a task and hand: ``DexLift-<hand>-v1`` / ``DexArticulate-<hand>-v1``."""
     return f"{TASK_PREFIX[task]}-{hand}-{ENV_VERSION}"
-
-
-def hand_link_meshes(model: HandModel, model_dir) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Link name -> (vertices (V, 3) [m], faces (F, 3)) of every hand link with collision geometry,
-    in the link frame (:func:`dexdata.hands.model.link_collision_mesh`): what hides the object from
-    the camera. ReleaseError naming the model folder when a mesh cannot be read."""
-    out = {}
-    for name in model.links:
-        try:
-            mesh = link_collision_mesh(model, name)
-        except (OSError, ValueError) as exc:
-            raise ReleaseError(f"{model_dir}: hand link {name!r}: collision mesh cannot be read ({exc})") from exc
-        if len(mesh.faces):
-            out[name] = (np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64))
-    return out
 
 
 def _as_int(value, what: str) -> int:

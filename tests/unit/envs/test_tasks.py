@@ -110,7 +110,7 @@ def test_the_hand_hides_the_object_points_behind_it(built, env):
     """The cloud is ray cast against the object and the hand's links at their poses: at the grasp
     the fingers hide part of the cylinder; the points left are the object-only view's points of the
     same pixels; the same state gives the same cloud."""
-    _, info = env.reset(options={"demo_id": _train_demo(env)})
+    env.reset(options={"demo_id": _train_demo(env)})
     base = env.unwrapped
     demo = base.demo
     obs, *_ = replay(env, demo.frames[:demo.row["key_frame"] + 1])  # approach and close: the grasp
@@ -134,7 +134,7 @@ def test_the_hand_hides_the_object_points_behind_it(built, env):
 def test_hand_occlusion_off_gives_the_object_alone(built):
     e = gym.make(LIFT, release=str(built["release"]), split="test_unseen", num_points=64, hand_occlusion=False)
     try:
-        obs, _ = e.reset(seed=0)
+        e.reset(seed=0)
         base = e.unwrapped
         assert base._camera(base.demo).occluder_names == []
         obs, *_ = replay(e, base.demo.frames[:base.demo.row["key_frame"] + 1])
