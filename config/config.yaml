@@ -238,6 +238,8 @@ benchmark:
   policies: [bc_pointnet, dexsimple]
   splits: [train, test_seen, test_unseen]  # the envs' splits (train objects: train / held-out demos; test objects)
   episodes: 20                # closed-loop episodes per split, reset with fixed seeds
+  backend: sapien             # evaluation physics: sapien = the dexdata.envs environments (the reference); mujoco (MuJoCo C,
+                              # CPU) or mjwarp (MuJoCo Warp, GPU or warp's CPU device): a split's episodes as one batch
   split_seed: 0               # the envs' held-out draw of test_seen (the same for the training replays and the evaluation)
   temporal_decay: 0.01        # ACT's temporal ensembling: weight exp(-m i) of the i-th oldest prediction
   network:

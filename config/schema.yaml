@@ -631,6 +631,10 @@ properties:
         minItems: 1
         default: [train, test_seen, test_unseen]
       episodes: {$ref: "#/$defs/pos_int", default: 20, description: closed-loop episodes per split (fixed seeds)}
+      backend:
+        enum: [sapien, mujoco, mjwarp]
+        default: sapien
+        description: physics of the closed-loop evaluation; sapien = the dexdata.envs environments (the reference, one episode at a time); mujoco = MuJoCo C and mjwarp = MuJoCo Warp, a split's episodes as one batch (docs/benchmark.md)
       split_seed: {type: integer, minimum: 0, default: 0, description: the envs' held-out draw of test_seen (training replays and evaluation use the same)}
       temporal_decay: {$ref: "#/$defs/nonneg_number", default: 0.01, description: ACT's temporal ensembling weight exp(-m i) (m; 0 = plain mean)}
       network:

@@ -102,6 +102,7 @@ rule benchmark_evaluate:
         seed=config["seed"],
         split_seed=config["benchmark"]["split_seed"],
         temporal_decay=config["benchmark"]["temporal_decay"],
+        backend=config["benchmark"]["backend"],
     shell:
         cli(
             "policy evaluate",

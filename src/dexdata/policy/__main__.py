@@ -42,6 +42,8 @@ COMMANDS = {
         "seed": SEED,
         "split_seed": Opt("int", "benchmark.split_seed (the envs' held-out test_seen draw)"),
         "temporal_decay": Opt("float", "benchmark.temporal_decay (ACT's m)"),
+        "backend": Opt("str", "benchmark.backend: sapien (the envs, the reference) | mujoco | mjwarp (batched)",
+                       default="sapien"),
         "threads": THREADS,
         "out": Opt("path", "episodes (Parquet)", rule=True),
     }),
@@ -72,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
                              args.curves_png)
     elif args.step == "evaluate":
         result = stage.evaluate(args.model, args.release, args.task, args.hand, args.splits, args.episodes, args.seed,
-                                args.split_seed, args.temporal_decay, args.threads, args.out)
+                                args.split_seed, args.temporal_decay, args.threads, args.out, args.backend)
     else:
         result = len(stage.write_results(args.episodes, args.out, args.md, args.scaling_png))
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])

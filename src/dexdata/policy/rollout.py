@@ -10,6 +10,11 @@ a chunk of the next H joint targets, and the env executes the temporally ensembl
 (:class:`~dexdata.policy.ensemble.TemporalEnsembler`). An episode ends when the env says
 terminated or truncated; its success is ``info["success"]`` of the last step, with the verdict's
 ``failure_reason``.
+
+``backend`` (config ``benchmark.backend``): ``sapien`` (the default, the reference) runs the
+episodes above, one environment, one episode after another; ``mujoco`` and ``mjwarp`` run all of a
+split's episodes as one batch on that engine (:mod:`dexdata.policy.batched`), the same seeds, the
+same demonstrations, the policy queried once per step for the batch.
 """
 
 from __future__ import annotations
@@ -22,7 +27,9 @@ import numpy as np
 import torch
 
 from dexdata.envs import env_id  # importing dexdata.envs registers the DexLift-* / DexArticulate-* ids
-from dexdata.envs.source import in_split
+from dexdata.envs.source import ReleaseSource, in_split
+from dexdata.physics.episodes import check_eval_backend, episode_batch
+from dexdata.policy.batched import make_verdict, release_scenes, run_batch, scene_cameras
 from dexdata.policy.data import centre_cloud
 from dexdata.policy.ensemble import TemporalEnsembler
 from dexdata.policy.train import Policy
@@ -74,13 +81,18 @@ def split_size(release: str, task: str, hand: str, split: str, split_seed: int) 
 
 
 def evaluate_split(policy: Policy, release: str, task: str, hand: str, split: str, episodes: int, seed: int,
-                   split_seed: int, decay: float) -> list[dict]:
+                   split_seed: int, decay: float, backend: str = "sapien", device: str | None = None) -> list[dict]:
     """``episodes`` closed-loop episodes on ``split``: one dict per episode (episode, seed,
     demo_id, steps, success, wall_s); none where the split has no demonstration (a release whose
-    objects are all train ones has no ``test_unseen``)."""
+    objects are all train ones has no ``test_unseen``). ``backend``: module docstring; ``device``:
+    the mjwarp backend's warp device (None: cuda when warp sees one)."""
+    check_eval_backend(backend)
     if split_size(release, task, hand, split, split_seed) == 0:
         log.warning("%s %s: split %s has no demonstrations in %s: no episodes", task, hand, split, release)
         return []
+    if backend != "sapien":
+        return evaluate_split_batched(policy, release, task, hand, split, episodes, seed, split_seed, decay, backend,
+                                      device)
     env = gym.make(env_id(task, hand), release=str(release), split=split, num_points=policy.spec.num_points,
                    split_seed=split_seed, test_seen_fraction=TEST_SEEN_FRACTION)
     try:
@@ -93,3 +105,25 @@ def evaluate_split(policy: Policy, release: str, task: str, hand: str, split: st
         return rows
     finally:
         env.close()
+
+
+def evaluate_split_batched(policy: Policy, release: str, task: str, hand: str, split: str, episodes: int, seed: int,
+                           split_seed: int, decay: float, backend: str, device: str | None = None) -> list[dict]:
+    """:func:`evaluate_split` on the ``mujoco`` / ``mjwarp`` engine: the split's episodes as one batch
+    (:mod:`dexdata.policy.batched`), the release's physics parameters (and its ``simulate.mujoco``)."""
+    source = ReleaseSource(release, task, hand, split, split_seed, TEST_SEEN_FRACTION)
+    seeds = [episode_seed(seed, task, hand, split, i) for i in range(episodes)]
+    scenes = release_scenes(source, seeds)
+    sim, rollout, verdict = source.physics_params()
+    options = {} if backend == "mujoco" else {"device": device}
+    t0 = time.perf_counter()
+    batch = episode_batch(backend, source.hand_model_dir, rollout, sim,
+                          (source.config.get("simulate") or {}).get("mujoco"), [sc.obj for sc in scenes],
+                          [sc.first_frame for sc in scenes], [sc.base_pose_world for sc in scenes],
+                          [sc.key_frame for sc in scenes], [sc.horizon_steps for sc in scenes], **options)
+    cameras = scene_cameras(scenes, source.object_meshes)
+    results = run_batch(policy, batch, cameras, make_verdict(task, verdict, batch.finger_of), decay)
+    log.info("%s %s %s: %d episodes on %s in %.1f s (%s)", task, hand, split, episodes, backend,
+             time.perf_counter() - t0, ", ".join(r["failure_reason"] for r in results))
+    return [{"episode": i, "seed": s, "demo_id": sc.demo_id, **r}
+            for i, (s, sc, r) in enumerate(zip(seeds, scenes, results))]

@@ -19,6 +19,7 @@ import torch
 
 from dexdata.envs.replay import observation_table
 from dexdata.io import write_parquet
+from dexdata.physics.episodes import check_eval_backend
 from dexdata.policy.data import check_release_has, observation_set, read_observations
 from dexdata.policy.nets import PolicySpec
 from dexdata.policy.report import RUN_META, write_results
@@ -82,9 +83,13 @@ def train(observations: str | Path, release: str | Path, task: str, hand: str, p
 
 
 def evaluate(model: str | Path, release: str | Path, task: str, hand: str, splits: Sequence[str], episodes: int,
-             seed: int, split_seed: int, temporal_decay: float, threads: int, out: str | Path) -> dict:
-    """``episodes`` closed-loop episodes per split; the run's training facts in the file's metadata."""
+             seed: int, split_seed: int, temporal_decay: float, threads: int, out: str | Path,
+             backend: str = "sapien") -> dict:
+    """``episodes`` closed-loop episodes per split on ``backend`` (``sapien``: the dexdata.envs
+    environments, the reference; ``mujoco`` / ``mjwarp``: one batch per split,
+    :mod:`dexdata.policy.batched`); the run's training facts in the file's metadata."""
     torch.set_num_threads(max(1, threads))
+    check_eval_backend(backend)
     policy = load_policy(model, hand, task)
     digest = release_digest(release)
     if policy.meta["release_sha256"] != digest:
@@ -96,9 +101,9 @@ def evaluate(model: str | Path, release: str | Path, task: str, hand: str, split
     for split in splits:
         rows += [{**base, "split": split, **r}
                  for r in evaluate_split(policy, str(release), task, hand, split, episodes, seed, split_seed,
-                                        temporal_decay)]
+                                        temporal_decay, backend)]
     table = to_table(rows, EPISODE_SCHEMA)
-    run = {**base, "splits": list(splits), "release_sha256": digest, "train_steps": len(policy.meta["history"]),
+    run = {**base, "splits": list(splits), "backend": backend, "release_sha256": digest, "train_steps": len(policy.meta["history"]),
            "final_loss": policy.meta["history"][-1]["loss"], "train_s": policy.meta["train_s"]}
     table = table.replace_schema_metadata({**table.schema.metadata, RUN_META: json.dumps(run, sort_keys=True)})
     write_parquet(out, table)

@@ -1,0 +1,132 @@
+"""Closed-loop evaluation of N episodes at once on the MuJoCo engines (``--backend mujoco`` /
+``mjwarp``, docs/benchmark.md "Evaluation backends").
+
+The episodes of a split are the environments' (:mod:`dexdata.envs`): episode i's seed picks the
+demonstration :func:`demo_for_seed` (``DexEnv.reset(seed=...)``'s rule), whose scene is the start:
+the object at the row's start pose, the hand at the demonstration's first frame, the base frame of
+its root values, the horizon its frames plus the filter's hold. All N episodes are one batch of
+:func:`dexdata.physics.episodes.episode_batch` (MuJoCo C: N rollouts stepped in turn; MuJoCo
+Warp: N worlds of one model). Every control step the policy is queried once for the batch (a torch
+batch of N observations: ``qpos`` and the single-view cloud, centred), the chunks go into one
+:class:`~dexdata.policy.ensemble.TemporalEnsembler` of N environments, and every episode that is
+not done steps its action. The cloud is the environments' camera
+(:class:`dexdata.envs.camera.ObjectCamera`, its public ``points``) on the object meshes posed from
+the engine's state. An episode is done at its horizon or when it failed (a start penetration or
+an instability, the env's ``terminated``); its success is the filter's verdict
+(:func:`~dexdata.physics.tasks.lift_verdict` / :func:`~dexdata.physics.tasks.articulation_verdict`)
+on the engine's observation: the same rule as the SAPIEN env's ``info["success"]``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+import torch
+
+from dexdata.envs.camera import CameraParams, ObjectCamera
+from dexdata.physics import ArticulatedSimObject, SimObject
+from dexdata.physics.tasks import articulation_verdict, hold_frames, lift_verdict
+from dexdata.policy.data import centre_cloud
+from dexdata.policy.ensemble import TemporalEnsembler
+from dexdata.seeding import derive_seed
+
+
+@dataclass(frozen=True)
+class EpisodeScene:
+    """One episode's start: the demonstration's scene (the env's reset of it)."""
+
+    demo_id: str
+    object_id: str
+    obj: SimObject | ArticulatedSimObject
+    first_frame: np.ndarray  # (6 + A,) the demonstration's frame 0
+    base_pose_world: np.ndarray  # (4, 4) the frame of the root values
+    key_frame: int | None
+    horizon_steps: int  # the demonstration's frames + the filter's hold
+    camera_key: tuple  # (object id, mesh scale): episodes of the same key share a camera
+
+
+def demo_for_seed(demos: Sequence, seed: int):
+    """The demonstration an environment resets to with ``seed`` (``DexEnv.reset(seed=...)``):
+    ``demos[derive_seed(seed, "envs.episode") % len(demos)]`` of the split's demonstrations sorted
+    by ``demo_id``."""
+    return demos[derive_seed(int(seed), "envs.episode") % len(demos)]
+
+
+def release_scenes(source, seeds: Sequence[int]) -> list[EpisodeScene]:
+    """The scenes of the episodes ``seeds`` on a :class:`dexdata.envs.source.ReleaseSource`."""
+    _, _, verdict = source.physics_params()
+    hold = hold_frames(verdict, source.control_hz)
+    scenes = []
+    for s in seeds:
+        demo = demo_for_seed(source.demos, s)
+        row = demo.row
+        if source.task == "articulation":
+            obj = ArticulatedSimObject(source.articulated_dir(row["object_id"]), demo.object_pose_world)
+            scale = 1.0
+        else:
+            obj = SimObject.from_coacd_dir(source.coacd_dir(row["object_id"]), row["object_scale_m"],
+                                           row["object_pos_world_m"], row["object_quat_wxyz_world"])
+            scale = float(row["object_scale_m"])
+        scenes.append(EpisodeScene(demo.demo_id, str(row["object_id"]), obj, np.asarray(demo.frames[0], np.float64),
+                                   demo.base_pose_world, int(row["key_frame"]), len(demo.frames) + hold,
+                                   (str(row["object_id"]), scale)))
+    return scenes
+
+
+def scene_cameras(scenes: Sequence[EpisodeScene], meshes: Callable[[str], Mapping], params: CameraParams | None = None,
+                  kernel_cache=None) -> list[ObjectCamera]:
+    """One :class:`ObjectCamera` per episode (shared by episodes of the same object and scale):
+    ``meshes(object_id)`` gives part name -> trimesh in the part frame at unit scale (the env's
+    ``ReleaseSource.object_meshes``), scaled by the scene's mesh scale."""
+    cameras: dict[tuple, ObjectCamera] = {}
+    for sc in scenes:
+        if sc.camera_key not in cameras:
+            object_id, scale = sc.camera_key
+            parts = {n: (np.asarray(m.vertices, np.float64) * scale, np.asarray(m.faces))
+                     for n, m in meshes(object_id).items()}
+            cameras[sc.camera_key] = ObjectCamera(parts, params, kernel_cache)
+    return [cameras[sc.camera_key] for sc in scenes]
+
+
+def make_verdict(task: str, params, finger_of) -> Callable:
+    """observation -> (success, failure reason): the filter's rule of ``task``."""
+    rule = lift_verdict if task == "lift" else articulation_verdict
+    return lambda obs: rule(obs, params, finger_of)
+
+
+def run_batch(policy, batch, cameras: Sequence[ObjectCamera], verdict: Callable, decay: float) -> list[dict]:
+    """The closed loop (module docstring) over ``batch`` (a :func:`~dexdata.physics.episodes.episode_batch`):
+    per episode ``steps``, ``success``, ``failure_reason``, ``wall_s`` (the batch's wall time until
+    the episode was done, divided by N: episodes share every call)."""
+    n = batch.num_episodes
+    spec = policy.spec
+    if len(cameras) != n:
+        raise ValueError(f"{len(cameras)} cameras for {n} episodes")
+    ens = TemporalEnsembler(n, spec.horizon, spec.num_dof, decay)
+    t0 = time.perf_counter()
+    ended_s = np.full(n, np.nan)
+    points = np.zeros((n, spec.num_points, 3), np.float32)
+    while True:
+        done = batch.done()
+        ended_s[done & np.isnan(ended_s)] = time.perf_counter() - t0
+        if done.all():
+            break
+        qpos = batch.hand_qpos().astype(np.float32)
+        if qpos.shape != (n, spec.num_dof):
+            raise ValueError(f"the engine's qpos has shape {qpos.shape}, the policy drives {spec.num_dof} DoF")
+        for i, pose in enumerate(batch.part_poses_world()):
+            if not done[i]:
+                points[i] = cameras[i].points(pose, spec.num_points)[0]
+        centred, centroid = centre_cloud(points)
+        chunk = policy.chunk(torch.from_numpy(centred), torch.from_numpy(centroid), torch.from_numpy(qpos))
+        batch.step(ens.step(chunk.numpy()))
+    steps = batch.frames()
+    rows = []
+    for i, obs in enumerate(batch.observations()):
+        success, reason = verdict(obs)
+        rows.append({"steps": int(steps[i]), "success": bool(success), "failure_reason": str(reason),
+                     "wall_s": float(ended_s[i]) / n})
+    return rows
