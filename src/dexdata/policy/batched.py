@@ -29,7 +29,6 @@ import torch
 from dexdata.envs.camera import CameraParams, ObjectCamera
 from dexdata.physics import ArticulatedSimObject, SimObject
 from dexdata.physics.tasks import articulation_verdict, hold_frames, lift_verdict
-from dexdata.policy.data import centre_cloud
 from dexdata.policy.ensemble import TemporalEnsembler
 from dexdata.seeding import derive_seed
 
@@ -91,16 +90,31 @@ def scene_cameras(scenes: Sequence[EpisodeScene], meshes: Callable[[str], Mappin
     return [cameras[sc.camera_key] for sc in scenes]
 
 
+def centred(points_world_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, P, 3) clouds -> (centred clouds, centroids (N, 3)): the training set's centring
+    (:func:`dexdata.policy.data.centre_cloud`; not imported from there, whose module reads
+    Parquet: this one runs without pyarrow, ``benchmarks/policy_eval_throughput.py`` on a GPU
+    machine; the test checks that the two agree)."""
+    centroid = points_world_m.mean(-2)
+    return points_world_m - centroid[..., None, :], centroid
+
+
 def make_verdict(task: str, params, finger_of) -> Callable:
     """observation -> (success, failure reason): the filter's rule of ``task``."""
     rule = lift_verdict if task == "lift" else articulation_verdict
     return lambda obs: rule(obs, params, finger_of)
 
 
-def run_batch(policy, batch, cameras: Sequence[ObjectCamera], verdict: Callable, decay: float) -> list[dict]:
+def run_batch(policy, batch, cameras: Sequence[ObjectCamera], verdict: Callable, decay: float,
+              timings: dict[str, float] | None = None) -> list[dict]:
     """The closed loop (module docstring) over ``batch`` (a :func:`~dexdata.physics.episodes.episode_batch`):
     per episode ``steps``, ``success``, ``failure_reason``, ``wall_s`` (the batch's wall time until
-    the episode was done, divided by N: episodes share every call)."""
+    the episode was done, divided by N: episodes share every call). ``timings`` (if given) gets
+    the seconds spent in ``physics`` (stepping, reading the state), ``camera`` and ``policy``
+    (the network and the ensembling) added to it."""
+    timings = {} if timings is None else timings
+    for k in ("physics", "camera", "policy"):
+        timings.setdefault(k, 0.0)
     n = batch.num_episodes
     spec = policy.spec
     if len(cameras) != n:
@@ -110,19 +124,28 @@ def run_batch(policy, batch, cameras: Sequence[ObjectCamera], verdict: Callable,
     ended_s = np.full(n, np.nan)
     points = np.zeros((n, spec.num_points, 3), np.float32)
     while True:
+        t = time.perf_counter()
         done = batch.done()
-        ended_s[done & np.isnan(ended_s)] = time.perf_counter() - t0
+        ended_s[done & np.isnan(ended_s)] = t - t0
         if done.all():
             break
         qpos = batch.hand_qpos().astype(np.float32)
         if qpos.shape != (n, spec.num_dof):
             raise ValueError(f"the engine's qpos has shape {qpos.shape}, the policy drives {spec.num_dof} DoF")
-        for i, pose in enumerate(batch.part_poses_world()):
+        poses = batch.part_poses_world()
+        t1 = time.perf_counter()
+        for i, pose in enumerate(poses):
             if not done[i]:
                 points[i] = cameras[i].points(pose, spec.num_points)[0]
-        centred, centroid = centre_cloud(points)
-        chunk = policy.chunk(torch.from_numpy(centred), torch.from_numpy(centroid), torch.from_numpy(qpos))
-        batch.step(ens.step(chunk.numpy()))
+        t2 = time.perf_counter()
+        cloud, centroid = centred(points)
+        chunk = policy.chunk(torch.from_numpy(cloud), torch.from_numpy(centroid), torch.from_numpy(qpos))
+        actions = ens.step(chunk.detach().cpu().numpy())
+        t3 = time.perf_counter()
+        batch.step(actions)
+        timings["physics"] += (t1 - t) + (time.perf_counter() - t3)
+        timings["camera"] += t2 - t1
+        timings["policy"] += t3 - t2
     steps = batch.frames()
     rows = []
     for i, obs in enumerate(batch.observations()):

@@ -30,7 +30,8 @@ from dexdata.physics.mujoco.episode import MujocoSteppedRollout
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.tasks import lift_targets, lift_verdict
 from dexdata.policy import stage
-from dexdata.policy.batched import demo_for_seed, make_verdict, release_scenes, run_batch, scene_cameras
+from dexdata.policy.batched import centred, demo_for_seed, make_verdict, release_scenes, run_batch, scene_cameras
+from dexdata.policy.data import centre_cloud
 from dexdata.policy.nets import PolicySpec
 from dexdata.policy.report import RUN_META
 from dexdata.policy.rollout import episode_seed, evaluate_split
@@ -155,7 +156,10 @@ def test_the_batched_loop_replays_through_camera_and_ensembling_on_mujoco(built,
                           [sc.key_frame for sc in scenes], [sc.horizon_steps for sc in scenes])
     cameras = scene_cameras(scenes, source.object_meshes)
     oracle = BatchOracle(frames, horizon=5)
-    rows = run_batch(oracle, batch, cameras, make_verdict("lift", verdict, batch.finger_of), decay=0.3)
+    timings = {}
+    rows = run_batch(oracle, batch, cameras, make_verdict("lift", verdict, batch.finger_of), decay=0.3,
+                     timings=timings)
+    assert set(timings) == {"physics", "camera", "policy"} and all(v > 0 for v in timings.values())
     assert [r["success"] for r in rows] == [True, True, False], rows
     assert rows[-1]["failure_reason"] in ("dropped", "never_touched", "few_fingers")
     assert [r["steps"] for r in rows] == [sc.horizon_steps for sc in scenes]
@@ -165,6 +169,12 @@ def test_the_batched_loop_replays_through_camera_and_ensembling_on_mujoco(built,
     obj_z = [float(sc.obj.pose_world[2, 3]) for sc in scenes]
     assert np.all(np.abs(first[:, 2] - obj_z) < 0.06)
     assert last[0, 2] - first[0, 2] > 0.3 and last[2, 2] - first[2, 2] < 0.05
+
+
+def test_the_batch_centring_is_the_training_sets():
+    pts = np.random.default_rng(0).normal(size=(3, 7, 3)).astype(np.float32)
+    for a, b in zip(centred(pts), centre_cloud(pts)):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_evaluate_on_the_mujoco_backend_writes_the_episodes(built, tmp_path):
