@@ -9,6 +9,10 @@
 # 1. the label agreement study's MuJoCo Warp column (held-out half, the default MuJoCo setting,
 #    against SAPIEN and the stored MuJoCo C labels): $OUT/agreement-mjwarp.{json,txt}
 # 2. lift and grasp-test throughput per hand at 1k / 4k / 16k worlds: $OUT/throughput-<hand>.txt
+# 3. closed-loop policy evaluation throughput (issue #18 item 3: episodes/s of the mujoco and mjwarp
+#    evaluation backends, policy on the GPU, Inspire, 64 / 256 / 1024 episodes; --batch 16384: the
+#    inspire throughput step's batched-field size, so its compiled kernels may be reused):
+#    $OUT/policy-eval-throughput.{txt,json}
 set -uo pipefail  # (warp's default kernel cache: the steps share its compiled kernels)
 cd "$(dirname "$0")/.."
 OUT=${OUT:-/tmp/gpu-out}
@@ -33,4 +37,7 @@ for hand in shadow inspire ability; do
     step "${T_THROUGHPUT:-90}" "throughput-$hand" python3 benchmarks/mjwarp_throughput.py \
         --hand-dir "data/agreement-study/hands/$hand" --worlds 1024 4096 16384
 done
-tail -5 "$OUT"/agreement-mjwarp.txt "$OUT"/throughput-*.txt
+step "${T_POLICY_EVAL:-300}" policy-eval-throughput python3 benchmarks/policy_eval_throughput.py data/agreement-study \
+    --hand inspire --episodes 64 256 1024 --backends mujoco mjwarp --max-cpu-episodes 8 --batch 16384 \
+    --json "$OUT/policy-eval-throughput.json"
+tail -5 "$OUT"/agreement-mjwarp.txt "$OUT"/throughput-*.txt "$OUT"/policy-eval-throughput.txt

@@ -193,7 +193,7 @@ def run(backend: str, eps, model_dir: Path, args, policy_device: str) -> dict:
         made = 0.0
     else:
         # mjwarp: one batched-field dimension for every N of the run (MuJoCo Warp bakes it into its kernels)
-        opts = ({"device": args.device, "kernel_cache": args.kernel_cache, "batch": max(args.episodes)}
+        opts = ({"device": args.device, "kernel_cache": args.kernel_cache, "batch": args.batch or max(args.episodes)}
                 if backend == "mjwarp" else {})
         batch = episode_batch(backend, model_dir, rollout, sim, None, [e["obj"] for e in eps],
                               [e["first_frame"] for e in eps], [e["base"] for e in eps],
@@ -218,7 +218,11 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=None, help="control steps per episode (default: the trajectory + hold)")
     p.add_argument("--device", default=None, help="mjwarp's warp device (default: cuda if warp sees one)")
     p.add_argument("--max-cpu-episodes", type=int, default=16,
-                   help="sapien and mujoco rows run at most this many episodes (they scale linearly)")
+                   help="sapien and mujoco rows run at most this many episodes (a larger N runs this many: they "
+                        "scale linearly)")
+    p.add_argument("--batch", type=int, default=None,
+                   help="mjwarp's batched-field dimension (default: the largest N; the same as an earlier "
+                        "mjwarp_throughput.py --worlds maximum reuses its compiled kernels)")
     p.add_argument("--num-points", type=int, default=512)
     p.add_argument("--global-points", type=int, default=256)
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -248,9 +252,8 @@ def main() -> None:
             run(backend, study_episodes(args.study, args.hand, 1, 2), model_dir, args, policy_device)
             print(f"| mjwarp | warm-up: 1 episode x 2 steps, kernels compiled or loaded | "
                   f"{time.perf_counter() - t0:.1f} | | | | | | | |", flush=True)
-        for n in args.episodes:
-            if backend != "mjwarp" and n > args.max_cpu_episodes:
-                continue
+        counts = args.episodes if backend == "mjwarp" else sorted({min(n, args.max_cpu_episodes) for n in args.episodes})
+        for n in counts:
             eps = study_episodes(args.study, args.hand, n, args.frames)
             r = run(backend, eps, model_dir, args, policy_device)
             out.append(r)
