@@ -205,6 +205,7 @@ def run(backend: str, eps, model_dir: Path, args, policy_device: str) -> dict:
     ok = sum(r["success"] for r in rows)
     return {"backend": backend, "episodes": n, "wall_s": wall, "setup_s": made, "episodes_per_s": n / wall,
             "steps": steps, **{f"{k}_s": v for k, v in timings.items()}, "successes": ok,
+            "per_episode": [r["failure_reason"] for r in rows],
             "reasons": {r["failure_reason"]: sum(x["failure_reason"] == r["failure_reason"] for x in rows)
                         for r in rows}}
 
