@@ -24,6 +24,7 @@ import importlib.util
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from dexdata.errors import ConfigError
 from dexdata.physics.params import RolloutParams, SimParams
 
 EVAL_BACKENDS = ("sapien", "mujoco", "mjwarp")  # benchmark.backend: sapien is the dexdata.envs environments
@@ -33,16 +34,25 @@ EPISODE_MODULES = {  # backend -> (module of its batch class, the class, the Pyt
 }
 
 
+class UnknownEvalBackend(ConfigError, ValueError):
+    """``benchmark.backend`` names no evaluation backend (a ConfigError: one line from the CLI)."""
+
+
+class EngineNotInstalled(ConfigError, ImportError):
+    """The evaluation backend's engine package is not installed."""
+
+
 def check_eval_backend(name: str) -> str:
-    """``name`` if the benchmark can evaluate on it here; ValueError for an unknown backend (listing
-    the known ones), ImportError naming the missing package for one whose engine is not installed."""
+    """``name`` if the benchmark can evaluate on it here; :class:`UnknownEvalBackend` (a ValueError)
+    for an unknown backend, listing the known ones, :class:`EngineNotInstalled` (an ImportError)
+    naming the missing package for one whose engine is not installed."""
     if name not in EVAL_BACKENDS:
-        raise ValueError(f"unknown benchmark evaluation backend {name!r}; known: {', '.join(EVAL_BACKENDS)}")
+        raise UnknownEvalBackend(f"unknown benchmark evaluation backend {name!r}; known: {', '.join(EVAL_BACKENDS)}")
     if name in EPISODE_MODULES:
         package = EPISODE_MODULES[name][2]
         if importlib.util.find_spec(package) is None:
             pip = package.replace("_", "-")
-            raise ImportError(f"benchmark evaluation backend {name!r} needs the {package!r} package, which is not "
+            raise EngineNotInstalled(f"benchmark evaluation backend {name!r} needs the {package!r} package, which is not "
                               f"installed (pip install {pip}; environments/requirements.txt pins it)")
     return name
 

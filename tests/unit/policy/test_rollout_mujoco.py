@@ -23,6 +23,7 @@ import torch
 
 from dexdata.envs import env_id
 from dexdata.envs.source import ReleaseSource
+from dexdata.errors import ConfigError
 from dexdata.physics import SimObject
 from dexdata.physics import episodes as physics_episodes
 from dexdata.physics.episodes import check_eval_backend, episode_batch
@@ -210,6 +211,10 @@ def test_an_unknown_backend_or_a_missing_engine_is_a_clear_error(built, monkeypa
     with pytest.raises(ImportError, match="'mujoco_warp' package"):
         stage.evaluate(tmp_path / "none.pt", built["release"], "lift", "inspire", ["train"], 1, 0, 0, 0.01, 1,
                        tmp_path / "e.parquet", backend="mjwarp")
+    with pytest.raises(ConfigError):  # both are ConfigErrors: the CLI prints one line, no traceback
+        check_eval_backend("mjwarp")
+    with pytest.raises(ConfigError):
+        check_eval_backend("bullet")
     assert check_eval_backend("mujoco") == "mujoco" and check_eval_backend("sapien") == "sapien"
     with pytest.raises(ValueError, match="its episodes are the dexdata.envs environments"):
         episode_batch("sapien", "x", None, None, None, [], [], [], [], [])
