@@ -95,6 +95,7 @@ rule benchmark_evaluate:
     resources:
         mem_mb=4000,
         runtime=120,
+        gpu=bench_eval_gpus(),
     params:
         release=bench_release(),
         splits=config["benchmark"]["splits"],

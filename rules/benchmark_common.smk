@@ -24,6 +24,13 @@ def bench_release_input():
     return local(manifest)
 
 
+def bench_eval_gpus():
+    """The `gpu` resource of the evaluate jobs: 1 where they run on MuJoCo Warp (benchmark.backend
+    mjwarp) and the device is CUDA, else unset (SAPIEN and MuJoCo C run on the CPU)."""
+    mjwarp = config["benchmark"]["backend"] == "mjwarp"
+    return 1 if mjwarp and config["device"].startswith("cuda") else None
+
+
 def bench_hands():
     hands = config["benchmark"]["hands"]
     return list(HANDS if hands is None else hands)

@@ -7,6 +7,7 @@ import argparse
 import json
 
 from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
+from dexdata.devices import lease_device, visible_cuda_ids
 
 RELEASE = Opt("path", "the release folder (benchmark.release)")
 TASK = Opt("str", "lift | articulation (the rule's wildcard)", rule=True)
@@ -73,8 +74,12 @@ def main(argv: list[str] | None = None) -> int:
                              args.network, args.train, args.seed, args.threads, args.out, args.curves_csv,
                              args.curves_png)
     elif args.step == "evaluate":
-        result = stage.evaluate(args.model, args.release, args.task, args.hand, args.splits, args.episodes, args.seed,
-                                args.split_seed, args.temporal_decay, args.threads, args.out, args.backend)
+        # MuJoCo Warp steps on warp's current device: a CUDA device of the job's own where one is visible
+        gpu = args.backend == "mjwarp" and bool(visible_cuda_ids())
+        with lease_device("cuda" if gpu else "cpu"):
+            result = stage.evaluate(args.model, args.release, args.task, args.hand, args.splits, args.episodes,
+                                    args.seed, args.split_seed, args.temporal_decay, args.threads, args.out,
+                                    args.backend)
     else:
         result = len(stage.write_results(args.episodes, args.out, args.md, args.scaling_png))
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])
