@@ -216,7 +216,8 @@ def main() -> None:
     p.add_argument("--hand", default="inspire")
     p.add_argument("--episodes", type=int, nargs="+", default=[8, 64, 256])
     p.add_argument("--backends", nargs="+", default=["sapien", "mujoco", "mjwarp"])
-    p.add_argument("--frames", type=int, default=None, help="control steps per episode (default: the trajectory + hold)")
+    p.add_argument("--frames", type=int, default=None,
+                   help="control steps per episode (default: the trajectory + hold)")
     p.add_argument("--device", default=None, help="mjwarp's warp device (default: cuda if warp sees one)")
     p.add_argument("--max-cpu-episodes", type=int, default=16,
                    help="sapien and mujoco rows run at most this many episodes (a larger N runs this many: they "
@@ -253,7 +254,8 @@ def main() -> None:
             run(backend, study_episodes(args.study, args.hand, 1, 2), model_dir, args, policy_device)
             print(f"| mjwarp | warm-up: 1 episode x 2 steps, kernels compiled or loaded | "
                   f"{time.perf_counter() - t0:.1f} | | | | | | | |", flush=True)
-        counts = args.episodes if backend == "mjwarp" else sorted({min(n, args.max_cpu_episodes) for n in args.episodes})
+        cpu_counts = sorted({min(n, args.max_cpu_episodes) for n in args.episodes})
+        counts = args.episodes if backend == "mjwarp" else cpu_counts
         for n in counts:
             eps = study_episodes(args.study, args.hand, n, args.frames)
             r = run(backend, eps, model_dir, args, policy_device)

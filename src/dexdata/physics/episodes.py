@@ -52,8 +52,9 @@ def check_eval_backend(name: str) -> str:
         package = EPISODE_MODULES[name][2]
         if importlib.util.find_spec(package) is None:
             pip = package.replace("_", "-")
-            raise EngineNotInstalled(f"benchmark evaluation backend {name!r} needs the {package!r} package, which is not "
-                              f"installed (pip install {pip}; environments/requirements.txt pins it)")
+            raise EngineNotInstalled(f"benchmark evaluation backend {name!r} needs the {package!r} package, "
+                                     f"which is not installed (pip install {pip}; environments/requirements.txt "
+                                     f"pins it)")
     return name
 
 

@@ -103,8 +103,9 @@ def evaluate(model: str | Path, release: str | Path, task: str, hand: str, split
                  for r in evaluate_split(policy, str(release), task, hand, split, episodes, seed, split_seed,
                                         temporal_decay, backend)]
     table = to_table(rows, EPISODE_SCHEMA)
-    run = {**base, "splits": list(splits), "backend": backend, "release_sha256": digest, "train_steps": len(policy.meta["history"]),
-           "final_loss": policy.meta["history"][-1]["loss"], "train_s": policy.meta["train_s"]}
+    run = {**base, "splits": list(splits), "backend": backend, "release_sha256": digest,
+           "train_steps": len(policy.meta["history"]), "final_loss": policy.meta["history"][-1]["loss"],
+           "train_s": policy.meta["train_s"]}
     table = table.replace_schema_metadata({**table.schema.metadata, RUN_META: json.dumps(run, sort_keys=True)})
     write_parquet(out, table)
     return {s: sum(r["success"] for r in rows if r["split"] == s) for s in splits}

@@ -198,7 +198,8 @@ def test_evaluate_on_the_mujoco_backend_writes_the_episodes(built, tmp_path):
 
 
 def test_an_unknown_backend_or_a_missing_engine_is_a_clear_error(built, monkeypatch, tmp_path):
-    with pytest.raises(ValueError, match=r"unknown benchmark evaluation backend 'bullet'; known: sapien, mujoco, mjwarp"):
+    with pytest.raises(ValueError,
+                       match=r"unknown benchmark evaluation backend 'bullet'; known: sapien, mujoco, mjwarp"):
         check_eval_backend("bullet")
     with pytest.raises(ValueError, match="unknown benchmark evaluation backend 'bullet'"):
         evaluate_split(None, str(built["release"]), "lift", "inspire", "train", 1, 0, 0, 0.01, backend="bullet")

@@ -99,6 +99,6 @@ def test_mjwarp_refuses_articulation_episodes_by_name(source):
     sim, rollout, _ = source.physics_params()
     scene = release_scenes(source, [0])[0]
     with pytest.raises(ValueError, match=r"episode 0: the mjwarp backend evaluates lift episodes only .* got "
-                                         r"ArticulatedSimObject; evaluate articulation with --backend mujoco or sapien"):
+                                         r"ArticulatedSimObject; evaluate articulation with --backend mujoco"):
         episode_batch("mjwarp", source.hand_model_dir, rollout, sim, None, [scene.obj], [scene.first_frame],
                       [scene.base_pose_world], [scene.key_frame], [scene.horizon_steps], device="cpu")
