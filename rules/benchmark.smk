@@ -95,6 +95,7 @@ rule benchmark_evaluate:
     resources:
         mem_mb=4000,
         runtime=120,
+        gpu=bench_eval_gpus(),
     params:
         release=bench_release(),
         splits=config["benchmark"]["splits"],
@@ -102,6 +103,7 @@ rule benchmark_evaluate:
         seed=config["seed"],
         split_seed=config["benchmark"]["split_seed"],
         temporal_decay=config["benchmark"]["temporal_decay"],
+        backend=config["benchmark"]["backend"],
     shell:
         cli(
             "policy evaluate",
