@@ -1,6 +1,6 @@
 """Closed-loop evaluation on the MuJoCo engines (``--backend mujoco`` / ``mjwarp``) on the
-environments' small real release (tests/unit/envs/_env_inputs.py: scripted Inspire lifts that the
-SAPIEN filter accepted): the MuJoCo C stepped episode is the MuJoCo filter's rollout step for step,
+environments' small real release (tests/_small_release.py, the session fixture ``lift_release``:
+scripted Inspire lifts that the SAPIEN filter accepted): the MuJoCo C stepped episode is the MuJoCo filter's rollout step for step,
 a replayed demonstration succeeds and its open-hand twin fails, the batched loop through the
 camera and the ensembling, MuJoCo Warp's worlds against the MuJoCo C episodes, bad backends.
 
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -39,15 +38,12 @@ from dexdata.policy.rollout import episode_seed, evaluate_split
 
 pytestmark = pytest.mark.physics
 
-_spec = importlib.util.spec_from_file_location("_env_inputs", Path(__file__).parents[1] / "envs" / "_env_inputs.py")
-_env_inputs = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_env_inputs)
 HAS_MJWARP = importlib.util.find_spec("mujoco_warp") is not None
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    return _env_inputs.make_release(tmp_path_factory.mktemp("mujoco-policy-release"))
+def built(lift_release):
+    return lift_release
 
 
 @pytest.fixture(scope="module")
