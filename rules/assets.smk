@@ -192,6 +192,7 @@ rule find_hand_contacts:
     params:
         contacts=config["hands"]["contacts"],
         seed=config["seed"],
+        kernel_cache=KERNEL_CACHE,
     shell:
         cli("hands contacts", model_dir="{input.model}", out="{output}")
 

@@ -20,6 +20,7 @@ rule seed_dataset:
     params:
         hand_dir=job_hand_dir,
         object_dirs=job_object_dirs,
+        kernel_cache=KERNEL_CACHE,
     shell:
         cli(
             "generate seed-dataset",
@@ -215,6 +216,7 @@ rule merge_round:
         object_dirs=job_object_dirs,
         rebalance=config["generate"].get("rebalance", {}),
         seed=config["seed"],
+        kernel_cache=KERNEL_CACHE,
     shell:
         cli(
             "generate merge",
@@ -306,6 +308,7 @@ rule arti_seed_dataset:
         object_dirs=job_articulated_dirs,
         num_points=config["generate"]["articulation"]["num_points"],
         seed=config["seed"],
+        kernel_cache=KERNEL_CACHE,
     shell:
         cli(
             "generate arti-seed-dataset",
@@ -488,6 +491,7 @@ rule merge_articulation_round:
         num_points=config["generate"]["articulation"]["num_points"],
         max_per_object=config["generate"]["articulation"].get("max_per_object"),
         seed=config["seed"],
+        kernel_cache=KERNEL_CACHE,
     shell:
         cli(
             "generate arti-merge",

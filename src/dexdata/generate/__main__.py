@@ -24,6 +24,7 @@ COMMANDS = {
         "trajectories": Opt("paths", "trajectories/<hand>/<shard>.parquet", default=[], rule=True),
         "results": Opt("paths", "simulate/<hand>/<shard>.parquet", default=[], rule=True),
         "object_dirs": OBJECT_DIRS,
+        "kernel_cache": KERNEL_CACHE,
         "out": Opt("path", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
@@ -74,6 +75,7 @@ COMMANDS = {
         "rebalance": Opt("value", "generate.rebalance"),
         "seed": Opt("int"),
         "round": ROUND,
+        "kernel_cache": KERNEL_CACHE,
         "out": Opt("path", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
@@ -85,6 +87,7 @@ COMMANDS = {
         "object_dirs": ARTI_DIRS,
         "num_points": ARTI_POINTS,
         "seed": Opt("int"),
+        "kernel_cache": KERNEL_CACHE,
         "out": Opt("paths+", "the round's keys, trajectories and simulate tables", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
@@ -133,6 +136,7 @@ COMMANDS = {
         "max_per_object": Opt("value", "generate.articulation.max_per_object (None: no cap)"),
         "seed": Opt("int"),
         "round": ROUND,
+        "kernel_cache": KERNEL_CACHE,
         "out": Opt("paths+", "the round's keys, trajectories and simulate tables", rule=True),
         "summary": Opt("path", default=None, rule=True),
     }),
@@ -165,7 +169,9 @@ def main(argv: list[str] | None = None) -> int:
     from dexdata.generate import stage
     from dexdata.kernels_setup import init_warp
 
-    init_warp(getattr(args, "kernel_cache", None))  # sphere centres of the losses and energies are warp kernels
+    # every command declares kernel_cache: sphere centres of the losses and energies, and the hand
+    # tables of the datasets, are warp kernels, run from the job's kernel cache
+    init_warp(args.kernel_cache)
     if getattr(args, "threads", None):
         import torch
 

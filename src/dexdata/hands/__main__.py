@@ -10,6 +10,9 @@ from dexdata.cli_util import Command, Opt, build_parser, run_main, setup_logging
 
 OUT = Opt("path", "the step's output folder", rule=True)
 MODEL_DIR = Opt("path", "the hand's model/ folder", rule=True)
+# the steps that launch warp kernels (surface sampling, mesh queries) declare it: warp is initialised
+# with the job's kernel cache before such a step runs, never lazily by its first launch (warp's default)
+KERNEL_CACHE = Opt("path", "warp kernel cache folder", default=None)
 
 COMMANDS = {
     "model": Command("parse a hand and write its simulation URDFs", {
@@ -22,13 +25,14 @@ COMMANDS = {
         "model_dir": MODEL_DIR,
         "spheres": Opt("value", "hands.spheres, per_link from the hand's entry"),
         "seed": Opt("int"),
-        "kernel_cache": Opt("path", "warp kernel cache folder", default=None),
+        "kernel_cache": KERNEL_CACHE,
         "out": OUT,
     }),
     "contacts": Command("contact candidates per link", {
         "model_dir": MODEL_DIR,
         "contacts": Opt("value", "hands.contacts"),
         "seed": Opt("int"),
+        "kernel_cache": KERNEL_CACHE,
         "out": OUT,
     }),
     "index": Command("the hands table", {
@@ -51,14 +55,15 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from dexdata.hands import stage as hand_stage
+    from dexdata.kernels_setup import init_warp
+
     args = _parser().parse_args(argv)
     log = setup_logging()
+    if "kernel_cache" in COMMANDS[args.step].options:
+        init_warp(args.kernel_cache)
     if args.step == "model":
         result = hand_stage.build_hand_model(args.name, args.entry, args.base_dir, args.out)
     elif args.step == "spheres":
-        from dexdata.kernels_setup import init_warp
-
-        init_warp(args.kernel_cache)
         result = hand_stage.build_hand_spheres(args.model_dir, args.spheres, args.seed, args.out)
     elif args.step == "contacts":
         result = hand_stage.build_hand_contacts(args.model_dir, args.contacts, args.seed, args.out)

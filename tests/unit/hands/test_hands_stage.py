@@ -128,3 +128,23 @@ def test_broken_urdf_fails_with_file_and_joint(tmp_path):
                           "--entry", json.dumps(entry), "--base-dir", str(REPO_ROOT), "--out", str(tmp_path / "m")],
                          capture_output=True, text=True)
     assert res.returncode == 1 and "broken.urdf" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_contacts_entry_point_compiles_into_the_given_kernel_cache(built, tmp_path):
+    """`python -m dexdata.hands contacts` (find_hand_contacts' shell line) initialises warp with
+    its --kernel-cache before the step's first kernel launch (surface sampling, mesh queries),
+    not lazily with warp's own default folder; its table is the in-process build's."""
+    cache, out = tmp_path / "kernels", tmp_path / "contacts"
+    res = subprocess.run([sys.executable, "-m", "dexdata.hands", "contacts", "--model-dir",
+                          str(built["inspire"] / "model"), "--contacts", json.dumps(CFG["hands"]["contacts"]),
+                          "--seed", "0", "--kernel-cache", str(cache), "--out", str(out)],
+                         capture_output=True, text=True)
+    log = res.stdout + res.stderr
+    assert res.returncode == 0, log[-3000:]
+    # warp's start-up banner names the folder it caches kernels in: this one, and no other
+    banner = log.split("Kernel cache:", 1)[1].split()[0]
+    assert banner.startswith(str(cache.resolve())), log[-3000:]
+    assert log.count("Kernel cache:") == 1
+    assert any(p.is_file() for p in cache.rglob("*")), "no kernel compiled or loaded into the given cache"
+    a, b = (pq.read_table(d / hand_stage.CONTACTS_FILE) for d in (out, built["inspire"] / "contacts"))
+    assert a.equals(b)
