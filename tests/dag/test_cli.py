@@ -9,6 +9,8 @@ import importlib
 import json
 import re
 import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -119,3 +121,20 @@ def test_no_shell_line_carries_the_whole_config(workflow):
     release = lines["release"]
     assert re.search(r"--config \S+/release/dexdata-ci/0\.1\.0-config\.json ", release), release
     assert len(release) < 2000, len(release)
+
+
+def test_a_snakemake_start_imports_no_torch_warp_or_engine(tmp_path):
+    """What every job pays twice on SLURM (the sbatch script's and the job step's Snakemake parse the
+    Snakefile, docs/scaling.md): a dry run of the CI config, read with ``python -X importtime``, imports
+    neither torch nor warp nor a physics engine (the rules read command declarations, the config
+    check and the physics registry, none of which needs them)."""
+    overlay = tmp_path / "o.yaml"
+    overlay.write_text(yaml.safe_dump({"workdir": str(tmp_path / "work"), "kernel_cache": str(tmp_path / "cache")}))
+    res = subprocess.run([sys.executable, "-X", "importtime", "-m", "snakemake", "-n", "--snakefile",
+                          str(REPO / "Snakefile"), "--directory", str(tmp_path), "--configfile", str(CI),
+                          str(overlay)], cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode == 0 and "This was a dry-run" in res.stdout, (res.stdout + res.stderr)[-3000:]
+    imported = set(re.findall(r"^import time:\s+\d+ \|\s+\d+ \|\s+(\S+)$", res.stderr, flags=re.M))
+    assert len(imported) > 100  # the import table was read
+    heavy = sorted(imported & {"torch", "warp", "sapien", "mujoco", "mujoco_warp", "coacd"})
+    assert not heavy, heavy

@@ -8,19 +8,19 @@ batch items, observations and results (:mod:`~dexdata.physics.types`), the tasks
 sub-package per engine: :mod:`dexdata.physics.sapien` (SAPIEN 3 PhysX CPU), imported by
 ``get_backend("sapien")`` on first use.
 
+Importing the package (or :mod:`~dexdata.physics.registry`, which the Snakefile reads when it
+loads) imports neither torch nor warp: the parameters and the registry load at once, the names of
+the heavier modules (batch, types, backend: torch, warp, trimesh) on first access, each from the
+module :data:`LAZY` names, as ``get_backend`` imports an engine on first use.
+
     from dexdata.physics import get_backend, simulate_lift
     results = simulate_lift(model_dir, trajectories, objects, backend="sapien")
 """
 
-from dexdata.physics.backend import PhysicsBackend
-from dexdata.physics.batch import (
-    FloatingHand,
-    floating_hand,
-    simulate_articulation,
-    simulate_articulation_engines,
-    simulate_lift,
-    simulate_lift_engines,
-)
+from __future__ import annotations
+
+import importlib
+
 from dexdata.physics.params import (
     ArticulationParams,
     LiftParams,
@@ -31,8 +31,8 @@ from dexdata.physics.params import (
 )
 from dexdata.physics.registry import (
     DEFAULT_BACKEND,
-    available_backends,
     MUJOCO_ENGINES,
+    available_backends,
     deciding_engines,
     engine_options,
     engines_of,
@@ -40,35 +40,38 @@ from dexdata.physics.registry import (
     make_backend,
     register_backend,
 )
-from dexdata.physics.types import (
-    ARTICULATION_FAILURE_REASONS,
-    DIRECTION_NAMES,
-    FAILURE_REASONS,
-    GRAVITY_DIRECTIONS,
-    ROOT_DOF,
-    ArticulatedSimObject,
-    ArticulationItem,
-    ArticulationObservation,
-    ArticulationResult,
-    GraspTestItem,
-    LiftItem,
-    LiftResult,
-    PoseCheck,
-    RolloutObservation,
-    SettleItem,
-    SettleObservation,
-    SimObject,
-    SimTestResult,
-    Trajectory,
-)
 
-__all__ = [
-    "ARTICULATION_FAILURE_REASONS", "DEFAULT_BACKEND", "DIRECTION_NAMES", "MUJOCO_ENGINES", "FAILURE_REASONS", "GRAVITY_DIRECTIONS",
-    "ROOT_DOF", "ArticulatedSimObject", "ArticulationItem", "ArticulationObservation", "ArticulationParams",
-    "ArticulationResult", "FloatingHand", "GraspTestItem", "LiftItem", "LiftParams", "LiftResult", "PhysicsBackend",
-    "PoseCheck", "RolloutObservation", "RolloutParams", "SettleItem", "SettleObservation", "SimObject",
-    "SimParams", "SimTestParams", "SimTestResult", "StableParams", "Trajectory", "available_backends",
-    "deciding_engines", "engine_options", "engines_of", "floating_hand", "get_backend", "make_backend",
-    "register_backend", "simulate_articulation",
-    "simulate_articulation_engines", "simulate_lift", "simulate_lift_engines",
-]
+# name -> the module that defines it, imported on the name's first access (PEP 562): these
+# modules import torch and warp (hand kinematics, the per-hand caches), which every Snakemake start
+# would otherwise pay for, twice per SLURM job (docs/scaling.md)
+LAZY: dict[str, str] = {
+    **dict.fromkeys(("PhysicsBackend",), "dexdata.physics.backend"),
+    **dict.fromkeys(("FloatingHand", "floating_hand", "simulate_articulation", "simulate_articulation_engines",
+                     "simulate_lift", "simulate_lift_engines"), "dexdata.physics.batch"),
+    **dict.fromkeys(("ARTICULATION_FAILURE_REASONS", "DIRECTION_NAMES", "FAILURE_REASONS", "GRAVITY_DIRECTIONS",
+                     "ROOT_DOF", "ArticulatedSimObject", "ArticulationItem", "ArticulationObservation",
+                     "ArticulationResult", "GraspTestItem", "LiftItem", "LiftResult", "PoseCheck",
+                     "RolloutObservation", "SettleItem", "SettleObservation", "SimObject", "SimTestResult",
+                     "Trajectory"), "dexdata.physics.types"),
+}
+
+
+def __getattr__(name: str):
+    """A name of :data:`LAZY` from its module (imported now, then kept in this module)."""
+    module = LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *LAZY})
+
+
+__all__ = sorted([
+    "ArticulationParams", "LiftParams", "RolloutParams", "SimParams", "SimTestParams", "StableParams",
+    "DEFAULT_BACKEND", "MUJOCO_ENGINES", "available_backends", "deciding_engines", "engine_options", "engines_of",
+    "get_backend", "make_backend", "register_backend", *LAZY,
+])

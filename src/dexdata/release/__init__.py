@@ -11,7 +11,35 @@
 - :mod:`dexdata.release.checksums`: sha256 of files, the content digest, ``SHA256SUMS``.
 - :mod:`dexdata.release.verify`: ``verify_release`` (checksums and schema), ``release_info``,
   ``release_manifest``, ``load_release`` (verifies what it reads).
+
+The names below load on first access (PEP 562, as :mod:`dexdata.physics` does): the Snakefile
+reads ``dexdata.release.__main__``'s command declaration when it loads, and the schema's
+simulator columns import the physics tasks (torch), which a Snakemake start should not pay for.
 """
 
-from dexdata.release.schema import trajectory_frames  # noqa: F401
-from dexdata.release.verify import load_release, release_info, release_manifest, verify_release  # noqa: F401
+from __future__ import annotations
+
+import importlib
+
+# name -> the module that defines it, imported on the name's first access
+LAZY: dict[str, str] = {
+    "trajectory_frames": "dexdata.release.schema",
+    **dict.fromkeys(("load_release", "release_info", "release_manifest", "verify_release"), "dexdata.release.verify"),
+}
+
+
+def __getattr__(name: str):
+    """A name of :data:`LAZY` from its module (imported now, then kept in this module)."""
+    module = LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *LAZY})
+
+
+__all__ = sorted(LAZY)
