@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from smoke import SmokeRun, smoke_run, snakemake
+from smoke import SmokeRun, demonstrations, empty_release_reasons, smoke_run, snakemake
 
 
 def pytest_collection_modifyitems(config, items):
@@ -19,7 +19,12 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session")
 def smoke_build(tmp_path_factory) -> SmokeRun:
-    """The smoke config built locally, to the release (``snakemake --cores 2``), once per session."""
+    """The smoke config built locally, to the release (``snakemake --cores 2``), once per session;
+    its release holds lift and articulation demonstrations (else every test that uses it fails,
+    with the seed and simulate stages' counts: a change that empties the release is named here, not
+    found as a digest mismatch later)."""
     run = smoke_run(tmp_path_factory.mktemp("smoke") / "local")
     snakemake(run, "--cores", "2")
+    counts = demonstrations(run)
+    assert all(counts.values()), f"the smoke release {run.release} holds {counts}: {empty_release_reasons(run)}"
     return run

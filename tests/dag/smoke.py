@@ -4,6 +4,8 @@ local build of it is the ``smoke_build`` fixture (tests/dag/conftest.py)."""
 
 from __future__ import annotations
 
+import json
+import re
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -13,9 +15,11 @@ import yaml
 
 from dexdata import paths
 from dexdata.config import load_config
+from dexdata.release import release_info
 
 REPO = Path(__file__).resolve().parents[2]
 SMOKE_CONFIGS = (REPO / "config" / "ci.yaml", REPO / "config" / "slurm-smoke.yaml")
+TASKS = ("lift", "articulation")  # the smoke release holds demonstrations of both (config/slurm-smoke.yaml)
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,37 @@ class SmokeRun:
     def receipt(self) -> Path:
         """The release job's receipt in the work folder (where the release went, its content digest)."""
         return self.work / paths.RELEASE_RECEIPT.format(**load_config(*self.configfiles)["release"])
+
+
+def demonstrations(run: SmokeRun) -> dict[str, int]:
+    """task -> demonstrations of the run's release, from its ``meta/info.json`` counts (every hand)."""
+    counts = release_info(run.release)["counts"]["by_task_hand"]
+    return {task: sum(n for key, n in counts.items() if key.split("/")[0] == task) for task in TASKS}
+
+
+def empty_release_reasons(run: SmokeRun) -> str:
+    """Why a task of the run's release has no demonstration: the seed stage's kept grasps and key
+    poses, the simulate stage's labels (per task and hand: successes, failure reasons)."""
+    work = run.work
+    seed = json.loads((work / paths.SEED_SUMMARY).read_text())
+    arti = {p.stem: json.loads(p.read_text()) for p in sorted((work / "articulation" / "seed").glob("*.json"))}
+    sim = json.loads((work / paths.SIM_SUMMARY).read_text())
+    lines = [f"lift seed {hand}: kept {s['kept']} of {s['started']} starts" for hand, s in seed.items()]
+    lines += [f"articulation seed {hand}: kept {s['kept']} of {s['started']} starts" for hand, s in arti.items()]
+    lines += [f"{task} simulate {hand}: {s['success']} of {s['rollouts']} succeeded, {s['failure_reasons']}"
+              for task, hands in sim.items() for hand, s in hands.items()]
+    return "; ".join(lines)
+
+
+def kernel_caches_of_logs(run: SmokeRun) -> dict[str, set[str]]:
+    """Job log (relative to the work folder) -> the kernel cache folders warp's start-up banner names
+    in it (``Kernel cache:`` and the folder on the next line), for every job log that has one."""
+    found: dict[str, set[str]] = {}
+    for log in sorted((run.work / "logs").rglob("*.log")):
+        folders = set(re.findall(r"Kernel cache:\s*\n\s*(\S+)", log.read_text(errors="replace")))
+        if folders:
+            found[str(log.relative_to(run.work))] = folders
+    return found
 
 
 def smoke_run(run_dir: Path, kernel_cache: Path | None = None) -> SmokeRun:

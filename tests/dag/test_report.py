@@ -3,6 +3,7 @@ with report() are in the zip, with their captions and the workflow description (
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
@@ -21,11 +22,16 @@ def test_report_zip_holds_the_tagged_files_and_captions(smoke_build, tmp_path):
         names = z.namelist()
         text = "\n".join(z.read(n).decode("utf-8", "replace") for n in names
                          if n.endswith((".html", ".js", ".json")))
+        summaries = [json.loads(z.read(n)) for n in names if Path(n).name == "summary.json"]
     basenames = [Path(n).name for n in names]
     assert any(n.endswith("report.html") for n in names), names  # Snakemake's own page (the release's: test_generate)
     # tagged: the hand's collision spheres, the seed and simulate summaries, the lift preview
     assert "spheres.png" in basenames and "inspire.png" in basenames, basenames
     assert basenames.count("summary.json") == 2, basenames
+    # the simulate summary the report shows counts the smoke build's successes: a lift and an
+    # articulation of the inspire hand (the preview, inspire.png, puts successes first)
+    simulate = next(d for d in summaries if set(d) == {"lift", "articulation"})
+    assert all(simulate[task]["inspire"]["success"] >= 1 for task in ("lift", "articulation")), simulate
     # captions (report/*.rst, rendered with the job's wildcards) and the global description
     assert "successes first, each titled with its simulator label" in text
     assert "Collision spheres fitted to the links of hand" in text

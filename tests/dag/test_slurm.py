@@ -2,9 +2,9 @@
 slurmctld, slurmd), the smoke config (config/ci.yaml with config/slurm-smoke.yaml: every rule kind
 of the release, each once) submitted through config/profiles/slurm, every job that is not a local
 rule run by sbatch; the release verifies and has the content digest of the same config built
-locally (the session's ``smoke_build``, tests/dag/conftest.py). Skipped only where SLURM and MUNGE
-are not installed or slurmd cannot run (not root): environments/install.sh installs them as root
-on Debian/Ubuntu."""
+locally (the session's ``smoke_build``, tests/dag/conftest.py), and both hold the same lift and
+articulation demonstrations, row for row. Skipped only where SLURM and MUNGE are not installed or
+slurmd cannot run (not root): environments/install.sh installs them as root on Debian/Ubuntu."""
 
 from __future__ import annotations
 
@@ -16,10 +16,12 @@ import socket
 import subprocess
 from pathlib import Path
 
+import pyarrow as pa
 import pytest
 
+import dexdata
 from dexdata.release import release_info, release_manifest, verify_release
-from smoke import smoke_run, snakemake
+from smoke import TASKS, demonstrations, smoke_run, snakemake
 
 REPO = Path(__file__).resolve().parents[2]
 TOOLS = ("munged", "mungekey", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo")
@@ -121,6 +123,13 @@ def test_the_smoke_config_through_the_slurm_profile_matches_the_local_build(smok
     receipts = [json.loads(r.receipt.read_text())["content_sha256"] for r in (run, smoke_build)]
     assert digests[0] == digests[1] == receipts[0] == receipts[1], (digests, receipts)
     assert release_info(run.release)["counts"] == release_info(smoke_build.release)["counts"]
+    # both hold demonstrations of every task (the count per task from the release's meta), the
+    # same rows, read through the verifying reader, value for value
+    counts = [demonstrations(r) for r in (run, smoke_build)]
+    assert counts[0] == counts[1] and all(counts[0].values()), counts
+    for task in TASKS:
+        a, b = (dexdata.load_release(r.release, task=task).to_table().sort_by("demo_id") for r in (run, smoke_build))
+        assert a.num_rows == counts[0][task] and _arrow_bytes(a) == _arrow_bytes(b), task
     # the assets the SLURM jobs derived (meshes, CoACD parts, point clouds, stable poses, spheres,
     # contacts, tables: the manifest's inputs_sha256) are the local build's, byte for byte; only
     # the stage reports' measured wall seconds may differ
@@ -131,6 +140,16 @@ def test_the_smoke_config_through_the_slurm_profile_matches_the_local_build(smok
     for name in differ:
         a, b = (_without_seconds(json.loads((r.work / name).read_text())) for r in (run, smoke_build))
         assert a == b, name
+
+
+def _arrow_bytes(table) -> bytes:
+    """A table's Arrow IPC stream (one chunk per column): equal bytes, equal values bit for bit.
+    ``Table.equals`` calls a NaN unequal to itself, and a release's rows hold NaN where a column is
+    not its task's (a lift's ``opening``, an articulation's ``lift_height_m``)."""
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_stream(sink, table.schema) as writer:
+        writer.write_table(table.combine_chunks())
+    return sink.getvalue().to_pybytes()
 
 
 def _without_seconds(value):
