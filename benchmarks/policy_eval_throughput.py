@@ -13,7 +13,9 @@ frames plus the filter's hold (13 at 25 Hz); ``--frames F`` keeps the first F co
 
 The loop is the benchmark's (:func:`dexdata.policy.batched.run_batch`): every step the single-view
 cloud of each episode (the environments' camera, :class:`dexdata.envs.camera.ObjectCamera`, on the
-object's CoACD parts: the study has no prepared meshes), one batched forward of a BC w. PointNet
+object's CoACD parts: the study has no prepared meshes; the hand's link meshes occluding it, posed
+by each engine's link frames, as the environments' cloud: ``--no-hand-occlusion`` for the object
+alone), one batched forward of a BC w. PointNet
 of the paper's sizes (random weights: the cost of a policy, not its skill) and ACT's ensembling;
 the actions executed are the trajectory's frames (so the physics is a real lift and the success
 column can be read against the study's labels). mujoco and mjwarp run the N episodes as one
@@ -69,7 +71,8 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 import trimesh  # noqa: E402
 
-from dexdata.envs.camera import ObjectCamera  # noqa: E402
+from dexdata.envs.camera import ObjectCamera, hand_link_meshes  # noqa: E402
+from dexdata.hands.folders import load_model_dir  # noqa: E402
 from dexdata.machine import describe  # noqa: E402
 from dexdata.physics import LiftParams, RolloutParams, SimObject, SimParams  # noqa: E402
 from dexdata.physics.episodes import check_eval_backend, episode_batch  # noqa: E402
@@ -124,6 +127,9 @@ class SapienOne:
     def part_poses_world(self):
         return [self.r.part_poses_world()]
 
+    def hand_link_poses_world(self):
+        return [self.r.hand_link_poses_world()]
+
     def observations(self):
         return [self.r.observation()]
 
@@ -161,12 +167,12 @@ def study_episodes(study: Path, hand: str, n: int, frames: int | None):
     return out
 
 
-def cameras_of(eps, kernel_cache):
+def cameras_of(eps, kernel_cache, occluders=None):
     cams: dict[tuple, ObjectCamera] = {}
     for e in eps:
         oid, scale, verts, faces = e["camera"]
         if (oid, scale) not in cams:
-            cams[(oid, scale)] = ObjectCamera({"object": (verts * scale, faces)}, None, kernel_cache)
+            cams[(oid, scale)] = ObjectCamera({"object": (verts * scale, faces)}, None, kernel_cache, occluders)
     return [cams[e["camera"][:2]] for e in eps]
 
 
@@ -176,7 +182,8 @@ def run(backend: str, eps, model_dir: Path, args, policy_device: str) -> dict:
     spec = PolicySpec(kind="bc_pointnet", num_dof=len(eps[0]["first_frame"]), horizon=50,
                       num_points=args.num_points, global_points=args.global_points)
     policy = ReplayWithForward(spec, [e["frames"] for e in eps], policy_device)
-    cams = cameras_of(eps, args.kernel_cache)
+    occluders = None if args.no_hand_occlusion else hand_link_meshes(load_model_dir(model_dir)[1], model_dir)
+    cams = cameras_of(eps, args.kernel_cache, occluders)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     if backend == "sapien":
@@ -228,6 +235,8 @@ def main() -> None:
     p.add_argument("--num-points", type=int, default=512)
     p.add_argument("--global-points", type=int, default=256)
     p.add_argument("--kernel-cache", type=Path, default=None)
+    p.add_argument("--no-hand-occlusion", action="store_true",
+                   help="the camera sees the object alone (the MuJoCo backends' cloud before the hand occluded it)")
     p.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = p.parse_args()
     cuda = torch.cuda.is_available()
@@ -235,7 +244,8 @@ def main() -> None:
     print(f"machine: {describe('cuda' if cuda else 'cpu')}; stubbed: {STUBBED or 'none'}; "
           f"dexdata.envs without __init__: {BARE_ENVS}; policy on {policy_device}")
     print(f"hand {args.hand}; study {args.study}; frames {args.frames or 'trajectory + hold'}; "
-          f"BC w. PointNet (3, 64, 128, 1024, 256), {args.num_points} points, pooled over {args.global_points}")
+          f"BC w. PointNet (3, 64, 128, 1024, 256), {args.num_points} points, pooled over {args.global_points}; "
+          f"hand occlusion {'off' if args.no_hand_occlusion else 'on'}")
     print("| backend | episodes | wall s | setup s | episodes/s | physics s | camera s | policy s | successes | "
           "reasons |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|", flush=True)

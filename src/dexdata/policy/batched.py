@@ -11,7 +11,9 @@ batch of N observations: ``qpos`` and the single-view cloud, centred), the chunk
 :class:`~dexdata.policy.ensemble.TemporalEnsembler` of N environments, and every episode that is
 not done steps its action. The cloud is the environments' camera
 (:class:`dexdata.envs.camera.ObjectCamera`, its public ``points``) on the object meshes posed from
-the engine's state. An episode is done at its horizon or when it failed (a start penetration or
+the engine's state, the hand's links hiding what is behind them (:func:`hand_occluders`: the hand
+model's link collision meshes, posed by the batch's ``hand_link_poses_world``, the engine's link
+frames), as the SAPIEN environment's cloud and so the training observations. An episode is done at its horizon or when it failed (a start penetration or
 an instability, the env's ``terminated``); its success is the filter's verdict
 (:func:`~dexdata.physics.tasks.lift_verdict` / :func:`~dexdata.physics.tasks.articulation_verdict`)
 on the engine's observation: the same rule as the SAPIEN env's ``info["success"]``.
@@ -26,7 +28,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 import torch
 
-from dexdata.envs.camera import CameraParams, ObjectCamera
+from dexdata.envs.camera import CameraParams, ObjectCamera, hand_link_meshes
 from dexdata.physics import ArticulatedSimObject, SimObject
 from dexdata.physics.tasks import articulation_verdict, hold_frames, lift_verdict
 from dexdata.policy.ensemble import TemporalEnsembler
@@ -75,18 +77,27 @@ def release_scenes(source, seeds: Sequence[int]) -> list[EpisodeScene]:
     return scenes
 
 
+def hand_occluders(batch, model_dir) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The cameras' occluders of ``batch``'s hand: link name -> (vertices, faces) in the link frame
+    (:func:`dexdata.envs.camera.hand_link_meshes` of the batch's hand model, ``batch.sim.model``;
+    the SAPIEN environment's occluders)."""
+    return hand_link_meshes(batch.sim.model, model_dir)
+
+
 def scene_cameras(scenes: Sequence[EpisodeScene], meshes: Callable[[str], Mapping], params: CameraParams | None = None,
-                  kernel_cache=None) -> list[ObjectCamera]:
+                  kernel_cache=None, occluders: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None
+                  ) -> list[ObjectCamera]:
     """One :class:`ObjectCamera` per episode (shared by episodes of the same object and scale):
     ``meshes(object_id)`` gives part name -> trimesh in the part frame at unit scale (the env's
-    ``ReleaseSource.object_meshes``), scaled by the scene's mesh scale."""
+    ``ReleaseSource.object_meshes``), scaled by the scene's mesh scale; ``occluders``: the hand's
+    link meshes (:func:`hand_occluders`; None: the object alone)."""
     cameras: dict[tuple, ObjectCamera] = {}
     for sc in scenes:
         if sc.camera_key not in cameras:
             object_id, scale = sc.camera_key
             parts = {n: (np.asarray(m.vertices, np.float64) * scale, np.asarray(m.faces))
                      for n, m in meshes(object_id).items()}
-            cameras[sc.camera_key] = ObjectCamera(parts, params, kernel_cache)
+            cameras[sc.camera_key] = ObjectCamera(parts, params, kernel_cache, occluders)
     return [cameras[sc.camera_key] for sc in scenes]
 
 
@@ -110,8 +121,9 @@ def run_batch(policy, batch, cameras: Sequence[ObjectCamera], verdict: Callable,
     """The closed loop (module docstring) over ``batch`` (a :func:`~dexdata.physics.episodes.episode_batch`):
     per episode ``steps``, ``success``, ``failure_reason``, ``wall_s`` (the batch's wall time until
     the episode was done, divided by N: episodes share every call). ``timings`` (if given) gets
-    the seconds spent in ``physics`` (stepping, reading the state), ``camera`` and ``policy``
-    (the network and the ensembling) added to it."""
+    the seconds spent in ``physics`` (stepping, reading the state: the hand's link poses too
+    where a camera has occluders), ``camera`` and ``policy`` (the network and the ensembling)
+    added to it."""
     timings = {} if timings is None else timings
     for k in ("physics", "camera", "policy"):
         timings.setdefault(k, 0.0)
@@ -123,6 +135,7 @@ def run_batch(policy, batch, cameras: Sequence[ObjectCamera], verdict: Callable,
     t0 = time.perf_counter()
     ended_s = np.full(n, np.nan)
     points = np.zeros((n, spec.num_points, 3), np.float32)
+    occluded = any(c.occluder_names for c in cameras)
     while True:
         t = time.perf_counter()
         done = batch.done()
@@ -133,10 +146,11 @@ def run_batch(policy, batch, cameras: Sequence[ObjectCamera], verdict: Callable,
         if qpos.shape != (n, spec.num_dof):
             raise ValueError(f"the engine's qpos has shape {qpos.shape}, the policy drives {spec.num_dof} DoF")
         poses = batch.part_poses_world()
+        links = batch.hand_link_poses_world() if occluded else [None] * n
         t1 = time.perf_counter()
         for i, pose in enumerate(poses):
             if not done[i]:
-                points[i] = cameras[i].points(pose, spec.num_points)[0]
+                points[i] = cameras[i].points(pose, spec.num_points, links[i])[0]
         t2 = time.perf_counter()
         cloud, centroid = centred(points)
         chunk = policy.chunk(torch.from_numpy(cloud), torch.from_numpy(centroid), torch.from_numpy(qpos))

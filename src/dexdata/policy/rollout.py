@@ -29,7 +29,7 @@ import torch
 from dexdata.envs import env_id  # importing dexdata.envs registers the DexLift-* / DexArticulate-* ids
 from dexdata.envs.source import ReleaseSource, in_split
 from dexdata.physics.episodes import check_eval_backend, episode_batch
-from dexdata.policy.batched import make_verdict, release_scenes, run_batch, scene_cameras
+from dexdata.policy.batched import hand_occluders, make_verdict, release_scenes, run_batch, scene_cameras
 from dexdata.policy.data import centre_cloud
 from dexdata.policy.ensemble import TemporalEnsembler
 from dexdata.policy.train import Policy
@@ -121,7 +121,7 @@ def evaluate_split_batched(policy: Policy, release: str, task: str, hand: str, s
                           (source.config.get("simulate") or {}).get("mujoco"), [sc.obj for sc in scenes],
                           [sc.first_frame for sc in scenes], [sc.base_pose_world for sc in scenes],
                           [sc.key_frame for sc in scenes], [sc.horizon_steps for sc in scenes], **options)
-    cameras = scene_cameras(scenes, source.object_meshes)
+    cameras = scene_cameras(scenes, source.object_meshes, occluders=hand_occluders(batch, source.hand_model_dir))
     results = run_batch(policy, batch, cameras, make_verdict(task, verdict, batch.finger_of), decay)
     log.info("%s %s %s: %d episodes on %s in %.1f s (%s)", task, hand, split, episodes, backend,
              time.perf_counter() - t0, ", ".join(r["failure_reason"] for r in results))

@@ -19,7 +19,7 @@ from dexdata.physics.episodes import episode_batch
 from dexdata.physics.mujoco.episode import MujocoSteppedRollout
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.tasks import articulation_targets, articulation_verdict
-from dexdata.policy.batched import make_verdict, release_scenes, run_batch, scene_cameras
+from dexdata.policy.batched import hand_occluders, make_verdict, release_scenes, run_batch, scene_cameras
 from dexdata.policy.nets import PolicySpec
 
 pytestmark = pytest.mark.physics
@@ -88,7 +88,8 @@ def test_the_batched_loop_opens_the_drawer_on_mujoco(source):
     batch = episode_batch("mujoco", source.hand_model_dir, rollout, sim, None, [scene.obj], [scene.first_frame],
                           [scene.base_pose_world], [scene.key_frame], [scene.horizon_steps])
     frames = source.demo(scene.demo_id).frames.astype(np.float64)
-    rows = run_batch(Oracle(frames, 4), batch, scene_cameras([scene], source.object_meshes),
+    cameras = scene_cameras([scene], source.object_meshes, occluders=hand_occluders(batch, source.hand_model_dir))
+    rows = run_batch(Oracle(frames, 4), batch, cameras,
                      make_verdict("articulation", verdict, batch.finger_of), decay=0.2)
     assert rows[0]["success"] and rows[0]["failure_reason"] == "ok" and rows[0]["steps"] == scene.horizon_steps
     assert batch.rollouts[0].joint_value() > 0.05  # the drawer is out

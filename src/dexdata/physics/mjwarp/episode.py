@@ -11,7 +11,9 @@ per-step launches on the device (``check_state``, ``reduce_contacts``, ``check_s
 clock) and per-frame checks (``end_frame``: speed limit, key frame, the world's last frame =
 its episode's horizon), and the same observation (``LiftWorlds._observation``), so the verdict is
 the filter's rule on the world. Per frame, only the frame's targets go to the device (N x J) and
-the hands' joints and the objects' poses come back (N x nq, N x 7), for the policy and the camera.
+the hands' joints, the objects' poses and the hand links' frames come back (N x nq, N x 7,
+N x L x 12: ``xpos`` / ``xmat`` of the link bodies, the link frames of the hand model's collision
+meshes), for the policy and the camera (the hand occludes the object's cloud).
 
 A world stops (its observation frozen, as in the lift call) at its horizon, a start penetration or
 an instability; it keeps stepping with the others. Lift only: an articulated object has its own
@@ -34,6 +36,7 @@ from dexdata.physics.mjwarp.backend import DEFAULT_OBJECT_SLOTS, default_device
 from dexdata.physics.mjwarp.lift import Buffers, LiftWorlds, WorldState, clear_autoreset, start_worlds
 from dexdata.physics.mjwarp.worlds import distinct_objects, slot_model
 from dexdata.physics.mujoco import model as mjm
+from dexdata.physics.mujoco.episode import hand_link_bodies
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.types import ROOT_DOF, LiftItem, RolloutObservation, SimObject
 
@@ -97,6 +100,8 @@ class MjwarpEpisodeBatch:
         col = {nm: i for i, nm in enumerate(sim.joint_names)}
         self._actuated_cols = np.array([col[nm] for nm in sim.kin.actuated_names], np.int64)
         role = worlds._roles(m, sm.obj_body)
+        links = hand_link_bodies(m, sim.hand.links)
+        self.link_names, self._link_bodies = list(links), np.array(list(links.values()), np.int64)
         self.n = n
         with wp.ScopedDevice(self.device):
             self.model, self.data, self.com0 = start_worlds(mjw, sm, n, self.buffers, qpos0, ctrl0)
@@ -182,9 +187,11 @@ class MjwarpEpisodeBatch:
 
     def _read(self) -> dict[str, np.ndarray]:
         """The state the policy and the camera see (one device -> host copy per frame)."""
-        b = self.obj_body
-        return {"qpos": self.data.qpos.numpy(), "xpos": self.data.xpos.numpy()[:, b].astype(np.float64),
-                "xmat": self.data.xmat.numpy()[:, b].astype(np.float64), "xipos": self.data.xipos.numpy()[:, b],
+        b, links = self.obj_body, self._link_bodies
+        xpos, xmat = self.data.xpos.numpy(), self.data.xmat.numpy()
+        return {"qpos": self.data.qpos.numpy(), "xpos": xpos[:, b].astype(np.float64),
+                "xmat": xmat[:, b].astype(np.float64), "xipos": self.data.xipos.numpy()[:, b],
+                "link_xpos": xpos[:, links].astype(np.float64), "link_xmat": xmat[:, links].astype(np.float64),
                 "stop": self.s.stop.numpy()}
 
     # -- state ----------------------------------------------------------------------------------
@@ -209,6 +216,18 @@ class MjwarpEpisodeBatch:
             pose[:3, :3] = self._host["xmat"][w].reshape(3, 3)
             pose[:3, 3] = self._host["xpos"][w]
             out.append({"object": pose})
+        return out
+
+    def hand_link_poses_world(self) -> list[dict[str, np.ndarray]]:
+        """Per world, hand link name (the URDF's) -> (4, 4) world pose of the link frame (the
+        camera's occluders; MuJoCo C's :meth:`MujocoSteppedRollout.hand_link_poses_world`)."""
+        pos, mat = self._host["link_xpos"], self._host["link_xmat"]
+        out = []
+        for w in range(self.n):
+            poses = np.tile(np.eye(4), (len(self.link_names), 1, 1))
+            poses[:, :3, :3] = mat[w].reshape(-1, 3, 3)
+            poses[:, :3, 3] = pos[w]
+            out.append(dict(zip(self.link_names, poses)))
         return out
 
     def object_heights_m(self) -> np.ndarray:

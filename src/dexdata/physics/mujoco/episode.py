@@ -49,6 +49,14 @@ def body_pose7(d: mujoco.MjData, body: int) -> np.ndarray:
     return np.concatenate([np.asarray(d.xpos[body], np.float64), q if q[0] >= 0 else -q])
 
 
+def hand_link_bodies(m: mujoco.MjModel, links) -> dict[str, int]:
+    """Hand link name (the URDF's) -> its body id: :func:`~dexdata.physics.mujoco.model.add_hand` makes
+    one body per URDF link, named after it, its frame the link frame (the parent joint's origin; a
+    fixed joint's child is a body of its own, not merged), so a body's ``xpos`` / ``xquat`` is the
+    pose of the link frame the hand model's collision meshes are given in."""
+    return {n: int(m.body(n).id) for n in links}
+
+
 def body_matrix(d: mujoco.MjData, body: int) -> np.ndarray:
     """(4, 4) a body frame's world pose."""
     out = np.eye(4)
@@ -116,6 +124,7 @@ class MujocoSteppedRollout:
         self.steps = self.frames = 0
         col = {n: i for i, n in enumerate(sim.joint_names)}
         self._actuated_cols = np.array([col[n] for n in sim.kin.actuated_names], np.int64)
+        self._link_bodies = hand_link_bodies(m, sim.hand.links)
 
     # -- driving --------------------------------------------------------------------------------
     def _pose_model(self) -> None:
@@ -208,6 +217,13 @@ class MujocoSteppedRollout:
             return {name: body_matrix(self.d, b) for b, name in self.c.object_body_names.items()}
         return {"object": body_matrix(self.d, self.c.obj_body)}
 
+    def hand_link_poses_world(self) -> dict[str, np.ndarray]:
+        """Hand link name (the URDF's) -> (4, 4) pose of the link frame in the world: every link of
+        the simulation URDF (the floating base's frames too), SAPIEN's
+        :meth:`~dexdata.physics.sapien.episode.SteppedRollout.hand_link_poses_world` (the camera's
+        occluder poses)."""
+        return {n: body_matrix(self.d, b) for n, b in self._link_bodies.items()}
+
     def joint_value(self) -> float:
         """The interactable joint's value [rad or m] (articulated objects)."""
         return float(self._values[-1])
@@ -298,6 +314,10 @@ class MujocoEpisodeBatch:
     def part_poses_world(self) -> list[dict[str, np.ndarray]]:
         """Per episode, part name -> (4, 4) world pose (the camera's input)."""
         return [r.part_poses_world() for r in self.rollouts]
+
+    def hand_link_poses_world(self) -> list[dict[str, np.ndarray]]:
+        """Per episode, hand link name -> (4, 4) world pose of the link frame (the camera's occluders)."""
+        return [r.hand_link_poses_world() for r in self.rollouts]
 
     def object_heights_m(self) -> np.ndarray:
         """(N,) the objects' frame heights z [m] (an articulated object's root link)."""
