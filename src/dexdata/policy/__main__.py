@@ -1,5 +1,10 @@
 """Entry points of the benchmark: ``python -m dexdata.policy <step> ...`` (one per rule of
-rules/benchmark.smk; docs/benchmark.md)."""
+rules/benchmark.smk; docs/benchmark.md).
+
+A step imports only its own stage module: ``observations`` and ``evaluate``
+:mod:`dexdata.policy.stage_envs` (the environments: ManiSkill, SAPIEN, warp), ``train``
+:mod:`dexdata.policy.stage` (torch, no environment), ``report`` :mod:`dexdata.policy.report`
+(pyarrow and matplotlib, no torch), so the training and report jobs do not pay ManiSkill's import (tests/unit/policy/test_policy_main.py)."""
 
 from __future__ import annotations
 
@@ -64,7 +69,12 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     log = setup_logging()
-    from dexdata.policy import stage
+    if args.step in ("observations", "evaluate"):
+        from dexdata.policy import stage_envs as stage
+    elif args.step == "train":
+        from dexdata.policy import stage
+    else:
+        from dexdata.policy import report as stage
 
     if args.step == "observations":
         result = stage.write_observations(args.release, args.task, args.hand, args.num_points, args.split_seed,

@@ -12,7 +12,7 @@ import torch
 
 from dexdata.envs import env_id
 from dexdata.errors import ReleaseError
-from dexdata.policy import stage
+from dexdata.policy import stage, stage_envs
 from dexdata.policy.nets import PolicySpec
 from dexdata.policy.report import read_results
 from dexdata.policy.rollout import run_episode, split_size
@@ -33,7 +33,7 @@ def built(lift_release):
 @pytest.fixture(scope="module")
 def observations(built, tmp_path_factory):
     out = tmp_path_factory.mktemp("obs") / "observations.parquet"
-    summary = stage.write_observations(built["release"], "lift", "inspire", NETWORK["num_points"], 0, out)
+    summary = stage_envs.write_observations(built["release"], "lift", "inspire", NETWORK["num_points"], 0, out)
     assert summary["demos"] == summary["replayed_successfully"] == split_size(str(built["release"]), "lift",
                                                                                "inspire", "train", 0)
     return out
@@ -80,7 +80,7 @@ def test_train_evaluate_report_on_a_real_release(built, observations, tmp_path):
         info = stage.train(observations, release, "lift", "inspire", policy, 1.0, NETWORK, TRAIN, 0, 1,
                            run / "policy.pt", run / "curves.csv", run / "curves.png")
         assert info["demos"] >= 1 and np.isfinite(info["final_loss"])
-        counts = stage.evaluate(run / "policy.pt", release, "lift", "inspire", ["train", "test_unseen"], 2, 0, 0,
+        counts = stage_envs.evaluate(run / "policy.pt", release, "lift", "inspire", ["train", "test_unseen"], 2, 0, 0,
                                 0.01, 1, run / "episodes.parquet")
         assert set(counts) == {"train", "test_unseen"}
         eps = pq.read_table(run / "episodes.parquet").to_pylist()
@@ -94,14 +94,14 @@ def test_train_evaluate_report_on_a_real_release(built, observations, tmp_path):
         stage.release_digest(release)}
     # a checkpoint of another hand, or of this hand on another release, is refused by name
     with pytest.raises(ValueError, match="a policy of hand 'inspire' cannot drive hand 'shadow'"):
-        stage.evaluate(tmp_path / "dexsimple" / "policy.pt", release, "lift", "shadow", ["train"], 1, 0, 0, 0.01, 1,
+        stage_envs.evaluate(tmp_path / "dexsimple" / "policy.pt", release, "lift", "shadow", ["train"], 1, 0, 0, 0.01, 1,
                        tmp_path / "x.parquet")
 
 
 def test_a_release_without_the_task_or_hand_stops_with_what_it_holds(built, tmp_path):
     with pytest.raises(ReleaseError, match=r"no articulation demonstrations of hand 'inspire' in this release "
                                            r"\(it holds: lift/inspire \(3\)\)"):
-        stage.write_observations(built["release"], "articulation", "inspire", 32, 0, tmp_path / "o.parquet")
+        stage_envs.write_observations(built["release"], "articulation", "inspire", 32, 0, tmp_path / "o.parquet")
     with pytest.raises(ReleaseError, match="no lift demonstrations of hand 'shadow'"):
-        stage.write_observations(built["release"], "lift", "shadow", 32, 0, tmp_path / "o.parquet")
+        stage_envs.write_observations(built["release"], "lift", "shadow", 32, 0, tmp_path / "o.parquet")
     assert not (tmp_path / "o.parquet").exists()

@@ -29,8 +29,9 @@ from dexdata.physics.episodes import check_eval_backend, episode_batch
 from dexdata.physics.mujoco.episode import MujocoSteppedRollout
 from dexdata.physics.mujoco.rollout import MujocoRollout
 from dexdata.physics.tasks import lift_targets, lift_verdict
-from dexdata.policy import stage
-from dexdata.policy.batched import centred, demo_for_seed, make_verdict, release_scenes, run_batch, scene_cameras
+from dexdata.policy import stage, stage_envs
+from dexdata.policy.batched import (centred, demo_for_seed, hand_occluders, make_verdict, release_scenes, run_batch,
+                                    scene_cameras)
 from dexdata.policy.data import centre_cloud
 from dexdata.policy.nets import PolicySpec
 from dexdata.policy.report import RUN_META
@@ -151,7 +152,9 @@ def test_the_batched_loop_replays_through_camera_and_ensembling_on_mujoco(built,
     batch = episode_batch("mujoco", source.hand_model_dir, rollout, sim, None, [sc.obj for sc in scenes],
                           [f[0] for f in frames], [sc.base_pose_world for sc in scenes],
                           [sc.key_frame for sc in scenes], [sc.horizon_steps for sc in scenes])
-    cameras = scene_cameras(scenes, source.object_meshes)
+    # the hand's links hide the object (the SAPIEN env's cloud): posed by the batch's link frames every step
+    cameras = scene_cameras(scenes, source.object_meshes, occluders=hand_occluders(batch, source.hand_model_dir))
+    assert all(c.occluder_names for c in cameras)
     oracle = BatchOracle(frames, horizon=5)
     timings = {}
     rows = run_batch(oracle, batch, cameras, make_verdict("lift", verdict, batch.finger_of), decay=0.3,
@@ -179,10 +182,10 @@ def test_evaluate_on_the_mujoco_backend_writes_the_episodes(built, tmp_path):
     network = {"horizon": 6, "num_points": 32, "global_points": 32, "pointnet_layers": [3, 8, 16, 32, 16],
                "hidden_layers": [16, 16], "latent_dim": 4}
     obs = tmp_path / "observations.parquet"
-    stage.write_observations(release, "lift", "inspire", 32, 0, obs)
+    stage_envs.write_observations(release, "lift", "inspire", 32, 0, obs)
     stage.train(obs, release, "lift", "inspire", "bc_pointnet", 1.0, network, {"steps": 2, "batch_size": 8,
                 "log_every": 0}, 0, 1, tmp_path / "policy.pt", tmp_path / "c.csv", tmp_path / "c.png")
-    counts = stage.evaluate(tmp_path / "policy.pt", release, "lift", "inspire", ["test_unseen"], 2, 0, 0, 0.01, 1,
+    counts = stage_envs.evaluate(tmp_path / "policy.pt", release, "lift", "inspire", ["test_unseen"], 2, 0, 0, 0.01, 1,
                             tmp_path / "episodes.parquet", backend="mujoco")
     assert set(counts) == {"test_unseen"}
     table = pq.read_table(tmp_path / "episodes.parquet")
@@ -206,7 +209,7 @@ def test_an_unknown_backend_or_a_missing_engine_is_a_clear_error(built, monkeypa
                                           r"\(pip install mujoco-warp"):
         check_eval_backend("mjwarp")
     with pytest.raises(ImportError, match="'mujoco_warp' package"):
-        stage.evaluate(tmp_path / "none.pt", built["release"], "lift", "inspire", ["train"], 1, 0, 0, 0.01, 1,
+        stage_envs.evaluate(tmp_path / "none.pt", built["release"], "lift", "inspire", ["train"], 1, 0, 0, 0.01, 1,
                        tmp_path / "e.parquet", backend="mjwarp")
     with pytest.raises(ConfigError):  # both are ConfigErrors: the CLI prints one line, no traceback
         check_eval_backend("mjwarp")
@@ -239,6 +242,12 @@ def test_mjwarp_worlds_match_the_mujoco_episodes_for_a_few_steps(source):
         np.testing.assert_allclose(gpu.hand_qpos(), cpu.hand_qpos(), atol=2e-3)
         for pg, pc in zip(gpu.part_poses_world(), cpu.part_poses_world()):
             np.testing.assert_allclose(pg["object"], pc["object"], atol=1e-4)
+        # the hand's link frames (the camera's occluder poses), every link of the simulation URDF
+        for lg, lc in zip(gpu.hand_link_poses_world(), cpu.hand_link_poses_world()):
+            assert list(lg) == list(lc) == list(cpu.sim.hand.links)
+            for name in lc:
+                np.testing.assert_allclose(lg[name][:3, 3], lc[name][:3, 3], atol=5e-4, err_msg=name)
+                np.testing.assert_allclose(lg[name][:3, :3], lc[name][:3, :3], atol=2e-3, err_msg=name)
     assert list(gpu.frames()) == list(cpu.frames()) == [2, 2]
     assert not gpu.done().any() and not cpu.done().any()
     with pytest.raises(ValueError, match=r"actions of shape \(1, 12\), expected \(2, 12\)"):
@@ -258,10 +267,10 @@ def test_mjwarp_closed_loop_labels_match_the_mujoco_episodes(source):
     scenes = [sc, sc]
     args = ([s.obj for s in scenes], [frames[0], open_hand[0]], [s.base_pose_world for s in scenes],
             [s.key_frame for s in scenes], [s.horizon_steps for s in scenes])
-    cameras = scene_cameras(scenes, source.object_meshes)
     rows = {}
     for backend, opts in (("mujoco", {}), ("mjwarp", {"device": "cpu", "batch": 8})):
         batch = episode_batch(backend, source.hand_model_dir, rollout, sim, None, *args, **opts)
+        cameras = scene_cameras(scenes, source.object_meshes, occluders=hand_occluders(batch, source.hand_model_dir))
         rows[backend] = run_batch(BatchOracle([frames, open_hand], horizon=5), batch, cameras,
                                   make_verdict("lift", verdict, batch.finger_of), decay=0.3)
         rows[backend + "_heights"] = batch.object_heights_m()
