@@ -55,7 +55,7 @@ benchmark:                    # a few steps and one episode: the target runs, no
   episodes: 1
   network: {horizon: 8, num_points: 64, global_points: 64, pointnet_layers: [3, 16, 32, 64, 32],
             hidden_layers: [32, 32], latent_dim: 8}
-  train: {steps: 3, batch_size: 8, log_every: 1}
+  train: {steps: 3, batch_size: 8, log_every: 1, threads: 1}  # one thread: two trainings at once on 2 cores
   scaling: {policies: [dexsimple], fractions: [0.5, 1.0]}
 release:
   name: dexdata-ci            # its own release: a ci run beside a default run publishes no clash

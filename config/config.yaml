@@ -255,6 +255,7 @@ benchmark:
     lr: 0.0001
     weight_decay: 0.0001
     log_every: 100            # log a line every that many steps (0: never)
+    threads: 2                # torch CPU threads per training job (the benchmark_train rule's threads)
   scaling:
     policies: [dexsimple]     # trained again on each fraction for the data-scaling curve
     fractions: [0.01, 0.1, 1.0]  # shares of the training demonstrations (nested; at least 1 demonstration)

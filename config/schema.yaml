@@ -658,6 +658,7 @@ properties:
           lr: {$ref: "#/$defs/pos_number", default: 0.0001}
           weight_decay: {$ref: "#/$defs/nonneg_number", default: 0.0001}
           log_every: {type: integer, minimum: 0, default: 100}
+          threads: {$ref: "#/$defs/pos_int", default: 2, description: torch CPU threads of each training job (the rule's threads; ci.yaml 1 so two trainings run at once on 2 cores)}
       scaling:
         type: object
         additionalProperties: false

@@ -54,14 +54,14 @@ rule benchmark_train:
         )
     conda:
         "../environments/conda.yaml"
-    threads: 2
+    threads: config["benchmark"]["train"]["threads"]
     resources:
         mem_mb=8000,
         runtime=120,
     params:
         release=bench_release(),
         network=bench_block("network"),
-        train=bench_block("train"),
+        train=bench_train(),
         seed=config["seed"],
     shell:
         cli(

@@ -41,6 +41,13 @@ def bench_block(key):
     return ConfigValue(config["benchmark"][key])
 
 
+def bench_train():
+    """benchmark.train as the training job's param, without `threads` (the rule's `threads:`; it
+    changes no checkpoint, so a new thread count reruns no training)."""
+    train = {k: v for k, v in config["benchmark"]["train"].items() if k != "threads"}
+    return ConfigValue(train)
+
+
 def bench_fraction(value):
     """A training fraction as its wildcard value (1 -> "1.0", 0.1 -> "0.1")."""
     return repr(float(value))

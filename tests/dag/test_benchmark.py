@@ -51,6 +51,8 @@ def test_ci_benchmark_trains_both_policies_and_the_scaling_fractions(tmp_path):
     shell = train.shellcmd
     assert "python -m dexdata.policy train" in shell and "--fraction 0.5" in shell and "--policy dexsimple" in shell
     assert "--release" in shell and str(REPO / "data" / "releases" / "dexdata-ci" / "0.1.0") in shell
+    # ci.yaml's benchmark.train.threads: one thread per training (two at once on 2 cores), not in --train
+    assert train.threads == 1 and "--threads 1" in shell and "threads" not in train.params["train"].value
     report = next(j for n, _, j in jobs if n == "benchmark_report")
     assert sorted(Path(p).name for p in report.output) == ["results.md", "results.parquet", "scaling.png"]
 
@@ -80,10 +82,10 @@ def test_real_run_on_a_small_release_writes_the_results(lift_release, tmp_path):
     """The target for real on the envs' small release (3 filter-labelled Inspire lifts, the session
     fixture): the CI settings, a named release, two splits: observations, three trainings, three
     evaluations, the report. In the default suite: ~60 s on 2 cores (docs/benchmarks.md); the
-    trainings at one thread each (``--set-threads benchmark_train=1``), so two run at once."""
+    trainings at one thread each (ci.yaml's ``benchmark.train.threads: 1``), so two run at once."""
     overlay = _overlay(tmp_path, release=str(lift_release["release"]), splits=["train", "test_unseen"])
     with SnakemakeApi(OutputSettings(quiet=None)) as api:
-        wf = api.workflow(resource_settings=ResourceSettings(cores=2, overwrite_threads={"benchmark_train": 1}),
+        wf = api.workflow(resource_settings=ResourceSettings(cores=2),
                           config_settings=ConfigSettings(configfiles=[overlay]),
                           snakefile=REPO / "Snakefile", workdir=tmp_path)
         wf.dag(DAGSettings(targets={"benchmark"})).execute_workflow(
