@@ -90,12 +90,13 @@ class BCPointNet(nn.Module):
 
 @dataclass(frozen=True)
 class PolicyLossWeights:
-    """DexSimple as a policy: the generator's reconstruction, KL and smoothness weights (the paper's
-    appendix table); its SDF and contact terms need the hand's model in the object frame, which a
-    release-only policy in joint space does not have (docs/decisions.md)."""
+    """DexSimple as a policy: the generator's reconstruction and smoothness weights (the paper's
+    appendix table) and ACT's KL weight (10, not the generator's 1e-4: the policy decodes at z = 0,
+    so the posterior must stay at the prior; docs/decisions.md); its SDF and contact terms need the
+    hand's model in the object frame, which a release-only policy in joint space does not have."""
 
     recon: float = 1.0
-    kl: float = 1e-4
+    kl: float = 10.0
     smooth: float = 1e-5
 
 
