@@ -252,7 +252,7 @@ benchmark:
   train:
     steps: 2000               # AdamW steps per policy
     batch_size: 64            # control steps per batch
-    lr: 0.0001
+    lr: 0.001                 # AdamW; 1e-4 underfits (docs/decisions.md, docs/benchmark.md "Policy quality")
     weight_decay: 0.0001
     log_every: 100            # log a line every that many steps (0: never)
   scaling:

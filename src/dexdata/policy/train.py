@@ -32,7 +32,7 @@ CHECKPOINT_FORMAT = "dexdata.policy/1"
 class TrainParams:
     steps: int = 2000
     batch_size: int = 64
-    lr: float = 1e-4
+    lr: float = 1e-3  # config benchmark.train.lr (docs/decisions.md)
     weight_decay: float = 1e-4
     log_every: int = 100
 
