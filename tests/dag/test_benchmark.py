@@ -53,7 +53,7 @@ def test_ci_benchmark_trains_both_policies_and_the_scaling_fractions(tmp_path):
     assert "--release" in shell and str(REPO / "data" / "releases" / "dexdata-ci" / "0.1.0") in shell
     # ci.yaml's benchmark.train.threads: one thread per training (two at once on 2 cores), not in --train
     assert train.threads == 1 and "--threads 1" in shell and "threads" not in train.params["train"]
-    assert train.params["train"] == {"steps": 3, "batch_size": 8, "log_every": 1, "lr": 0.0001, "weight_decay": 0.0001}
+    assert train.params["train"] == {"steps": 3, "batch_size": 8, "log_every": 1, "lr": 0.001, "weight_decay": 0.0001}
     report = next(j for n, _, j in jobs if n == "benchmark_report")
     assert sorted(Path(p).name for p in report.output) == ["results.md", "results.parquet", "scaling.png"]
 

@@ -79,7 +79,7 @@ def test_shape_mismatch_is_refused(data):
 def test_training_parameters_share_the_models_checks():
     """One parameter shape for both trainers (dexdata.model.train.OptimiserParams): the benchmark's
     defaults, its fields in order, the shared checks and the config block's unknown keys."""
-    assert TrainParams() == TrainParams(steps=2000, batch_size=64, lr=1e-4, weight_decay=1e-4, log_every=100)
+    assert TrainParams() == TrainParams(steps=2000, batch_size=64, lr=1e-3, weight_decay=1e-4, log_every=100)
     assert list(asdict(TrainParams())) == ["steps", "batch_size", "lr", "weight_decay", "log_every"]
     assert isinstance(TrainParams(), OptimiserParams) and isinstance(ModelTrainParams(), OptimiserParams)
     assert list(asdict(ModelTrainParams())) == ["steps", "batch_size", "lr", "weights", "contact_threshold_m",
