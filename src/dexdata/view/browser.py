@@ -46,17 +46,39 @@ def _args(budget_ms: int, width: int, height: int, profile: str) -> list[str]:
     return args
 
 
+class BrowserTimeout(DexdataError):
+    """Chromium gave no answer within its time limit (a hung headless browser)."""
+
+
 def _run(args: list[str], timeout_s: float) -> subprocess.CompletedProcess:
     try:
         return subprocess.run(args, capture_output=True, text=True, timeout=timeout_s, check=False)
     except subprocess.TimeoutExpired as exc:
-        raise DexdataError(f"{args[0]}: no answer within {timeout_s:.0f} s ({' '.join(args[-1:])})") from exc
+        raise BrowserTimeout(f"{args[0]}: no answer within {timeout_s:.0f} s ({' '.join(args[-2:])})") from exc
+
+
+def _run_fresh(extra: list[str], budget_ms: int, width: int, height: int, timeout_s: float,
+               attempts: int = 2, done=None) -> subprocess.CompletedProcess | None:
+    """One call of the browser with ``extra`` arguments in a fresh profile; a call that hangs (headless
+    Chromium now and then never exits after its virtual-time budget: seen once in a full test run, the
+    same page answering in 1 s alone) is killed and made again, up to ``attempts`` calls, each in a new
+    profile. ``done()`` true after a hung call (e.g. the screenshot was written before the hang) ends
+    it with None. The last call's BrowserTimeout otherwise."""
+    for attempt in range(attempts):
+        with tempfile.TemporaryDirectory(prefix="dexdata-chromium-") as profile:
+            try:
+                return _run(_args(budget_ms, width, height, profile) + extra, timeout_s)
+            except BrowserTimeout:
+                if done is not None and done():
+                    return None
+                if attempt == attempts - 1:
+                    raise
+    raise AssertionError("unreachable")
 
 
 def dump_dom(url: str, budget_ms: int = 4000, width: int = 1000, height: int = 700, timeout_s: float = 90) -> str:
     """The DOM of ``url`` after ``budget_ms`` of virtual time (timers run, network waits count)."""
-    with tempfile.TemporaryDirectory(prefix="dexdata-chromium-") as profile:
-        r = _run(_args(budget_ms, width, height, profile) + ["--dump-dom", url], timeout_s)
+    r = _run_fresh(["--dump-dom", url], budget_ms, width, height, timeout_s)
     if r.returncode != 0 or "<html" not in r.stdout:
         raise DexdataError(f"chromium --dump-dom {url}: exit {r.returncode}: {r.stderr.strip()[-800:]}")
     return r.stdout
@@ -67,8 +89,11 @@ def screenshot(url: str, out_png: Path, budget_ms: int = 4000, width: int = 1000
     """A PNG of ``url`` after ``budget_ms`` of virtual time."""
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="dexdata-chromium-") as profile:
-        r = _run(_args(budget_ms, width, height, profile) + [f"--screenshot={out_png.resolve()}", url], timeout_s)
+    out_png.unlink(missing_ok=True)
+    r = _run_fresh([f"--screenshot={out_png.resolve()}", url], budget_ms, width, height, timeout_s,
+                   done=lambda: out_png.is_file() and out_png.stat().st_size > 0)
+    if r is None:  # written, then the browser hung on its way out
+        return out_png
     if r.returncode != 0 or not out_png.is_file():
         raise DexdataError(f"chromium --screenshot {url}: exit {r.returncode}: {r.stderr.strip()[-800:]}")
     return out_png
