@@ -19,7 +19,7 @@ module :data:`LAZY` names, as ``get_backend`` imports an engine on first use.
 
 from __future__ import annotations
 
-import importlib
+from dexdata.lazy import lazy_names
 
 from dexdata.physics.params import (
     ArticulationParams,
@@ -56,18 +56,7 @@ LAZY: dict[str, str] = {
 }
 
 
-def __getattr__(name: str):
-    """A name of :data:`LAZY` from its module (imported now, then kept in this module)."""
-    module = LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *LAZY})
+__getattr__, __dir__ = lazy_names(__name__, LAZY, globals())
 
 
 __all__ = sorted([

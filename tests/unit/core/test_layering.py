@@ -25,7 +25,7 @@ SRC = Path(__file__).resolve().parents[3] / "src" / "dexdata"
 
 # lowest first; a unit imports only from units of its own or a lower layer
 LAYERS = [
-    {"errors", "seeding", "transforms", "machine", "paths", "params", "cli_util", "kernels_setup", "devices"},
+    {"errors", "seeding", "transforms", "machine", "paths", "params", "cli_util", "kernels_setup", "devices", "lazy"},
     {"io", "tables", "urdf", "resources"},
     {"kernels", "objects"},
     {"hands"},
