@@ -16,22 +16,32 @@ not in the work folder: devices belong to a host, every run on the host shares t
 is reliable on a local file system (not on every network one). A lock file is named after the
 device's id in ``CUDA_VISIBLE_DEVICES`` (an index or a UUID), so jobs that see different subsets
 of a node's devices lock the physical devices they see.
+
+Entering a lease (``with lease_device(...)``) also logs what the job runs on, one line
+``[dexdata-compute] {json}`` (:func:`describe_device`) in the job's log
+(``logs/<stage>/<rule>/<key>.log``); :func:`read_compute` reads it back, and the release gathers
+those lines into its manifest's ``compute`` (docs/release.md). The log is machine-specific already
+(times, process ids), so no output of the job changes.
 """
 
 from __future__ import annotations
 
 import fcntl
+import json
 import logging
 import os
 import re
+import shutil
+import subprocess
 import tempfile
 import time
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from dexdata.errors import DexdataError
 
 LOCKS_ENV = "DEXDATA_DEVICE_LOCKS"
+COMPUTE_MARK = "[dexdata-compute] "  # the job log's line of what the job ran on (describe_device)
 log = logging.getLogger("dexdata.devices")
 
 
@@ -90,6 +100,7 @@ class DeviceLease:
 
     def __enter__(self) -> str:
         make_current(self.device)
+        log.info("%s%s", COMPUTE_MARK, json.dumps(describe_device(self.device), sort_keys=True))
         return self.device
 
     def __exit__(self, *exc) -> None:
@@ -183,3 +194,75 @@ def lease_device(requested: str, lock_dir: str | Path | None = None, visible: li
             log.info("device: all %d slots under %s held; waiting for one", len(ids), folder)
             waited = True
         time.sleep(poll_s)
+
+
+# -- what a job ran on -------------------------------------------------------------------------
+def _nvidia_smi_versions(timeout_s: float = 10.0) -> dict[str, str | None]:
+    """The NVIDIA driver's version and the CUDA version it supports, from ``nvidia-smi``'s header
+    (``Driver Version: 550.54.15``, ``CUDA Version: 12.4``); None each where nvidia-smi is not on
+    PATH or does not answer."""
+    out = {"driver": None, "cuda_driver": None}
+    exe = shutil.which("nvidia-smi")
+    if exe is None:
+        return out
+    try:
+        text = subprocess.run([exe], capture_output=True, text=True, timeout=timeout_s).stdout
+    except (OSError, subprocess.SubprocessError):
+        return out
+    for key, label in (("driver", "Driver Version"), ("cuda_driver", "CUDA Version")):
+        m = re.search(label + r":\s*([0-9][0-9.]*)", text)
+        out[key] = m.group(1) if m else None
+    return out
+
+
+def describe_device(device: str) -> dict[str, Any]:
+    """What a job started on ``device`` runs on (the manifest's ``compute`` entries, docs/release.md).
+
+    Every entry has ``device`` (as the job uses it: ``cpu``, ``cuda:0``) and ``kind`` (``cpu``,
+    ``cuda``, or the device's type for another one). A CUDA device adds, from torch.cuda:
+    ``name`` (the card, e.g. ``NVIDIA H100 80GB HBM3``), ``memory_gib`` (its total memory),
+    ``capability`` (``9.0``), ``cuda_runtime`` (the CUDA runtime torch was built with,
+    ``torch.version.cuda``); and from ``nvidia-smi``: ``driver`` (the NVIDIA driver's version) and
+    ``cuda_driver`` (the CUDA version that driver supports). A fact that cannot be read (torch without
+    CUDA, no nvidia-smi) is None, never guessed."""
+    device = str(device)
+    m = _CUDA.match(device)
+    if m is None:
+        return {"device": device, "kind": device.split(":")[0]}
+    out: dict[str, Any] = {"device": device, "kind": "cuda", "name": None, "memory_gib": None,
+                           "capability": None, "cuda_runtime": None}
+    try:
+        import torch
+    except ImportError:
+        torch = None
+    if torch is not None:
+        out["cuda_runtime"] = torch.version.cuda
+        if torch.cuda.is_available():
+            index = int(m.group(1)) if m.group(1) is not None else torch.cuda.current_device()
+            props = torch.cuda.get_device_properties(index)
+            out.update(name=props.name, memory_gib=round(props.total_memory / 2**30, 1),
+                       capability=f"{props.major}.{props.minor}")
+    out.update(_nvidia_smi_versions())
+    return out
+
+
+def read_compute(log_path: str | Path) -> list[dict[str, Any]]:
+    """The ``describe_device`` entries a job logged (:data:`COMPUTE_MARK` lines), in order; none for a
+    job that leased no device or a missing log. A marked line that is not a JSON object is an error
+    naming the log and the line."""
+    path = Path(log_path)
+    if not path.is_file():
+        return []
+    out = []
+    for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+        at = line.find(COMPUTE_MARK)
+        if at < 0:
+            continue
+        try:
+            entry = json.loads(line[at + len(COMPUTE_MARK):])
+        except json.JSONDecodeError as exc:
+            raise DeviceError(f"{path}:{number}: a {COMPUTE_MARK.strip()} line that is not JSON ({exc})") from exc
+        if not isinstance(entry, dict) or "device" not in entry:
+            raise DeviceError(f"{path}:{number}: a {COMPUTE_MARK.strip()} line without a device: {entry!r}")
+        out.append(entry)
+    return out

@@ -199,15 +199,17 @@ def main(argv: list[str] | None = None) -> int:
         result = arti_rounds.seed_round(args.hand_dir, args.seed_grasps, args.trajectories, args.results,
                                         args.object_dirs, args.num_points, args.seed, args.out, args.summary)
     elif args.step == "arti-train":
-        result = arti_rounds.train_round(args.hand_dir, args.dataset, args.object_dirs, args.model, args.train,
-                                         args.num_points, args.seed, args.round, args.device, args.out,
-                                         args.curves_csv, args.curves_png)
+        with lease_device(args.device) as device:
+            result = arti_rounds.train_round(args.hand_dir, args.dataset, args.object_dirs, args.model, args.train,
+                                             args.num_points, args.seed, args.round, device, args.out,
+                                             args.curves_csv, args.curves_png)
     elif args.step == "arti-propose":
         gen_cfg = {"articulation": args.block, "debias": args.debias, "post_opt": args.post_opt,
                    "scaling_ratio": args.scaling_ratio}
-        result = arti_rounds.propose_round(args.hand_dir, args.checkpoint, args.dataset, args.object_dirs,
-                                           args.articulation, gen_cfg, args.seed, args.round, args.device, args.out,
-                                           args.summary)
+        with lease_device(args.device) as device:
+            result = arti_rounds.propose_round(args.hand_dir, args.checkpoint, args.dataset, args.object_dirs,
+                                               args.articulation, gen_cfg, args.seed, args.round, device, args.out,
+                                               args.summary)
     elif args.step == "arti-merge":
         result = arti_rounds.merge_round(args.hand_dir, args.previous, args.proposals, args.trajectories,
                                          args.results, args.object_dirs, args.num_points, args.max_per_object,

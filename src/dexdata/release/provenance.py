@@ -15,12 +15,16 @@
   generator and seed, no file).
 - :func:`git_info` (commit, dirty, the remote's URL without credentials), :func:`platform_info`
   (CPU model, the BLAS numpy uses, threadpoolctl's view when installed).
+- :func:`compute_devices`: what the device jobs of the release's stages ran on, from the lines
+  ``dexdata.devices`` wrote into their logs (CPU, or the CUDA card, its memory, driver and CUDA
+  versions), one entry per distinct (stage, rule, device description) with its job count.
 """
 
 from __future__ import annotations
 
 import ast
 import hashlib
+import json
 import os
 import platform
 import re
@@ -35,6 +39,7 @@ import numpy as np
 from packaging.markers import UndefinedEnvironmentName
 from packaging.requirements import InvalidRequirement, Requirement
 
+from dexdata.devices import read_compute
 from dexdata.errors import DexdataError
 from dexdata.hands.registry import resolve_description
 from dexdata.objects.sources import enumerate_objects
@@ -42,6 +47,8 @@ from dexdata.release.checksums import sha256_file
 from dexdata.urdf import resolve_mesh_path
 
 DIST = "dexdata"
+# the stages whose jobs make a release's demonstrations (their logs: logs/<stage>/<rule>/<key>.log)
+RELEASE_STAGES = ("seed", "trajectories", "simulate", "articulation", "generate")
 WORKFLOW_FILES = ("Snakefile", "config/schema.yaml", "pyproject.toml")
 WORKFLOW_GLOBS = ("rules/*.smk",)
 
@@ -282,3 +289,21 @@ def blas_info() -> dict[str, Any]:
 def platform_info() -> dict[str, Any]:
     return {"system": platform.platform(), "machine": platform.machine(), "processor": platform.processor(),
             "cpu_model": cpu_model(), "cpus": os.cpu_count(), "blas": blas_info()}
+
+
+def compute_devices(workdir: Path, stages: Iterable[str] = RELEASE_STAGES) -> list[dict[str, Any]]:
+    """The manifest's ``compute``: ``[{"stage", "rule", "jobs", "device", "kind", ...}]``, one entry per
+    distinct (stage, rule, :func:`dexdata.devices.describe_device` entry) over the job logs
+    ``<workdir>/logs/<stage>/<rule>/**/*.log`` of ``stages``; ``jobs``: how many logs hold it. Sorted
+    by stage, rule, device. A job that leased no device (a CPU-only step) has no entry. The logs are
+    those in the work folder now: a job of an earlier config whose log is still there counts too."""
+    found: dict[tuple[str, str, str], int] = {}
+    for stage in stages:
+        root = Path(workdir) / "logs" / stage
+        for log in sorted(root.rglob("*.log")) if root.is_dir() else []:
+            rule = log.relative_to(root).parts[0]
+            for entry in {json.dumps(e, sort_keys=True) for e in read_compute(log)}:
+                found[(stage, rule, entry)] = found.get((stage, rule, entry), 0) + 1
+    out = [{"stage": stage, "rule": rule, "jobs": n, **json.loads(entry)}
+           for (stage, rule, entry), n in found.items()]
+    return sorted(out, key=lambda e: (e["stage"], e["rule"], e["device"], json.dumps(e, sort_keys=True)))

@@ -10,10 +10,12 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
-from dexdata.devices import DeviceError, default_lock_dir, lease_device, visible_cuda_ids
+from dexdata.devices import (COMPUTE_MARK, DeviceError, default_lock_dir, describe_device, lease_device,
+                             read_compute, visible_cuda_ids)
 
 # a process that leases a device among `ids`, prints it, and holds it until `release` exists
 HOLDER = textwrap.dedent("""
@@ -132,3 +134,93 @@ def test_the_lock_folder_is_per_host_and_user(monkeypatch, tmp_path):
     monkeypatch.delenv("DEXDATA_DEVICE_LOCKS")
     assert default_lock_dir().name == f"dexdata-devices-{os.getuid()}"
     assert Path(default_lock_dir()).parent.is_dir()
+
+
+# -- what a job ran on (describe_device, the job log's line, read_compute) ------------------------------
+
+# nvidia-smi's header as a driver 550 prints it (the stand-in prints it whatever its arguments)
+NVIDIA_SMI_HEADER = textwrap.dedent("""\
+    #!/bin/sh
+    cat <<'END'
+    +-----------------------------------------------------------------------------------------+
+    | NVIDIA-SMI 550.54.15              Driver Version: 550.54.15      CUDA Version: 12.4     |
+    |-----------------------------------------+------------------------+----------------------+
+    END
+""")
+
+
+def _stand_in_nvidia_smi(folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    exe = folder / "nvidia-smi"
+    exe.write_text(NVIDIA_SMI_HEADER)
+    exe.chmod(0o755)
+    return folder
+
+
+def test_a_cpu_device_is_described_as_cpu():
+    assert describe_device("cpu") == {"device": "cpu", "kind": "cpu"}
+    assert describe_device("mps") == {"device": "mps", "kind": "mps"}
+
+
+def test_a_cuda_device_is_described_from_torch_cuda_and_nvidia_smi(tmp_path, monkeypatch):
+    """The CUDA branch, with torch.cuda's queries answered by a stand-in H100 and nvidia-smi by a
+    stand-in script on PATH (no GPU here)."""
+    import torch
+
+    asked = []
+
+    def properties(index):
+        asked.append(index)
+        return SimpleNamespace(name="NVIDIA H100 80GB HBM3", total_memory=85_029_158_912, major=9, minor=0)
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "current_device", lambda: 0)
+    monkeypatch.setattr(torch.cuda, "get_device_properties", properties)
+    monkeypatch.setattr(torch.version, "cuda", "12.4")
+    monkeypatch.setenv("PATH", f"{_stand_in_nvidia_smi(tmp_path / 'bin')}{os.pathsep}{os.environ['PATH']}")
+    assert describe_device("cuda:3") == {
+        "device": "cuda:3", "kind": "cuda", "name": "NVIDIA H100 80GB HBM3", "memory_gib": 79.2,
+        "capability": "9.0", "cuda_runtime": "12.4", "driver": "550.54.15", "cuda_driver": "12.4"}
+    assert describe_device("cuda")["device"] == "cuda" and asked == [3, 0]  # plain cuda: the current device
+    # no nvidia-smi on PATH: the driver's versions are unknown (None), the card's facts stay
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    d = describe_device("cuda:0")
+    assert d["driver"] is None and d["cuda_driver"] is None and d["name"] == "NVIDIA H100 80GB HBM3"
+
+
+def test_cuda_without_torch_cuda_is_described_with_unknown_facts(monkeypatch, tmp_path):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    d = describe_device("cuda:0")
+    assert d["kind"] == "cuda" and d["name"] is None and d["memory_gib"] is None and d["driver"] is None
+
+
+# a job's entry point as the stages' are: logging to stderr (the rule's log), a lease around the work
+JOB = textwrap.dedent("""
+    import sys
+    from dexdata.cli_util import setup_logging
+    from dexdata.devices import lease_device
+    setup_logging()
+    with lease_device(sys.argv[1]) as device:
+        print("working on", device, file=sys.stderr)
+""")
+
+
+def test_a_lease_logs_what_the_job_runs_on_and_read_compute_reads_it(tmp_path):
+    log = tmp_path / "logs" / "seed" / "seed_grasps" / "inspire" / "shard-0000.log"
+    log.parent.mkdir(parents=True)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    with open(log, "w") as f:  # as the rule's shell line does: `> {log} 2>&1`
+        subprocess.run([sys.executable, "-c", JOB, "cpu"], stdout=f, stderr=subprocess.STDOUT, env=env, check=True)
+    text = log.read_text()
+    assert COMPUTE_MARK in text and "working on cpu" in text
+    assert read_compute(log) == [{"device": "cpu", "kind": "cpu"}]
+    assert read_compute(tmp_path / "missing.log") == []
+    log.write_text(text + f"2026-01-01 INFO dexdata.devices: {COMPUTE_MARK}{{not json\n")
+    with pytest.raises(DeviceError, match=f"{log}:[0-9]+: a .* line that is not JSON"):
+        read_compute(log)
+    log.write_text(f"{COMPUTE_MARK}{{\"kind\": \"cpu\"}}\n")
+    with pytest.raises(DeviceError, match="shard-0000.log:1: a .* line without a device"):
+        read_compute(log)

@@ -1,18 +1,21 @@
 """The release manifest's provenance (dexdata.release.provenance): versions derived from what the
 engine imports, code hashes over the whole package tree and the workflow files, the original hand
-and object inputs, the repository URL, the CPU and the BLAS."""
+and object inputs, the repository URL, the CPU and the BLAS, the devices the jobs ran on."""
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
+import sys
 from importlib import metadata
 from pathlib import Path
 
 import pytest
 
 from _release_inputs import build, make_inputs
+from dexdata.devices import COMPUTE_MARK, DeviceError
 from dexdata.release import provenance
 
 REPO = Path(__file__).resolve().parents[3]
@@ -115,3 +118,63 @@ def test_an_unreadable_hand_description_is_recorded_not_fatal(tmp_path):
     config = {"hands": {"build": ["gone"], "registry": {"gone": {"description": str(tmp_path / "gone.urdf")}}}}
     out = provenance.source_hashes(config, tmp_path)
     assert out["hands"]["gone"]["files"] == {} and "gone.urdf" in out["hands"]["gone"]["error"]
+
+
+# a device job's log as the stages write it (logging to stderr, `> {log} 2>&1`): a real lease of `cpu`
+CPU_JOB = ("import sys\nfrom dexdata.cli_util import setup_logging\nfrom dexdata.devices import lease_device\n"
+           "setup_logging()\nwith lease_device('cpu'):\n    pass\n")
+H100 = {"device": "cuda:0", "kind": "cuda", "name": "NVIDIA H100 80GB HBM3", "memory_gib": 79.2,
+        "capability": "9.0", "cuda_runtime": "12.4", "driver": "550.54.15", "cuda_driver": "12.4"}
+
+
+def _job_logs(work: Path, rule_logs: dict[str, int], entry: dict | None = None) -> None:
+    """``count`` job logs per ``<stage>/<rule>``: a real CPU job's log, or, with ``entry``, the CPU
+    job's log with its compute line replaced by ``entry`` (what a CUDA job writes: no GPU here)."""
+    shutil.rmtree(work / "logs", ignore_errors=True)
+    text = subprocess.run([sys.executable, "-c", CPU_JOB], capture_output=True, text=True, check=True,
+                          env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}).stderr
+    assert COMPUTE_MARK in text
+    if entry is not None:
+        text = "".join(line.split(COMPUTE_MARK)[0] + COMPUTE_MARK + json.dumps(entry) + "\n" if COMPUTE_MARK in line
+                       else line + "\n" for line in text.splitlines())
+    for stage_rule, count in rule_logs.items():
+        for i in range(count):
+            log = work / "logs" / stage_rule / "inspire" / f"shard-{i:04d}.log"
+            log.parent.mkdir(parents=True, exist_ok=True)
+            log.write_text(text)
+
+
+def test_the_manifest_records_the_compute_devices_outside_the_content(tmp_path):
+    """The device jobs' log lines are gathered into the manifest's ``compute`` (distinct, with job
+    counts; the release's stages only, not evaluate); two builds whose jobs ran on a CPU and on a
+    (stand-in) H100 have the same content digest and byte-identical data files and info.json."""
+    inputs = make_inputs(tmp_path)
+    work = inputs["work"]
+    rules = {"seed/seed_grasps": 2, "generate/train_dexsimple": 1, "evaluate/evaluate_synthesis": 1}
+    _job_logs(work, rules)
+    (work / "logs" / "seed" / "seed_summary").mkdir(parents=True)  # a CPU-only step: no line, no entry
+    (work / "logs" / "seed" / "seed_summary" / "all.log").write_text("combined 2 summaries\n")
+    cpu = build(tmp_path, inputs, root="cpu")
+    _job_logs(work, rules, entry=H100)
+    gpu = build(tmp_path, inputs, root="gpu")
+    manifests = [json.loads((Path(r["path"]) / "meta" / "manifest.json").read_text()) for r in (cpu, gpu)]
+    assert manifests[0]["compute"] == [
+        {"stage": "generate", "rule": "train_dexsimple", "jobs": 1, "device": "cpu", "kind": "cpu"},
+        {"stage": "seed", "rule": "seed_grasps", "jobs": 2, "device": "cpu", "kind": "cpu"}]
+    assert manifests[1]["compute"] == [{"stage": "generate", "rule": "train_dexsimple", "jobs": 1, **H100},
+                                       {"stage": "seed", "rule": "seed_grasps", "jobs": 2, **H100}]
+    assert cpu["content_sha256"] == gpu["content_sha256"] == manifests[1]["content_sha256"]
+    content = [{k: v for k, v in m["files_sha256"].items() if k.startswith("data/") or k == "meta/info.json"}
+               for m in manifests]
+    assert content[0] == content[1] and len(content[0]) > 1
+    for rel in content[0]:
+        assert (Path(cpu["path"]) / rel).read_bytes() == (Path(gpu["path"]) / rel).read_bytes(), rel
+
+
+def test_compute_devices_names_the_log_of_a_broken_line(tmp_path):
+    log = tmp_path / "logs" / "simulate" / "simulate_lift" / "inspire" / "shard-0000.log"
+    log.parent.mkdir(parents=True)
+    log.write_text(f"{COMPUTE_MARK}{{\"device\": \"cpu\"\n")
+    with pytest.raises(DeviceError, match="shard-0000.log:1: .* not JSON"):
+        provenance.compute_devices(tmp_path)
+    assert provenance.compute_devices(tmp_path / "no-logs") == []
