@@ -6,6 +6,7 @@ on PATH (no GPU here), absent without one; a run stopped at ``T_DAG`` resumes.""
 
 from __future__ import annotations
 
+import calendar
 import json
 import os
 import shutil
@@ -23,6 +24,7 @@ from smoke import REPO, SmokeRun, smoke_run
 
 WRAPPER = REPO / "benchmarks" / "gpu_dag_run.sh"
 UTIL_PCT, MEM_MIB = 37, 4321  # what the stand-in nvidia-smi reports, every sample
+IST, IST_OFFSET_S = "IST-5:30", 19800  # a POSIX TZ of UTC+5:30 (the GPU run's local time)
 
 # a stand-in nvidia-smi: the query loop (one line per -lms interval, nvidia-smi's timestamp format
 # in local time, GPU 0 at UTIL_PCT % and MEM_MIB MiB) until killed; plain, its header
@@ -85,15 +87,16 @@ def _summaries(run: SmokeRun) -> list[Path]:
     return [run.work / paths.SEED_SUMMARY, run.work / paths.SIM_SUMMARY]
 
 
-def _log_windows(run: SmokeRun, rule: str) -> list[tuple[float, float]]:
+def _log_windows(run: SmokeRun, rule: str, utc_offset_s: int) -> list[tuple[float, float]]:
     """(start, end) of the rule's jobs in Snakemake's own logs of the run: the ``[date]`` line above
-    ``localrule <rule>:`` and above ``Finished jobid: <id> (Rule: <rule>)`` (second resolution)."""
+    ``localrule <rule>:`` and above ``Finished jobid: <id> (Rule: <rule>)`` (local time of a
+    Snakemake run at ``utc_offset_s``; second resolution)."""
     out = []
     for log in sorted((run.run_dir / ".snakemake" / "log").glob("*.snakemake.log")):
         lines, stamp, start = log.read_text().splitlines(), None, None
         for line in lines:
             if line.startswith("[") and line.endswith("]"):
-                stamp = time.mktime(time.strptime(line[1:-1], "%a %b %d %H:%M:%S %Y"))
+                stamp = calendar.timegm(time.strptime(line[1:-1], "%a %b %d %H:%M:%S %Y")) - utc_offset_s
             elif line.strip() in (f"localrule {rule}:", f"rule {rule}:"):
                 start = stamp
             elif line.startswith("Finished jobid") and f"(Rule: {rule})" in line and start is not None:
@@ -121,12 +124,14 @@ def test_the_run_report_joins_stand_in_gpu_samples_with_the_jobs_and_marks_a_mis
     assert "| absent | absent |" in (tmp_path / "out-cpu" / "report.md").read_text()
 
     # the stand-in on PATH: the forced jobs' GPU columns are its numbers; jobs of the earlier build
-    # ran before any sample ('-')
-    res = _wrapper(run, tmp_path / "out-gpu", f"{bin_dir}{os.pathsep}{path}", _summaries(run), "--forcerun", *FORCED)
+    # ran before any sample ('-'). In a time zone of UTC+5:30: nvidia-smi's timestamps are local time
+    res = _wrapper(run, tmp_path / "out-gpu", f"{bin_dir}{os.pathsep}{path}", _summaries(run), "--forcerun", *FORCED,
+                   TZ=IST)
     assert res.returncode == 0, res.stderr[-4000:]
     out = tmp_path / "out-gpu"
     report = json.loads((out / "report.json").read_text())
     text = (out / "report.md").read_text()
+    assert json.loads((out / "sampler.jsonl").read_text().splitlines()[-1])["utc_offset_s"] == IST_OFFSET_S
     assert report["gpu_sampled"] and (out / "gpu.csv").stat().st_size and (out / "host.csv").stat().st_size
     assert text.startswith("Machine: ") and "GPU samples: " in text
     rows = {r["rule"]: r for r in report["rules"]}
@@ -140,7 +145,7 @@ def test_the_run_report_joins_stand_in_gpu_samples_with_the_jobs_and_marks_a_mis
         # the benchmark file's window [mtime - s, mtime] is the job's in Snakemake's own log
         tsv = bench / r["stage"] / rule / "all.tsv"
         end = tsv.stat().st_mtime
-        log_start, log_end = _log_windows(run, rule)[-1]
+        log_start, log_end = _log_windows(run, rule, IST_OFFSET_S)[-1]
         assert abs(end - log_end) <= 3 and abs(end - r["wall_s"] - log_start) <= 3, (rule, end, r, log_start, log_end)
     for rule in ("seed_grasps", "simulate_lift", "release"):
         assert rows[rule]["gpu_busy_pct"] == rows[rule]["gpu_mem_peak_mib"] == "-", rows[rule]
