@@ -15,7 +15,8 @@ Joins three things the run leaves in the work folder:
   ``host.csv``, ``sampler.jsonl``): a rule's GPU busy share is the mean ``utilization.gpu`` of the
   samples inside any of its jobs' windows, its peak GPU memory the largest ``memory.used``, its
   peak host memory the largest used host memory (MemTotal - MemAvailable: every process, so
-  concurrent jobs share it). Jobs that ran at once share the samples of their overlap;
+  concurrent jobs share it). Jobs that ran at once share the samples of their overlap, and on a
+  machine of several cards the share is over every card's samples (nvidia-smi's ``index``);
 - the rule's outputs, where a row count means demonstrations: seed grasps, planned trajectories,
   simulator successes, proposals, round datasets (the last round of each hand), the release's rows
   (``DEMOS``); and each job log's ``[dexdata-compute]`` line (``dexdata.devices``): the device.
@@ -31,6 +32,7 @@ that ran before the sampler, e.g. in an earlier run without it). The first line 
 from __future__ import annotations
 
 import argparse
+import bisect
 import calendar
 import csv
 import json
@@ -137,7 +139,7 @@ def read_samples(folder: Path | None) -> Samples:
                 if t is not None and used is not None:  # a line cut by the sampler's stop is skipped
                     host.append((t, used))
     if not any(s.get("nvidia_smi") for s in starts):
-        return Samples(gpu=None, host=host)
+        return Samples(gpu=None, host=sorted(host))
     offset = int(starts[-1].get("utc_offset_s", 0))
     gpu = []
     path = folder / "gpu.csv"
@@ -154,11 +156,16 @@ def read_samples(folder: Path | None) -> Samples:
         if util is None or mem is None:  # [N/A] on a card that does not report it
             continue
         gpu.append((calendar.timegm(stamp) - offset + frac, util, mem))
-    return Samples(gpu=gpu, host=host)
+    return Samples(gpu=sorted(gpu), host=sorted(host))
 
 
-def _inside(t: float, jobs: list[Job]) -> bool:
-    return any(j.start_s <= t <= j.end_s for j in jobs)
+def _inside(samples: list[tuple], jobs: list[Job]) -> list[tuple]:
+    """The samples (sorted by time, first field) inside any of the jobs' windows, each once."""
+    times = [s[0] for s in samples]
+    picked: set[int] = set()
+    for j in jobs:
+        picked.update(range(bisect.bisect_left(times, j.start_s), bisect.bisect_right(times, j.end_s)))
+    return [samples[i] for i in sorted(picked)]
 
 
 def demos_of(work: Path, rule: str) -> tuple[int, str] | None:
@@ -224,14 +231,14 @@ def _measure(work: Path, js: list[Job], samples: Samples, rule: str | None) -> d
     if samples.gpu is None:
         row["gpu_busy_pct"] = row["gpu_mem_peak_mib"] = ABSENT
     else:
-        inside = [s for s in samples.gpu if _inside(s[0], js)]
+        inside = _inside(samples.gpu, js)
         row["gpu_busy_pct"] = sum(s[1] for s in inside) / len(inside) if inside else NO_SAMPLE
         row["gpu_mem_peak_mib"] = max(s[2] for s in inside) if inside else NO_SAMPLE
         row["gpu_samples"] = len(inside)
     if samples.host is None:
         row["host_mem_peak_mib"] = ABSENT
     else:
-        host = [s[1] for s in samples.host if _inside(s[0], js)]
+        host = [s[1] for s in _inside(samples.host, js)]
         row["host_mem_peak_mib"] = max(host) if host else NO_SAMPLE
     rss = [j.rss_mb for j in js if j.rss_mb is not None]
     row["rss_peak_mb"] = max(rss) if rss else NO_SAMPLE
@@ -301,9 +308,10 @@ def report(work: Path, samples_dir: Path | None) -> tuple[str, dict]:
 
 
 def workdir_of(snakemake_args: list[str]) -> Path:
-    """The work folder the Snakemake arguments build: the resolved config's ``workdir`` over their
-    ``--configfile(s)`` (the default config without any), relative to ``--directory`` where given."""
-    files, directory, i = [], Path.cwd(), 0
+    """The work folder the Snakemake arguments build: ``--config workdir=...`` where given, else the
+    resolved config's ``workdir`` over their ``--configfile(s)`` (the default config without any);
+    relative to ``--directory`` where given."""
+    files, directory, given, i = [], Path.cwd(), None, 0
     while i < len(snakemake_args):
         a = snakemake_args[i]
         if a in ("--configfile", "--configfiles"):
@@ -312,10 +320,17 @@ def workdir_of(snakemake_args: list[str]) -> Path:
                 files.append(snakemake_args[i])
                 i += 1
             continue
+        if a in ("--config", "-C"):
+            i += 1
+            while i < len(snakemake_args) and not snakemake_args[i].startswith("-"):
+                if snakemake_args[i].startswith("workdir="):
+                    given = snakemake_args[i].split("=", 1)[1]
+                i += 1
+            continue
         if a in ("--directory", "-d") and i + 1 < len(snakemake_args):
             directory = Path(snakemake_args[i + 1])
         i += 1
-    work = Path(load_config(*files)["workdir"])
+    work = Path(given if given is not None else load_config(*files)["workdir"])
     return work if work.is_absolute() else directory / work
 
 
