@@ -141,7 +141,8 @@ def test_the_run_report_joins_stand_in_gpu_samples_with_the_jobs_and_marks_a_mis
     for rule in FORCED:
         r = rows[rule]
         assert r["gpu_samples"] > 0 and r["gpu_busy_pct"] == UTIL_PCT and r["gpu_mem_peak_mib"] == MEM_MIB, r
-        assert isinstance(r["host_mem_peak_mib"], float) and r["rss_peak_mb"] > 0 and r["device"] == ""
+        # a job shorter than Snakemake's first memory poll has max_rss 0: a number, not a peak
+        assert isinstance(r["host_mem_peak_mib"], float) and r["rss_peak_mb"] >= 0 and r["device"] == ""
         # the benchmark file's window [mtime - s, mtime] is the job's in Snakemake's own log
         tsv = bench / r["stage"] / rule / "all.tsv"
         end = tsv.stat().st_mtime
