@@ -168,11 +168,26 @@ def test_a_run_stopped_at_t_dag_resumes_with_the_same_command(smoke_build, tmp_p
     receipt = run.work / smoke_build.receipt.relative_to(smoke_build.work)
     receipt.unlink()  # the release job must run (the published folder stays: the job is a no-op rebuild)
     path = os.pathsep.join([str(Path(sys.executable).parent), "/usr/bin", "/bin"])
-    stopped = _wrapper(run, tmp_path / "out-1", path, [receipt], T_DAG="8", T_KILL="120")
-    log = stopped.stdout + stopped.stderr
-    assert stopped.returncode == 75, log[-4000:]
-    assert "localrule release:" in log and "Terminating processes on user request" in log, log[-4000:]
-    assert "stopped at T_DAG=8s" in stopped.stderr and (tmp_path / "out-1" / "report.md").is_file()
+    # T_DAG must fall inside the release job: after Snakemake's start, before the job ends. Both
+    # depend on the machine's speed, so a stop that came too early (no job started) or a run that
+    # ended first (the job was quicker) tries the next limit; some limit must stop the job
+    tried = []
+    for t_dag_s in (8, 5, 11, 3, 14, 18):
+        out = tmp_path / f"out-t{t_dag_s}"
+        stopped = _wrapper(run, out, path, [receipt], T_DAG=str(t_dag_s), T_KILL="120")
+        log = stopped.stdout + stopped.stderr
+        tried.append((t_dag_s, stopped.returncode, "localrule release:" in log))
+        if stopped.returncode == 0:  # the job ended before T_DAG: do it again with another limit
+            assert receipt.is_file(), log[-4000:]
+            receipt.unlink()
+            continue
+        assert stopped.returncode == 75, log[-4000:]
+        assert f"stopped at T_DAG={t_dag_s}s" in stopped.stderr and (out / "report.md").is_file()
+        if "localrule release:" in log:
+            break
+    else:
+        raise AssertionError(f"no T_DAG stopped the running release job: (T_DAG, exit, job started) {tried}")
+    assert "Terminating processes on user request" in log, log[-4000:]
     done = _wrapper(run, tmp_path / "out-2", path, [receipt])
     log = done.stdout + done.stderr
     assert done.returncode == 0, log[-4000:]
