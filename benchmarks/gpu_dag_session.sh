@@ -113,7 +113,11 @@ fi
 # 4. Snakemake, resumable
 python3 -m snakemake --unlock --cores 1 --configfile "${CONFIGS[@]}" > /dev/null 2>&1
 left=$((BUDGET_S - (SECONDS - T0) - 40))
-SNAKE=(--cores 16 --resources gpu=1 --keep-going --configfile "${CONFIGS[@]}")
+SNAKE=(--cores "${DAG_CORES:-16}" --resources gpu=1 --keep-going --configfile "${CONFIGS[@]}")
+if [ "$left" -lt 30 ]; then
+    log "only $left s left for snakemake in this call: run the same command again"
+    exit 75
+fi
 log "snakemake for at most $left s"
 if [ -f benchmarks/gpu_dag_run.sh ]; then
     T_DAG=$left T_KILL=20 OUT=$(abs "$D/gpu-dag/run-report") PYTHON=python3 \
