@@ -43,20 +43,21 @@ CONFIGS=(config/gpu.yaml config/gpu-session.yaml ${DAG_EXTRA_CONFIG:-})  # (a te
 BUDGET_S=${BUDGET_S:-560}
 T0=$SECONDS
 
-if [ "${1:-}" = plan ]; then
-    parts=$(python3 -c "import json; print(' '.join(p['name'] for p in json.load(open('$DAG/manifest.json'))['parts']))") || exit 1
-    n=0
-    for p in $parts; do
-        n=$((n + 1))
-        extra=""
-        [ "$n" = 1 ] && extra=", \"$BUNDLE\""
-        echo "call $n: carry [\"$DAG/manifest.json\", \"$DAG/$p\"$extra]"
-        echo "        bash benchmarks/gpu_dag_session.sh"
-    done
-    echo "call $((n + 1)) and on, until it exits 0 (75: out of time, resumable): carry [\"$DAG/manifest.json\"]"
-    echo "        bash benchmarks/gpu_dag_session.sh"
-    du -cb "$DAG"/part* "$BUNDLE" | awk '{printf "  %6.1f MiB  %s\n", $1 / 1048576, $2}'
-    echo "(each call <= 64 MiB; right after issue #14's calls: /tmp/site must still hold the sim set in call 1)"
+if [ "${1:-}" = plan ]; then  # which paths each call carries, and their MiB
+    python3 - "$DAG" "$BUNDLE" <<'PY' || exit 1
+import json, sys
+from pathlib import Path
+dag, bundle = Path(sys.argv[1]), Path(sys.argv[2])
+parts = [p["name"] for p in json.loads((dag / "manifest.json").read_text())["parts"]]
+calls = [[dag / "manifest.json", dag / p] + ([bundle] if i == 0 else []) for i, p in enumerate(parts)]
+calls.append([dag / "manifest.json"])
+for i, carry in enumerate(calls, 1):
+    mib = sum(p.stat().st_size for p in carry) / 2**20
+    last = " (and every later call, until it exits 0; 75: out of time, resumable)" if i == len(calls) else ""
+    print(f"call {i}{last}: carry {json.dumps([str(p) for p in carry])}  # {mib:.1f} MiB\n"
+          f"        bash benchmarks/gpu_dag_session.sh")
+print("(right after issue #14's calls, while /tmp/site holds the sim set; the last call that installs runs Snakemake)")
+PY
     exit 0
 fi
 
