@@ -64,7 +64,11 @@ fi
 OUT=${OUT:-/tmp/gpu-dag-out}
 mkdir -p "$OUT" "$D/gpu-dag"
 log() { echo "[$((SECONDS - T0)) s] $*" | tee -a "$OUT/steps.txt" $D/gpu-dag/steps.txt; }
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>&1 | head -4 | while read -r l; do log "gpu: $l"; done
+if command -v nvidia-smi > /dev/null; then
+    nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>&1 | head -4 | while read -r l; do log "gpu: $l"; done
+else
+    log "gpu: no nvidia-smi on this machine"
+fi
 
 # 1. the site
 if [ ! -d "$KEEP" ]; then

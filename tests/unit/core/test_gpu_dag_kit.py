@@ -169,8 +169,9 @@ def test_gpu_dag_session_resumes_from_a_carried_asset_stage_to_a_verified_releas
     manifest = json.loads((out2 / "manifest.json").read_text())  # the release's meta/manifest.json
     assert manifest["config"]["generate"]["rounds"] == 2 and manifest["config"]["grasp"]["steps"] == 300
     assert manifest["config"]["workdir"] == str(gpu / "work") and manifest["device"] == "cpu"
-    assert sorted(p.name for p in out2.iterdir()) <= sorted(["steps.txt", "snakemake-tail.txt", "verify.txt",
-                                                              "report.md", "manifest.json", "results.tar.gz"])
+    back = {p.name for p in out2.iterdir()}  # at most 8 files come back from a call
+    assert {"steps.txt", "snakemake-tail.txt", "verify.txt", "manifest.json", "results.tar.gz"} <= back, back
+    assert back <= {"steps.txt", "snakemake-tail.txt", "verify.txt", "manifest.json", "results.tar.gz", "report.md"}
     rc, out, out3, log3 = call(300, 3)  # a call after the end: nothing to do
     assert rc == 0, out[-3000:]
     tail = (out3 / "snakemake-tail.txt").read_text()

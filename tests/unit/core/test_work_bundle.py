@@ -61,7 +61,7 @@ def test_pack_and_unpack_relocate_paths_and_keep_mtimes(tmp_path):
     archive = tmp_path / "assets.tar.xz"
     r = _bundle("pack", "--workdir", work, "--out", archive, pythonpath=[site])
     assert "kernel cache left out" in r.stdout and "probehand" in r.stdout
-    target, pkgs = tmp_path / "there" / "work", tmp_path / "there" / "packages"
+    target, pkgs = tmp_path / "there" / "data" / "work", tmp_path / "there" / "packages"  # (no data/ there yet)
     r = _bundle("unpack", archive, "--packages", pkgs, "--workdir", target)
     assert f"export PYTHONPATH={pkgs.resolve()}" in r.stdout
     new_pkg = pkgs.resolve() / "probehand" / "robot"
