@@ -136,7 +136,10 @@ else
     [ "$rc" = 124 ] || [ "$rc" = 137 ] && rc=75
     cat "$OUT/snakemake.txt" >> $D/gpu-dag/snakemake.log
 fi
-grep -E "steps \([0-9]+%\) done|Error in rule" "$OUT/snakemake.txt" | tail -3 | while read -r l; do log "$l"; done
+# (at the time limit Snakemake lists the jobs it cancelled as errors: not worth a line then)
+pattern="steps \([0-9]+%\) done"
+[ "$rc" = 75 ] || pattern="$pattern|Error in rule"
+grep -E "$pattern" "$OUT/snakemake.txt" | tail -3 | while read -r l; do log "$l"; done
 log "snakemake exit $rc"
 
 # 5. verify
