@@ -15,7 +15,8 @@
 # 2. the `dag` set's parts carried in this call staged in .device/stage-dag; when all are there,
 #    installed into .device/gpu-site (environments/offline.py: snakemake, pyarrow, pandas,
 #    matplotlib and their dependencies; sim's wheels left out);
-# 3. the carried asset bundle unpacked into the work folder (data/work/gpu-session) and
+# 3. once the dag set is installed, the asset bundle (carried with its last part) unpacked into
+#    the work folder (data/work/gpu-session) and
 #    $D/gpu-dag/packages (the hand description files, on PYTHONPATH);
 # 4. Snakemake under a time limit (T_DAG: what is left of this call's BUDGET_S, default 560 s of the
 #    run tool's 600), stopped by SIGINT so that it cancels its running jobs cleanly; the next call
@@ -49,7 +50,7 @@ import json, sys
 from pathlib import Path
 dag, bundle = Path(sys.argv[1]), Path(sys.argv[2])
 parts = [p["name"] for p in json.loads((dag / "manifest.json").read_text())["parts"]]
-calls = [[dag / "manifest.json", dag / p] + ([bundle] if i == 0 else []) for i, p in enumerate(parts)]
+calls = [[dag / "manifest.json", dag / p] + ([bundle] if i == len(parts) - 1 else []) for i, p in enumerate(parts)]
 calls.append([dag / "manifest.json"])
 for i, carry in enumerate(calls, 1):
     mib = sum(p.stat().st_size for p in carry) / 2**20
@@ -102,6 +103,9 @@ else
     status=0
 fi
 
+# (the unpack needs pyarrow for the Parquet files' paths: a part of the dag set)
+[ "$status" = 3 ] && exit 3
+
 # 3. the assets (idempotent: "already unpacked"); the work folder and release of the config
 read -r WORK RELEASE < <(python3 -c "
 import sys; from pathlib import Path; from dexdata.config import DEFAULT_CONFIG_PATH, load_yaml, merge_configs
@@ -113,7 +117,6 @@ if [ -f "$BUNDLE" ] || [ ! -f "$WORK/.work_bundle.json" ]; then
     python3 environments/work_bundle.py unpack "$BUNDLE" --packages "$PKGS" --workdir "$WORK" 2>&1 | head -1 | while read -r l; do log "$l"; done
     [ -f "$WORK/.work_bundle.json" ] || { log "error: the asset bundle $BUNDLE was not unpacked"; exit 1; }
 fi
-[ "$status" = 3 ] && exit 3
 
 # 4. Snakemake, resumable
 python3 -m snakemake --unlock --cores 1 --configfile "${CONFIGS[@]}" > /dev/null 2>&1

@@ -229,6 +229,9 @@ def unpack(a) -> int:
         if marker.is_file() and json.loads(marker.read_text()).get("created") == meta["created"]:
             print(f"already unpacked: {archive} in {work}")
             return 0
+        if importlib.util.find_spec("pyarrow") is None:  # before anything is written
+            raise BundleError("pyarrow is not installed: it rewrites the paths in the Parquet files "
+                              "(environments/offline.py's dag set has it)")
         if work.exists() and any(p.name != "cache" for p in work.iterdir()):
             raise BundleError(f"{work}: the work folder exists and holds files; unpack into an empty one "
                               "(or remove it)")

@@ -10,8 +10,9 @@ here with the CPU in place of the GPU:
 * the asset stage built here by this environment (CoACD, SAPIEN, the hand stage) and carried as one
   bundle (environments/work_bundle.py) into a fresh work folder elsewhere;
 * ``benchmarks/gpu_dag_session.sh`` with a tiny CPU overlay (``device: cpu``, the MuJoCo C filter:
-  MuJoCo Warp on warp's CPU device takes minutes per lift), first with too little time (Snakemake
-  stopped, exit 75), then again (it resumes) to a verified release, then once more (nothing to do).
+  MuJoCo Warp on warp's CPU device takes minutes per lift): with the dag set's first part only
+  (staged, exit 3), with the others and too little time (installed, unpacked, Snakemake stopped,
+  exit 75), again (it resumes) to a verified release, then once more (nothing to do).
 
 No asset rule runs in the fresh work folder (Snakemake's output names every rule it ran).
 """
@@ -154,7 +155,18 @@ def test_gpu_dag_session_resumes_from_a_carried_asset_stage_to_a_verified_releas
             full_log = tf.extractfile(log).read().decode()
         return rc, out, out_dir, full_log
 
-    rc, out, out1, log1 = call(200, 1)  # too little time: stopped, resumable
+    # a call that carries the first part only: staged, nothing installed or unpacked yet (exit 3)
+    later = [p for p in sorted((session / "offline-dag").glob("part*"))][1:]
+    assert later, "the dag set fits one part: the staged calls are not tested"
+    for p in later:
+        p.rename(tmp_path / p.name)
+    rc, out = _run(["bash", SESSION], env={**env, "OUT": str(tmp_path / "out0"), "BUDGET_S": "200"}, cwd=REPO)
+    assert rc == 3, out[-3000:]
+    assert "dag set incomplete" in (tmp_path / "out0" / "steps.txt").read_text()
+    assert not (gpu / "work").exists()
+    for p in later:
+        (tmp_path / p.name).rename(session / "offline-dag" / p.name)
+    rc, out, out1, log1 = call(200, 1)  # the other parts: installed, unpacked; too little time: stopped
     assert rc == 75, out[-3000:]
     assert "installed" in (out1 / "steps.txt").read_text() and (gpu / "work" / ".work_bundle.json").is_file()
     rc, out, out2, log2 = call(1500, 2)
