@@ -22,6 +22,7 @@ import numpy as np
 
 def main() -> None:
     from dexdata.assets import stage as asset_stage
+    from dexdata.assets.stable import check_object_poses
     from dexdata.objects import folders
     from dexdata.objects.procedural import FAMILIES
     from dexdata.objects.sources import enumerate_objects
@@ -51,8 +52,8 @@ def main() -> None:
             asset_stage.sample_object_points(d / "prepared", obj["point_cloud"], cfg["seed"], d / "points")
             t["points"] = time.perf_counter() - t0
             t0 = time.perf_counter()
-            st = asset_stage.check_object_poses(d / "prepared", d / "coacd", obj["scales"], obj["stable_poses"],
-                                          obj["sim"], d / "stable")
+            st = check_object_poses(d / "prepared", d / "coacd", obj["scales"], obj["stable_poses"],
+                                    obj["sim"], d / "stable")
             t["stable"] = time.perf_counter() - t0
             parts = folders.read_status(d / "coacd", "coacd").get("num_parts", 0)
             n_stable = sum(v["stable"] for v in st.get("per_scale", {}).values())

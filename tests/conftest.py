@@ -116,6 +116,7 @@ def object_assets(tmp_path_factory):
     the work folder (its ``assets/objects/<id>`` folders, index tables under ``assets/``)."""
     from dexdata import paths
     from dexdata.assets import stage as asset_stage
+    from dexdata.assets.stable import check_object_poses
     from dexdata.assets.index import build_index
     from dexdata.objects.sources import enumerate_objects
     from dexdata.config import load_config
@@ -134,7 +135,7 @@ def object_assets(tmp_path_factory):
         asset_stage.prepare_object(s, obj["repair"], d / "prepared")
         asset_stage.decompose_object(d / "prepared", coacd, 0, d / "coacd")
         asset_stage.sample_object_points(d / "prepared", {"num_points": 256, "oversample": 4}, 0, d / "points")
-        asset_stage.check_object_poses(d / "prepared", d / "coacd", scales, obj["stable_poses"], obj["sim"], d / "stable")
+        check_object_poses(d / "prepared", d / "coacd", scales, obj["stable_poses"], obj["sim"], d / "stable")
         dirs.append(d)
     build_index(dirs, work, scales, 0.2, 500.0, paths.work_path(work, paths.OBJECTS_INDEX),
                 paths.work_path(work, paths.OBJECT_REJECTS), paths.work_path(work, paths.STABLE_POSES))

@@ -2,9 +2,15 @@
 
 ``smoke_build``: one local build (``snakemake --cores 2``) of the smoke config (config/ci.yaml with
 config/slurm-smoke.yaml: every rule kind of the release, each once; tests/dag/smoke.py), shared by
-the session: the report test makes its report from it, the SLURM test compares its release with it."""
+the session: the report test makes its report from it, the SLURM test compares its release with it.
+
+``dag_kernel_cache``: the one warp kernel cache of every real build of the session (compiled
+kernels, no content of a release: docs/decisions.md "One kernel cache for the suite's builds"), so
+a kernel is compiled once per session, not once per build."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import pytest
 
@@ -18,12 +24,19 @@ def pytest_collection_modifyitems(config, items):
 
 
 @pytest.fixture(scope="session")
-def smoke_build(tmp_path_factory) -> SmokeRun:
+def dag_kernel_cache(tmp_path_factory) -> Path:
+    """The warp kernel cache folder (``kernel_cache``) every real build of the session names: the
+    first job to launch a kernel compiles it there, every later job of any build loads it."""
+    return tmp_path_factory.mktemp("warp-kernels")
+
+
+@pytest.fixture(scope="session")
+def smoke_build(tmp_path_factory, dag_kernel_cache) -> SmokeRun:
     """The smoke config built locally, to the release (``snakemake --cores 2``), once per session;
     its release holds lift and articulation demonstrations (else every test that uses it fails,
     with the seed and simulate stages' counts: a change that empties the release is named here, not
     found as a digest mismatch later)."""
-    run = smoke_run(tmp_path_factory.mktemp("smoke") / "local")
+    run = smoke_run(tmp_path_factory.mktemp("smoke") / "local", kernel_cache=dag_kernel_cache)
     snakemake(run, "--cores", "2")
     counts = demonstrations(run)
     assert all(counts.values()), f"the smoke release {run.release} holds {counts}: {empty_release_reasons(run)}"

@@ -17,10 +17,10 @@ REPO = Path(__file__).resolve().parents[2]
 BENCH_RULES = {"benchmark_observations", "benchmark_train", "benchmark_evaluate", "benchmark_report", "benchmark"}
 
 
-def _overlay(tmp_path: Path, **benchmark) -> Path:
+def _overlay(tmp_path: Path, kernel_cache: Path | None = None, **benchmark) -> Path:
     cfg = yaml.safe_load((REPO / "config" / "ci.yaml").read_text())
     cfg["workdir"] = str(tmp_path / "work")
-    cfg["kernel_cache"] = str(tmp_path / "work" / "cache")
+    cfg["kernel_cache"] = str(kernel_cache or tmp_path / "work" / "cache")
     cfg["benchmark"].update(benchmark)
     path = tmp_path / "overlay.yaml"
     path.write_text(yaml.safe_dump(cfg))
@@ -79,12 +79,13 @@ def test_a_named_folder_that_is_no_release_stops_the_plan(tmp_path):
 
 
 @pytest.mark.physics
-def test_real_run_on_a_small_release_writes_the_results(lift_release, tmp_path):
+def test_real_run_on_a_small_release_writes_the_results(lift_release, tmp_path, dag_kernel_cache):
     """The target for real on the envs' small release (3 filter-labelled Inspire lifts, the session
     fixture): the CI settings, a named release, two splits: observations, three trainings, three
     evaluations, the report. In the default suite: ~60 s on 2 cores (docs/benchmarks.md); the
     trainings at one thread each (ci.yaml's ``benchmark.train.threads: 1``), so two run at once."""
-    overlay = _overlay(tmp_path, release=str(lift_release["release"]), splits=["train", "test_unseen"])
+    overlay = _overlay(tmp_path, kernel_cache=dag_kernel_cache, release=str(lift_release["release"]),
+                       splits=["train", "test_unseen"])
     with SnakemakeApi(OutputSettings(quiet=None)) as api:
         wf = api.workflow(resource_settings=ResourceSettings(cores=2),
                           config_settings=ConfigSettings(configfiles=[overlay]),

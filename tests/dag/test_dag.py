@@ -103,7 +103,11 @@ def _mtimes(root: Path) -> dict[str, float]:
             and "logs" not in p.parts and "benchmarks" not in p.parts}
 
 
-def test_real_run_then_stale_only_reruns(tmp_path):
+def test_real_run_then_stale_only_reruns(tmp_path, dag_kernel_cache):
+    """A real build of the assets, seed and simulate targets, then real reruns: nothing after no
+    change; one object's mesh edit reruns that object, its shard and the aggregations; one hand's
+    sphere count reruns its spheres and every shard of it. No articulated object (nothing here
+    asserts one; tests/dag/test_generate.py plans their reruns), the session's kernel cache."""
     meshes = tmp_path / "meshes"
     meshes.mkdir()
     trimesh.creation.box((0.05, 0.04, 0.03)).export(meshes / "block.stl")
@@ -112,7 +116,9 @@ def test_real_run_then_stale_only_reruns(tmp_path):
         {"type": "procedural", "name": "proc", "count": 1, "families": ["box"]},
         {"type": "mesh_dir", "name": "mine", "path": str(meshes)},
     ]
-    overlay = _overlay(tmp_path, **{"objects.sources": sources})
+    # every overlay of this build: the same sources, no articulated object, the session's kernels
+    same = {"objects.sources": sources, "articulation.objects.count": 0, "kernel_cache": str(dag_kernel_cache)}
+    overlay = _overlay(tmp_path, **same)
     work = tmp_path / "work"
     targets = ("assets", "seed", "simulate")
     _run([overlay], workdir=tmp_path, targets=targets)
@@ -161,7 +167,7 @@ def test_real_run_then_stale_only_reruns(tmp_path):
 
     # 3. one hand's sphere count changes: only its spheres (and the hand index) rerun
     registry_entry = {"spheres_per_link": 6}
-    overlay2 = _overlay(tmp_path, **{"objects.sources": sources, "hands.registry": {"inspire": registry_entry}})
+    overlay2 = _overlay(tmp_path, **same, **{"hands.registry": {"inspire": registry_entry}})
     before = after
     _run([overlay, overlay2], workdir=tmp_path, targets=targets)
     after = _mtimes(work)

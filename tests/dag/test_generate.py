@@ -63,10 +63,12 @@ def _planned(configfiles, workdir, targets):
 
 
 def _overlay(tmp_path: Path, name: str, release: dict | None = None, train: dict | None = None,
-             work: str = "work", **generate) -> Path:
+             work: str = "work", kernel_cache: Path | None = None, **generate) -> Path:
+    """The module's config over ci.yaml, work folder ``work``; ``kernel_cache`` None: under the work
+    folder, else that folder (the session's, ``dag_kernel_cache``: compiled kernels, no content)."""
     cfg = yaml.safe_load(CI.read_text())
     cfg["workdir"] = str(tmp_path / work)
-    cfg["kernel_cache"] = str(tmp_path / work / "cache")
+    cfg["kernel_cache"] = str(kernel_cache or tmp_path / work / "cache")
     cfg["objects"]["sources"] = [
         {"type": "procedural", "name": "proc", "count": 2, "families": ["box", "cylinder"]},
         {"type": "mesh_dir", "name": "mine", "path": str(tmp_path / "meshes")},
@@ -92,13 +94,19 @@ def _meshes(tmp_path: Path) -> Path:
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """One full build of the module's config (work folder ``work``), shared by the tests below."""
+def built(tmp_path_factory, dag_kernel_cache):
+    """One full build of the module's config (work folder ``work``, the session's kernel cache),
+    shared by the tests below."""
     tmp = tmp_path_factory.mktemp("generate")
     _meshes(tmp)
-    overlay = _overlay(tmp, "r1.yaml", rounds=1)
+    overlay = _overlay(tmp, "r1.yaml", kernel_cache=dag_kernel_cache, rounds=1)
     _run([CI, overlay], tmp, TARGETS)
     return tmp, overlay
+
+
+def _kernels(overlay: Path) -> Path:
+    """The kernel cache an overlay names: every overlay of the module names the build's."""
+    return Path(yaml.safe_load(overlay.read_text())["kernel_cache"])
 
 
 def _release(tmp: Path, work: str = "work", version: str = "0.1.0", name: str = CI_RELEASE) -> Path:
@@ -189,8 +197,11 @@ def _files(root: Path, patterns: tuple[str, ...]) -> dict[str, bytes]:
 
 
 def test_a_build_from_scratch_is_byte_identical(built):
-    tmp_path, _ = built
-    overlay = _overlay(tmp_path, "again.yaml", work="again", rounds=1)
+    """A second build from an empty work folder (the kernel cache is the first build's: compiled
+    kernels, no content) gives the first build's release and work tables, byte for byte."""
+    tmp_path, overlay = built
+    overlay = _overlay(tmp_path, "again.yaml", work="again", kernel_cache=_kernels(overlay), rounds=1)
+    assert not (tmp_path / "again").exists()
     _run([CI, overlay], tmp_path, TARGETS)
     a, b = _release(tmp_path), _release(tmp_path, work="again")
     patterns = ("data/*/*/*.parquet", "meta/info.json", "croissant.json", "README.md", "report.html")
@@ -216,7 +227,7 @@ def test_a_build_from_scratch_is_byte_identical(built):
 def test_nothing_to_do_after_a_full_build_and_a_new_round_plans_only_itself(built):
     tmp_path, overlay = built
     assert _planned([CI, overlay], tmp_path, TARGETS) == []
-    overlay2 = _overlay(tmp_path, "r2.yaml", rounds=2)
+    overlay2 = _overlay(tmp_path, "r2.yaml", kernel_cache=_kernels(overlay), rounds=2)
     planned = _planned([CI, overlay2], tmp_path, ("generate",))
     rules = {name for name, _ in planned}
     assert rules == {"train_dexsimple", "propose", "plan_generated", "simulate_generated", "merge_round",
@@ -234,8 +245,8 @@ CONFIG_CHANGE = {"release_config"}
 
 
 def test_a_model_hyperparameter_reruns_from_training_on(built):
-    tmp_path, _ = built
-    overlay = _overlay(tmp_path, "lr.yaml", train={"lr": 5e-4}, rounds=1)
+    tmp_path, overlay = built
+    overlay = _overlay(tmp_path, "lr.yaml", train={"lr": 5e-4}, kernel_cache=_kernels(overlay), rounds=1)
     planned = _planned_jobs([CI, overlay], tmp_path, TARGETS)
     assert {rule for rule, _ in planned} == DOWNSTREAM_OF_TRAINING | ARTI_ROUND_RULES | CONFIG_CHANGE
     assert sorted(dict(wc)["round"] for rule, wc in planned if rule == "train_dexsimple") == ["1"]
@@ -343,13 +354,13 @@ def test_the_default_configs_release_publishes_beside_the_ci_release(built):
     from dexdata.config import load_config
     from dexdata.release import verify_release
 
-    tmp_path, _ = built
+    tmp_path, overlay = built
     default_name = load_config()["release"]["name"]
     assert default_name != CI_RELEASE
     ci_rel = _release(tmp_path)
     before = {p.relative_to(ci_rel): p.read_bytes() for p in ci_rel.rglob("*") if p.is_file()}
     default_named = _overlay(tmp_path, "default-named.yaml", release={"name": default_name, "rows_per_file": 1},
-                             rounds=1)
+                             kernel_cache=_kernels(overlay), rounds=1)
     assert _planned([CI, default_named], tmp_path, ("release",)) == [("release", None), ("release_config", None)]
     _run([CI, default_named], tmp_path, ("release",))
     default_rel = _release(tmp_path, name=default_name)
@@ -365,11 +376,11 @@ def test_the_default_configs_release_publishes_beside_the_ci_release(built):
 def test_the_same_version_with_other_content_fails_and_a_new_version_publishes(built):
     from dexdata.release import verify_release
 
-    tmp_path, _ = built
+    tmp_path, overlay = built
     rel = _release(tmp_path)
     # the same version with other content (one row per part file) fails and keeps the published one
     before = {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*") if p.is_file()}
-    overlay3 = _overlay(tmp_path, "r1b.yaml", release={"rows_per_file": 1}, rounds=1)
+    overlay3 = _overlay(tmp_path, "r1b.yaml", release={"rows_per_file": 1}, kernel_cache=_kernels(overlay), rounds=1)
     with pytest.raises(Exception):
         _run([CI, overlay3], tmp_path, ("release",))
     log = (tmp_path / "work" / "logs" / "release" / "release" / f"{CI_RELEASE}-0.1.0.log").read_text()
@@ -377,7 +388,8 @@ def test_the_same_version_with_other_content_fails_and_a_new_version_publishes(b
     assert {p.relative_to(rel): p.read_bytes() for p in rel.rglob("*") if p.is_file()} == before
     assert sorted(p.name for p in rel.parent.iterdir()) == ["0.1.0"]
     # ... and a new version publishes next to it
-    overlay4 = _overlay(tmp_path, "r1c.yaml", release={"rows_per_file": 1, "version": "0.2.0"}, rounds=1)
+    overlay4 = _overlay(tmp_path, "r1c.yaml", release={"rows_per_file": 1, "version": "0.2.0"},
+                        kernel_cache=_kernels(overlay), rounds=1)
     _run([CI, overlay4], tmp_path, ("release",))
     assert verify_release(_release(tmp_path, version="0.2.0")) == []
 

@@ -20,9 +20,9 @@ pytest.importorskip("mujoco")
 FAST_MUJOCO = {"substeps": 16, "solref": [0.00125, 2.0], "impratio": 1.0}  # the first calibration: cheaper
 
 
-def test_a_mujoco_build_publishes_a_verified_release_with_demonstrations(tmp_path):
+def test_a_mujoco_build_publishes_a_verified_release_with_demonstrations(tmp_path, dag_kernel_cache):
     _meshes(tmp_path)
-    overlay = _overlay(tmp_path, "mujoco.yaml", rounds=1)
+    overlay = _overlay(tmp_path, "mujoco.yaml", kernel_cache=dag_kernel_cache, rounds=1)
     cfg = yaml.safe_load(overlay.read_text())
     # require [mujoco]: the same decisions (mujoco alone), and every engine's label in the tables;
     # simulate.mujoco: the first calibration's 16 substeps (half the default's cost), through the config

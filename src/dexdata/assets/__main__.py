@@ -97,10 +97,11 @@ def main(argv: list[str] | None = None) -> int:
                                     target_extent_m=args.target_extent_m, seed=args.seed)
         else:
             status = write_articulated(args.family, args.seed, args.out)
-    elif args.step == "stable":
-        status = asset_stage.check_object_poses(args.prepared, args.coacd_dir, args.scales, args.stable,
-                                          args.sim, args.out, backend=args.backend,
-                                                engine_options=args.engine_options)
+    elif args.step == "stable":  # the one step that imports physics (torch, warp, the engine)
+        from dexdata.assets.stable import check_object_poses
+
+        status = check_object_poses(args.prepared, args.coacd_dir, args.scales, args.stable, args.sim, args.out,
+                                    backend=args.backend, engine_options=args.engine_options)
     else:
         from dexdata.assets.index import build_index
 

@@ -9,19 +9,31 @@ simulated for ``settle_time_s``. It is stable when the centre of mass moved less
 
 Frames: ``_obj`` is the object frame (the normalised mesh's frame, times the scale);
 ``_table`` is the table frame (z up, table top at z = 0, origin under the object).
+
+:func:`check_object_poses` is the asset stage's ``stable`` step (files in, files out; the
+``check_object_poses`` rule), beside the other steps' :mod:`dexdata.assets.stage`, which imports
+nothing of physics.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any, Mapping
+
 import numpy as np
 import trimesh
 
+from dexdata.assets import schema
+from dexdata.assets.stage import run_step
+from dexdata.io import write_parquet
+from dexdata.objects.folders import POSES_FILE, load_convex_parts, load_unit_mesh
 from dexdata.physics.params import SimParams, StableParams
 from dexdata.physics.registry import DEFAULT_BACKEND, make_backend
 from dexdata.physics.tasks import pose_is_stable
 from dexdata.physics.types import PoseCheck, SettleItem
 
-__all__ = ["PoseCheck", "StableParams", "candidate_poses", "check_stable_poses", "scale_candidates"]
+__all__ = ["PoseCheck", "StableParams", "candidate_poses", "check_object_poses", "check_stable_poses",
+           "scale_candidates"]
 
 
 def candidate_poses(mesh_obj_m: trimesh.Trimesh, params: StableParams) -> list[tuple[np.ndarray, float]]:
@@ -75,3 +87,36 @@ def scale_candidates(candidates: list[tuple[np.ndarray, float]], scale: float) -
         t[:3, 3] *= scale
         out.append((t, prob))
     return out
+
+
+# -- the stable step --------------------------------------------------------------------------------
+def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m: list[float],
+                       stable_cfg: dict[str, Any], sim_cfg: dict[str, Any],
+                       out_dir: str | Path, backend: str = "sapien",
+                       engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """Resting poses for every scale, each checked in physics (``stable_poses.parquet``; ``backend``:
+    the physics backend's name, :func:`dexdata.physics.available_backends`, made with its entry of
+    ``engine_options``, :func:`dexdata.physics.engine_options`)."""
+    def body(tmp: Path, upstream: dict[str, Any]) -> dict[str, Any]:
+        object_id = upstream["object_id"]
+        mesh = load_unit_mesh(prepared_dir)
+        parts = load_convex_parts(coacd_dir)
+        params, sim = StableParams.from_config(stable_cfg), SimParams.from_config(sim_cfg)
+        rows, per_scale = [], {}
+        unit_candidates = candidate_poses(mesh, params)
+        for scale in scales_m:
+            checks = check_stable_poses(mesh, [p * scale for p in parts], params, sim,
+                                        candidates=scale_candidates(unit_candidates, scale), backend=backend,
+                                        engine_options=engine_options)
+            per_scale[f"{scale:g}"] = {"candidates": len(checks), "stable": sum(c.stable for c in checks)}
+            for c in checks:
+                rows.append({
+                    "object_id": object_id, "scale_m": float(scale), "pose_id": c.pose_id,
+                    "quat_wxyz_table": c.quat_wxyz.tolist(), "pos_table_m": c.transform_table[:3, 3].tolist(),
+                    "probability": c.probability, "sim_translation_m": min(c.translation_m, 1e6),
+                    "sim_rotation_deg": min(c.rotation_deg, 1e6), "stable": c.stable,
+                })
+        write_parquet(tmp / POSES_FILE, schema.to_table(rows, schema.STABLE_POSES))
+        return {"per_scale": per_scale}
+
+    return run_step("stable", out_dir, [(Path(prepared_dir), "prepared"), (Path(coacd_dir), "coacd")], body)

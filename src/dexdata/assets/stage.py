@@ -11,7 +11,9 @@ Steps (one Snakemake rule each, see rules/assets.smk):
 - :func:`decompose_object`: CoACD convex parts of the unit mesh (scale-independent, so computed
   once per object and reused by every scale);
 - :func:`sample_object_points`: a farthest-point-sampled surface point cloud with normals;
-- :func:`check_object_poses`: candidate resting poses per scale, each checked in SAPIEN.
+- :func:`dexdata.assets.stable.check_object_poses`: candidate resting poses per scale, each checked
+  in physics; in its own module, so that the jobs of the three steps here import no physics
+  backend, torch or warp (a job's start: docs/decisions.md "Asset jobs start without torch").
 """
 
 from __future__ import annotations
@@ -24,14 +26,12 @@ import numpy as np
 import trimesh
 
 from dexdata.assets import schema
-from dexdata.assets.stable import candidate_poses, check_stable_poses, scale_candidates
 from dexdata.errors import AssetError
 from dexdata.io import atomic_dir, write_json, write_parquet
 from dexdata.objects.folders import MESH_FILE, POINTS_FILE, POSES_FILE, load_convex_parts, load_unit_mesh, read_status  # noqa: F401 (re-exported)
 from dexdata.objects.repair import decimate_mesh, normalise_mesh, repair_mesh
 from dexdata.objects.sources import ObjectSpec, load_source_mesh
 from dexdata.paths import STATUS_JSON
-from dexdata.physics import SimParams, StableParams # dexdata.physics reads convex parts with this module
 from dexdata.seeding import derive_seed, make_rng
 
 def _upstream_rejected(status: dict[str, Any]) -> dict[str, Any] | None:
@@ -53,7 +53,7 @@ class Rejected(Exception):
         self.stage, self.reason = stage, reason
 
 
-def _run_step(step: str, out_dir: str | Path, upstream: list[tuple[Path, str]],
+def run_step(step: str, out_dir: str | Path, upstream: list[tuple[Path, str]],
               body: Callable[[Path, dict[str, Any]], dict[str, Any]]) -> dict[str, Any]:
     """The skeleton every step after ``prepare`` shares.
 
@@ -156,7 +156,7 @@ def decompose_object(prepared_dir: str | Path, coacd_cfg: dict[str, Any], seed: 
         return {"num_parts": len(parts), "part_volumes_unit": volumes,
                 "volume_ratio": float(sum(volumes) / max(mesh.volume, 1e-12))}
 
-    return _run_step("coacd", out_dir, [(Path(prepared_dir), "prepared")], body)
+    return run_step("coacd", out_dir, [(Path(prepared_dir), "prepared")], body)
 
 
 # -- point cloud ---------------------------------------------------------------------------------
@@ -190,37 +190,4 @@ def sample_object_points(prepared_dir: str | Path, points_cfg: dict[str, Any], s
         np.save(tmp / POINTS_FILE, cloud)
         return {"num_points": int(len(cloud))}
 
-    return _run_step("points", out_dir, [(Path(prepared_dir), "prepared")], body)
-
-
-# -- stable poses --------------------------------------------------------------------------------
-def check_object_poses(prepared_dir: str | Path, coacd_dir: str | Path, scales_m: list[float],
-                       stable_cfg: dict[str, Any], sim_cfg: dict[str, Any],
-                       out_dir: str | Path, backend: str = "sapien",
-                       engine_options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
-    """Resting poses for every scale, each checked in physics (``stable_poses.parquet``; ``backend``:
-    the physics backend's name, :func:`dexdata.physics.available_backends`, made with its entry of
-    ``engine_options``, :func:`dexdata.physics.engine_options`)."""
-    def body(tmp: Path, upstream: dict[str, Any]) -> dict[str, Any]:
-        object_id = upstream["object_id"]
-        mesh = load_unit_mesh(prepared_dir)
-        parts = load_convex_parts(coacd_dir)
-        params, sim = StableParams.from_config(stable_cfg), SimParams.from_config(sim_cfg)
-        rows, per_scale = [], {}
-        unit_candidates = candidate_poses(mesh, params)
-        for scale in scales_m:
-            checks = check_stable_poses(mesh, [p * scale for p in parts], params, sim,
-                                        candidates=scale_candidates(unit_candidates, scale), backend=backend,
-                                        engine_options=engine_options)
-            per_scale[f"{scale:g}"] = {"candidates": len(checks), "stable": sum(c.stable for c in checks)}
-            for c in checks:
-                rows.append({
-                    "object_id": object_id, "scale_m": float(scale), "pose_id": c.pose_id,
-                    "quat_wxyz_table": c.quat_wxyz.tolist(), "pos_table_m": c.transform_table[:3, 3].tolist(),
-                    "probability": c.probability, "sim_translation_m": min(c.translation_m, 1e6),
-                    "sim_rotation_deg": min(c.rotation_deg, 1e6), "stable": c.stable,
-                })
-        write_parquet(tmp / POSES_FILE, schema.to_table(rows, schema.STABLE_POSES))
-        return {"per_scale": per_scale}
-
-    return _run_step("stable", out_dir, [(Path(prepared_dir), "prepared"), (Path(coacd_dir), "coacd")], body)
+    return run_step("points", out_dir, [(Path(prepared_dir), "prepared")], body)

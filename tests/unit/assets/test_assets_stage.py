@@ -8,6 +8,7 @@ import trimesh
 from dexdata.assets import schema
 
 from dexdata.assets import stage as asset_stage
+from dexdata.assets.stable import check_object_poses
 from dexdata.objects import folders
 from dexdata.assets.index import build_index, split_of
 from dexdata.objects.sources import ObjectSpec, enumerate_objects
@@ -24,7 +25,7 @@ def _run_object(spec, root, scales=(0.08,)):
     asset_stage.prepare_object(spec, OBJ["repair"], d / "prepared")
     asset_stage.decompose_object(d / "prepared", FAST_COACD, 0, d / "coacd")
     asset_stage.sample_object_points(d / "prepared", {"num_points": 128, "oversample": 4}, 0, d / "points")
-    asset_stage.check_object_poses(d / "prepared", d / "coacd", list(scales), OBJ["stable_poses"], OBJ["sim"], d / "stable")
+    check_object_poses(d / "prepared", d / "coacd", list(scales), OBJ["stable_poses"], OBJ["sim"], d / "stable")
     return d
 
 
@@ -299,3 +300,22 @@ def test_folders_prepared_before_schema_1_1_index_with_nulls(tmp_path):
     (row,) = pq.read_table(tmp_path / "o.parquet").to_pylist()
     assert row["num_bodies"] is None and row["recentre_offset"] is None and row["remesh_reason"] is None
     assert row["source_faces"] == 768 and row["min_thickness_m"] > 0.002
+
+
+def test_the_prepare_decompose_and_points_steps_import_no_torch_warp_or_engine():
+    """Their jobs start on trimesh, CoACD and numpy: ``python -m dexdata.assets prepare|decompose|
+    points`` imports dexdata.assets.stage, which leaves the physics (torch, warp, the engine) to the
+    stable step's module, dexdata.assets.stable (the probe's control: dexdata.hands.derived, which imports
+    torch and warp)."""
+    import json
+    import subprocess
+    import sys
+
+    heavy = ("torch", "warp", "sapien", "mujoco")
+    probe = "import json, sys\n{}\nprint(json.dumps(sorted(m for m in {!r} if m in sys.modules)))"
+    loaded = [json.loads(subprocess.run([sys.executable, "-c", probe.format(code, heavy)], capture_output=True,
+                                        text=True, check=True).stdout.splitlines()[-1])
+              for code in ("import dexdata.assets.__main__, dexdata.assets.stage, dexdata.objects.sources",
+                           "import dexdata.hands.derived")]
+    assert loaded[0] == [], loaded[0]
+    assert {"torch", "warp"} <= set(loaded[1]), loaded[1]

@@ -20,6 +20,7 @@ def debias_objects(tmp_path_factory) -> dict[str, Path]:
     """object id -> ``assets/objects/<id>`` folder of two procedural objects (box, cylinder)."""
     from dexdata import paths
     from dexdata.assets import stage as asset_stage
+    from dexdata.assets.stable import check_object_poses
     from dexdata.objects.sources import enumerate_objects
     from dexdata.config import load_config
 
@@ -35,7 +36,7 @@ def debias_objects(tmp_path_factory) -> dict[str, Path]:
         asset_stage.prepare_object(s, obj["repair"], d / "prepared")
         asset_stage.decompose_object(d / "prepared", coacd, 0, d / "coacd")
         asset_stage.sample_object_points(d / "prepared", {"num_points": 1024, "oversample": 4}, 0, d / "points")
-        asset_stage.check_object_poses(d / "prepared", d / "coacd", [SCALE_M], obj["stable_poses"], obj["sim"],
+        check_object_poses(d / "prepared", d / "coacd", [SCALE_M], obj["stable_poses"], obj["sim"],
                                  d / "stable")
         out[s.object_id] = d
     return out
