@@ -448,11 +448,14 @@ def fit_hand_spheres(
                 )
             )
             continue
+        # one query structure per link for the fit and its metrics (deterministic: the same as
+        # building it twice, at half the cost; its winding-number set-up is most of a fit)
+        query = MeshQuery(mesh)
         centers, radii = fit_link_spheres(
             mesh, n, rng, max_spheres=None if mx is None else max(mx, n), tol_m=tol_m,
-            coverage_target=coverage_target,
+            coverage_target=coverage_target, query=query,
         )
-        met = sphere_fit_metrics(mesh, centers, radii, rng, n_samples=n_samples, tol_m=tol_m)
+        met = sphere_fit_metrics(mesh, centers, radii, rng, n_samples=n_samples, tol_m=tol_m, query=query)
         for k, (cc, rr) in enumerate(zip(centers, radii)):
             sphere_rows.append(
                 dict(
