@@ -42,9 +42,9 @@ ARTICULATION_UNBUILT: dict[str, str] = {}  # every backend builds the task now (
 DEFAULT_CONFIG_PATH = REPO_ROOT / "config" / "config.yaml"
 
 
-class UniqueKeyLoader(yaml.SafeLoader):
-    """PyYAML's SafeLoader, but a mapping that repeats a key is an error (SafeLoader keeps the last
-    value). Merge keys (``<<: *anchor``) may still be overridden, as YAML intends."""
+class _UniqueKeys:
+    """The duplicate-key check of the loaders below (a constructor method: Python with either
+    parser)."""
 
     def construct_mapping(self, node, deep=False):
         if isinstance(node, yaml.MappingNode):
@@ -65,6 +65,18 @@ class UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+class UniqueKeyLoader(_UniqueKeys, yaml.SafeLoader):
+    """PyYAML's SafeLoader, but a mapping that repeats a key is an error (SafeLoader keeps the last
+    value). Merge keys (``<<: *anchor``) may still be overridden, as YAML intends."""
+
+
+# the same loader on libyaml's parser, where PyYAML has it: the schema and the default config parse
+# in ~0.1 s instead of ~0.8 s, and every Snakemake start reads them (docs/decisions.md "YAML through
+# libyaml"); read_yaml reads a file it rejects again with UniqueKeyLoader, for PyYAML's messages
+class _FastUniqueKeyLoader(_UniqueKeys, getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """UniqueKeyLoader on libyaml's parser (PyYAML's own without libyaml)."""
+
+
 def yaml_error_message(path: str | Path, error: yaml.YAMLError) -> str:
     """``<file>:<line>:<column>: <problem>`` of a YAML error (syntax or duplicate key)."""
     mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
@@ -83,8 +95,13 @@ def read_yaml(path: str | Path) -> Any:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: config file not found")
+    text = path.read_text()
     try:
-        return yaml.load(path.read_text(), Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
+        return yaml.load(text, Loader=_FastUniqueKeyLoader)  # noqa: S506 - a SafeLoader
+    except yaml.YAMLError:
+        pass  # PyYAML's own parser decides, with its messages (libyaml words them otherwise)
+    try:
+        return yaml.load(text, Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as e:
         raise ConfigError(yaml_error_message(path, e)) from None
 

@@ -254,3 +254,20 @@ def test_the_resolved_config_file_round_trips_and_bad_files_are_named(tmp_path):
     (tmp_path / "list.json").write_text("[1]")
     with pytest.raises(ConfigError, match="list.json: the resolved config must be a mapping, not list"):
         read_resolved_config(tmp_path / "list.json")
+
+
+def test_the_libyaml_reader_gives_pyyamls_content_and_messages(repo_root, tmp_path):
+    """read_yaml parses with libyaml's parser (the Snakemake start reads the schema and the configs
+    with it): every shipped YAML file reads as PyYAML's own parser reads it, and a file libyaml
+    rejects is named with PyYAML's message, not libyaml's wording."""
+    from dexdata.config import UniqueKeyLoader, read_yaml
+
+    files = sorted((repo_root / "config").rglob("*.yaml"))
+    assert len(files) >= 5
+    for path in files:
+        assert read_yaml(path) == yaml.load(path.read_text(), Loader=UniqueKeyLoader), path  # noqa: S506
+    p = tmp_path / "bad.yaml"
+    p.write_text("seed: 1\nbroken: a: b\n")
+    with pytest.raises(ConfigError) as e:
+        read_yaml(p)
+    assert str(e.value) == f"{p}:2:10: not valid YAML: mapping values are not allowed here"
