@@ -54,22 +54,26 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    log = setup_logging()
+    if args.step == "index":  # tables and JSON of the built folders: no torch, warp or trimesh
+        from dexdata.hands.index import build_hands_index
+
+        result = build_hands_index(args.hands, args.licenses, args.model_dirs, args.spheres_dirs,
+                                   args.contacts_dirs, args.out, args.rejected, args.rejects_out)
+        log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str))
+        return 0
     from dexdata.hands import stage as hand_stage
     from dexdata.kernels_setup import init_warp
 
-    args = _parser().parse_args(argv)
-    log = setup_logging()
     if "kernel_cache" in COMMANDS[args.step].options:
         init_warp(args.kernel_cache)
     if args.step == "model":
         result = hand_stage.build_hand_model(args.name, args.entry, args.base_dir, args.out)
     elif args.step == "spheres":
         result = hand_stage.build_hand_spheres(args.model_dir, args.spheres, args.seed, args.out)
-    elif args.step == "contacts":
-        result = hand_stage.build_hand_contacts(args.model_dir, args.contacts, args.seed, args.out)
     else:
-        result = hand_stage.build_hands_index(args.hands, args.licenses, args.model_dirs, args.spheres_dirs,
-                                         args.contacts_dirs, args.out, args.rejected, args.rejects_out)
+        result = hand_stage.build_hand_contacts(args.model_dir, args.contacts, args.seed, args.out)
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str))
     return 0
 

@@ -30,7 +30,7 @@ from dexdata.hands.contacts import contact_candidates
 from dexdata.hands.derived import finger_links, link_motion_screws, palm_direction, reference_configuration
 from dexdata.hands.model import joint_by_name, link_collision_mesh, link_names
 from dexdata.hands.registry import load_hand
-from dexdata.io import atomic_dir, read_json, write_json, write_parquet
+from dexdata.io import atomic_dir, write_json, write_parquet
 from dexdata.seeding import make_rng
 from dexdata.hands.folders import (
     CONTACTS_FILE, FIT_REPORT_FILE, FIT_REPORT_MD, MODEL_JSON, SIM_FLOATING_URDF, SIM_URDF, SPHERES_FILE, SPHERES_PNG,
@@ -188,34 +188,3 @@ def build_hand_contacts(model_dir: str | Path, contacts_cfg: dict[str, Any], see
         })
     return {"hand": spec.name, "num_contacts": table.num_rows, "links": len(per_link)}
 
-
-# -- index --------------------------------------------------------------------------------------
-def build_hands_index(hands: list[str], licenses: dict[str, str], model_dirs: list[Path],
-                      spheres_dirs: list[Path], contacts_dirs: list[Path], out: str | Path,
-                      rejected: dict[str, dict[str, str]] | None = None,
-                      rejects_out: str | Path | None = None) -> int:
-    """``hands.parquet``, one row per built hand; and ``rejects_out`` (when given), one row per hand
-    of ``rejected`` (hand -> {description, reason}: the hands ``hands.on_invalid: skip`` left out)."""
-    import pyarrow.parquet as pq
-
-    rows = []
-    for hand, mdir, sdir, cdir in zip(hands, model_dirs, spheres_dirs, contacts_dirs):
-        info = read_json(Path(mdir) / MODEL_JSON)
-        report = pq.read_table(Path(sdir) / FIT_REPORT_FILE).to_pandas()
-        n_spheres = pq.read_metadata(Path(sdir) / SPHERES_FILE).num_rows
-        n_contacts = pq.read_metadata(Path(cdir) / CONTACTS_FILE).num_rows
-        rows.append({
-            "hand": hand, "description": info["source_path"], "num_dof": info["num_dof"],
-            "num_joints": len(info["joints"]), "num_links": len(info["links"]),
-            "num_spheres": int(n_spheres), "num_contacts": int(n_contacts),
-            "min_coverage": float(report["coverage"].min()) if len(report) else 0.0,
-            "max_overshoot_m": float(report["overshoot_p95_m"].max()) if len(report) else 0.0,
-            "license": licenses.get(hand, ""),
-        })
-    write_parquet(out, schema.to_table(rows, schema.HANDS))
-    if rejects_out is not None:
-        write_parquet(rejects_out, schema.to_table([
-            {"hand": h, "description": str(r.get("description", "")), "stage": "validate",
-             "reason": str(r.get("reason", ""))} for h, r in sorted((rejected or {}).items())
-        ], schema.HAND_REJECTS))
-    return len(rows)

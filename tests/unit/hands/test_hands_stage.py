@@ -16,6 +16,7 @@ from dexdata.hands import schema
 from dexdata.config import REPO_ROOT, load_config
 from dexdata.errors import HandDescriptionError
 from dexdata.hands import stage as hand_stage
+from dexdata.hands.index import build_hands_index
 from dexdata.hands.kinematics import HandKinematics
 
 CFG = load_config()
@@ -86,12 +87,24 @@ def test_contacts_lie_on_the_palmar_side(built):
         assert (n_palm @ palm_dir_link >= CFG["hands"]["contacts"]["min_cos"] - 1e-6).all()
 
 
+def test_the_index_command_imports_no_torch_warp_or_trimesh():
+    """``python -m dexdata.hands index`` (the index_hands job) reads tables and JSON only:
+    dexdata.hands.index leaves the model, sphere and contact steps' torch and warp to
+    dexdata.hands.stage (the probe's control)."""
+    heavy = ("torch", "warp", "trimesh")
+    probe = "import json, sys\n{}\nprint(json.dumps(sorted(m for m in {!r} if m in sys.modules)))"
+    loaded = [json.loads(subprocess.run([sys.executable, "-c", probe.format(code, heavy)], capture_output=True,
+                                        text=True, check=True).stdout.splitlines()[-1])
+              for code in ("import dexdata.hands.__main__, dexdata.hands.index", "import dexdata.hands.stage")]
+    assert loaded == [[], sorted(heavy)], loaded
+
+
 def test_hands_index_and_cli(built, tmp_path):
     hands = sorted(built)
     out = tmp_path / "assets" / "hands.parquet"
-    hand_stage.build_hands_index(hands, {h: REGISTRY[h]["license"] for h in hands},
-                            [built[h] / "model" for h in hands], [built[h] / "spheres" for h in hands],
-                            [built[h] / "contacts" for h in hands], out)
+    build_hands_index(hands, {h: REGISTRY[h]["license"] for h in hands},
+                      [built[h] / "model" for h in hands], [built[h] / "spheres" for h in hands],
+                      [built[h] / "contacts" for h in hands], out)
     table = pq.read_table(out)
     assert not schema.validate_table(table, schema.HANDS)
     rows = {r["hand"]: r for r in table.to_pylist()}

@@ -17,6 +17,7 @@ from dexdata import cli
 from dexdata.config import DEFAULT_CONFIG_PATH, check_config, hand_rejects, load_yaml
 from dexdata.errors import ConfigError, HandDescriptionError
 from dexdata.hands import stage as hand_stage
+from dexdata.hands.index import build_hands_index
 from dexdata.hands.registry import HandSpec, builtin_hand_entries
 from dexdata.hands.schema import HAND_REJECTS
 from dexdata.hands.sim_urdf import write_sim_urdf
@@ -150,8 +151,8 @@ def test_on_invalid_skip_reports_instead_of_failing(tmp_path, capsys, repo_root)
 
 def test_hands_index_writes_the_rejects(tmp_path):
     out, rejects = tmp_path / "hands.parquet", tmp_path / "hand_rejects.parquet"
-    n = hand_stage.build_hands_index([], {}, [], [], [], out, {"toy": {"description": "x.urdf", "reason": "bad"}},
-                                     rejects)
+    n = build_hands_index([], {}, [], [], [], out, {"toy": {"description": "x.urdf", "reason": "bad"}},
+                          rejects)
     import pyarrow.parquet as pq
 
     table = pq.read_table(rejects)
