@@ -65,8 +65,9 @@ def test_the_smoke_release_records_the_cpu_its_device_jobs_ran_on(smoke_build):
 
 
 def _copy(build: SmokeRun, to: Path) -> SmokeRun:
-    """The built run in a folder of its own (mtimes kept: nothing is stale in it)."""
-    run = smoke_run(to)
+    """The built run in a folder of its own (mtimes kept: nothing is stale in it), with the build's
+    kernel cache (the session's, outside the work folder: a rerun job loads its kernels)."""
+    run = smoke_run(to, kernel_cache=build.kernel_cache)
     shutil.copytree(build.work, run.work, symlinks=True)
     shutil.copytree(build.run_dir / "releases", to / "releases", symlinks=True)
     return run
