@@ -27,8 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dexdata.errors import ReleaseError
-from dexdata.hands.model import HandModel, link_collision_mesh
+from dexdata.hands.model import HandModel, link_collision_meshes
 from dexdata.kernels.raycast import RayCaster
 from dexdata.kernels_setup import init_warp
 
@@ -86,15 +85,8 @@ def hand_link_meshes(model: HandModel, model_dir: str | Path) -> dict[str, tuple
     in the link frame (:func:`dexdata.hands.model.link_collision_mesh`): the ``occluders`` of an
     :class:`ObjectCamera`, posed by the links' world poses (any backend's: the URDF's link frames).
     ReleaseError naming the model folder when a mesh cannot be read."""
-    out = {}
-    for name in model.links:
-        try:
-            mesh = link_collision_mesh(model, name)
-        except (OSError, ValueError) as exc:
-            raise ReleaseError(f"{model_dir}: hand link {name!r}: collision mesh cannot be read ({exc})") from exc
-        if len(mesh.faces):
-            out[name] = (np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64))
-    return out
+    return {name: (np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64))
+            for name, mesh in link_collision_meshes(model, model.links, model_dir).items()}
 
 
 OBJECT_KEY, OCCLUDER_KEY = "object/", "occluder/"  # the caster's part names: object parts, occluders

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dexdata.errors import ReleaseError
 from dexdata.transforms import axis_angle_to_matrix, make_transform
 
 
@@ -295,3 +296,18 @@ def link_collision_mesh(model: HandModel, link_name: str):
     if len(parts) == 1:
         return parts[0]
     return trimesh.util.concatenate(parts)
+
+
+def link_collision_meshes(model: HandModel, link_names, where) -> dict:
+    """Link name -> :func:`link_collision_mesh` (trimesh, link frame) of each of ``link_names`` that
+    has collision geometry (links without faces left out), in their order. A mesh that cannot be
+    read is a ReleaseError naming ``where`` (the model's folder or file) and the link."""
+    out = {}
+    for name in link_names:
+        try:
+            mesh = link_collision_mesh(model, name)
+        except (OSError, ValueError) as exc:
+            raise ReleaseError(f"{where}: hand link {name!r}: collision mesh cannot be read ({exc})") from exc
+        if len(mesh.faces):
+            out[name] = mesh
+    return out

@@ -31,7 +31,7 @@ import trimesh
 from dexdata.errors import ReleaseError
 from dexdata.hands.folders import load_model_dir
 from dexdata.hands.kinematics import HandKinematics
-from dexdata.hands.model import link_collision_mesh
+from dexdata.hands.model import link_collision_meshes
 from dexdata.motion.euler import euler_xyz_matrix
 from dexdata.paths import ARTI_OBJECT_DIR, HAND_MODEL_DIR, OBJECT_PREPARED_DIR
 from dexdata.release.schema import trajectory_frames
@@ -87,14 +87,7 @@ def load_hand_asset(work: Path, hand: str) -> HandAsset:
     except (OSError, ValueError) as exc:
         raise ReleaseError(f"{model_dir / 'model.json'}: hand {hand!r} cannot be loaded ({exc})") from exc
     kin = HandKinematics(model, dtype=torch.float64)
-    meshes = {}
-    for name in kin.link_names:
-        try:
-            mesh = link_collision_mesh(model, name)
-        except (OSError, ValueError) as exc:
-            raise ReleaseError(f"{model.source_path}: link {name!r} mesh cannot be read ({exc})") from exc
-        if len(mesh.faces):
-            meshes[name] = mesh
+    meshes = link_collision_meshes(model, kin.link_names, model.source_path)
     return HandAsset(kinematics=kin, link_names=list(meshes), glb=_glb(meshes, (90, 140, 220, 255)))
 
 
