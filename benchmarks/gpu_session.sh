@@ -9,7 +9,7 @@
 # 1. the label agreement study's MuJoCo Warp column (held-out half, the default MuJoCo setting,
 #    against SAPIEN and the stored MuJoCo C labels): $OUT/agreement-mjwarp.{json,txt}
 # 2. lift and grasp-test throughput per hand at 1k / 4k / 16k worlds: $OUT/throughput-<hand>.txt
-# 3. closed-loop policy evaluation throughput (issue #18 item 3: episodes/s of the mujoco and mjwarp
+# 3. closed-loop policy evaluation throughput (T_POLICY_EVAL=0 skips it, as any step's limit 0 does) (issue #18 item 3: episodes/s of the mujoco and mjwarp
 #    evaluation backends, policy on the GPU, Inspire, 64 / 256 / 1024 episodes; --batch 16384: the
 #    inspire throughput step's batched-field size, so its compiled kernels may be reused):
 #    $OUT/policy-eval-throughput.{txt,json}
@@ -26,6 +26,10 @@ export PYTHONPATH=/tmp/site:$PWD/src
 step() {  # step <seconds> <log name> <command...>
     local limit=$1 name=$2
     shift 2
+    if [ "$limit" = 0 ]; then  # a limit of 0 skips the step (timeout 0 would mean no limit)
+        echo "$name: skipped (limit 0)" | tee -a "$OUT/steps.txt"
+        return
+    fi
     local t0=$SECONDS
     timeout "$limit" "$@" > "$OUT/$name.txt" 2>&1
     echo "$name: exit $? after $((SECONDS - t0)) s" | tee -a "$OUT/steps.txt"
