@@ -37,7 +37,7 @@ step() {  # step <seconds> <log name> <command...>
 step "${T_AGREEMENT:-300}" agreement-mjwarp python3 benchmarks/agreement.py data/agreement-study --backends mjwarp \
     --setting substeps32,solref0.000625,impratio10 --stored mujoco=data/agreement-study/results/mujoco-c-impratio10.json \
     --json "$OUT/agreement-mjwarp.json"
-for hand in shadow inspire ability; do
+for hand in ${THROUGHPUT_HANDS:-shadow inspire ability}; do  # (THROUGHPUT_HANDS=shadow: a short session)
     step "${T_THROUGHPUT:-90}" "throughput-$hand" python3 benchmarks/mjwarp_throughput.py \
         --hand-dir "data/agreement-study/hands/$hand" --worlds 1024 4096 16384
 done
