@@ -1,7 +1,9 @@
-"""Shared fixtures: tiny real assets written to pytest's tmp folders."""
+"""Shared fixtures: tiny real assets written to pytest's tmp folders; how the tests are split over
+pytest-xdist's workers (tests/_xdist_units.py)."""
 
 from __future__ import annotations
 
+import os
 import warnings
 from pathlib import Path
 
@@ -9,11 +11,35 @@ import numpy as np
 import pytest
 import trimesh
 
+from _xdist_units import assign_units, auto_workers, distributed
 from dexdata.physics import available_backends
 
 warnings.filterwarnings("ignore", message="Failed to find system libvulkan")
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+
+# Session fixtures that build something expensive: their users run on one xdist worker
+# (tests/_xdist_units.py), so each is built once a run, as in a serial one.
+SHARED_BUILDS = ("smoke_build", "lift_release", "hand_assets", "object_assets", "debias_objects")
+# Files whose units xdist starts first, longest first (docs/benchmarks.md "Test suite"): the
+# SLURM run with the smoke build, then the test_generate, stale-only and MuJoCo builds.
+START_FIRST = ("tests/dag/test_slurm.py", "tests/dag/test_generate.py", "tests/dag/test_dag.py",
+               "tests/dag/test_mujoco_release.py")
+MAX_WORKERS = 4  # -n auto's cap: past it the longest unit bounds the wall time, and each worker holds torch
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: a worker per core this process may run on, at most MAX_WORKERS, none on one core;
+    ``$PYTEST_XDIST_AUTO_NUM_WORKERS`` (xdist's own) wins."""
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None
+    return auto_workers(len(os.sched_getaffinity(0)), MAX_WORKERS)
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the xdist_group marks into the node ids
+def pytest_collection_modifyitems(config, items):
+    if distributed(config):
+        assign_units(items, SHARED_BUILDS, START_FIRST)
 
 
 @pytest.fixture(scope="session")

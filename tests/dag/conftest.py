@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from _xdist_units import run_shared_dir
 from smoke import SmokeRun, demonstrations, empty_release_reasons, smoke_run, snakemake
 
 
@@ -24,10 +25,12 @@ def pytest_collection_modifyitems(config, items):
 
 
 @pytest.fixture(scope="session")
-def dag_kernel_cache(tmp_path_factory) -> Path:
+def dag_kernel_cache(request, tmp_path_factory) -> Path:
     """The warp kernel cache folder (``kernel_cache``) every real build of the session names: the
-    first job to launch a kernel compiles it there, every later job of any build loads it."""
-    return tmp_path_factory.mktemp("warp-kernels")
+    first job to launch a kernel compiles it there, every later job of any build loads it. Under
+    xdist the run's workers share it (warp writes each module to a folder of its own process, then
+    renames it into place, as two jobs of one build already do)."""
+    return run_shared_dir(request.config, tmp_path_factory, "warp-kernels")
 
 
 @pytest.fixture(scope="session")

@@ -10,8 +10,10 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import signal
 import subprocess
 import tempfile
+import time
 from html import unescape
 from pathlib import Path
 
@@ -50,38 +52,91 @@ class BrowserTimeout(DexdataError):
     """Chromium gave no answer within its time limit (a hung headless browser)."""
 
 
-def _run(args: list[str], timeout_s: float) -> subprocess.CompletedProcess:
+PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # a PNG's last chunk (IEND, empty, its CRC): the file is whole
+EXIT_GRACE_S = 3.0  # once the answer is whole, how long the browser may take to exit before it is killed
+POLL_S = 0.1
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    """SIGKILL the browser's process group (its GPU, renderer and zygote processes too), then reap it."""
     try:
-        return subprocess.run(args, capture_output=True, text=True, timeout=timeout_s, check=False)
-    except subprocess.TimeoutExpired as exc:
-        raise BrowserTimeout(f"{args[0]}: no answer within {timeout_s:.0f} s ({' '.join(args[-2:])})") from exc
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
+
+
+def _run(args: list[str], timeout_s: float, answered=None, grace_s: float = EXIT_GRACE_S) -> subprocess.CompletedProcess:
+    """Run the browser in a process group of its own, its output in files (no pipe a left-over child
+    could hold open). It exits by itself: its CompletedProcess. ``answered(stdout)`` true (the DOM
+    printed, the PNG written whole) and the browser still running ``grace_s`` later: its group is
+    killed and the call counts as done (returncode 0). No exit and no answer within ``timeout_s``:
+    the group is killed, BrowserTimeout."""
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen(args, stdout=out, stderr=err, stdin=subprocess.DEVNULL, start_new_session=True)
+        start = time.monotonic()
+        answered_at = None
+        try:
+            while True:
+                rc = proc.poll()
+                now = time.monotonic()
+                if rc is None and answered is not None and answered_at is None:
+                    out.seek(0)
+                    if answered(out.read().decode(errors="replace")):
+                        answered_at = now
+                if rc is not None or (answered_at is not None and now - answered_at >= grace_s):
+                    break
+                if answered_at is None and now - start >= timeout_s:
+                    raise BrowserTimeout(f"{args[0]}: no answer within {timeout_s:.0f} s ({' '.join(args[-2:])})")
+                time.sleep(POLL_S)
+        finally:
+            _kill_group(proc)  # also after a normal exit: no browser process outlives the call
+        out.seek(0)
+        err.seek(0)
+        return subprocess.CompletedProcess(args, 0 if rc is None else rc, out.read().decode(errors="replace"),
+                                           err.read().decode(errors="replace"))
 
 
 def _run_fresh(extra: list[str], budget_ms: int, width: int, height: int, timeout_s: float,
-               attempts: int = 2, done=None) -> subprocess.CompletedProcess | None:
-    """One call of the browser with ``extra`` arguments in a fresh profile; a call that hangs (headless
-    Chromium now and then never exits after its virtual-time budget: seen once in a full test run, the
-    same page answering in 1 s alone) is killed and made again, up to ``attempts`` calls, each in a new
-    profile. ``done()`` true after a hung call (e.g. the screenshot was written before the hang) ends
-    it with None. The last call's BrowserTimeout otherwise."""
+               attempts: int = 2, answered=None) -> subprocess.CompletedProcess:
+    """One call of the browser with ``extra`` arguments in a fresh profile (see :func:`_run`). Headless
+    Chromium now and then never exits after its virtual-time budget (seen in full test runs, the same
+    page answering in 1 s alone): once its answer is whole (``answered``) it is killed
+    EXIT_GRACE_S later; a call that hangs with no answer is killed at ``timeout_s`` and made again,
+    up to ``attempts`` calls, each in a new profile; the last call's BrowserTimeout otherwise."""
     for attempt in range(attempts):
         with tempfile.TemporaryDirectory(prefix="dexdata-chromium-") as profile:
             try:
-                return _run(_args(budget_ms, width, height, profile) + extra, timeout_s)
+                return _run(_args(budget_ms, width, height, profile) + extra, timeout_s, answered)
             except BrowserTimeout:
-                if done is not None and done():
-                    return None
                 if attempt == attempts - 1:
                     raise
     raise AssertionError("unreachable")
 
 
+def _dom_answered(stdout: str) -> bool:
+    return "</html>" in stdout
+
+
 def dump_dom(url: str, budget_ms: int = 4000, width: int = 1000, height: int = 700, timeout_s: float = 90) -> str:
     """The DOM of ``url`` after ``budget_ms`` of virtual time (timers run, network waits count)."""
-    r = _run_fresh(["--dump-dom", url], budget_ms, width, height, timeout_s)
+    r = _run_fresh(["--dump-dom", url], budget_ms, width, height, timeout_s, answered=_dom_answered)
     if r.returncode != 0 or "<html" not in r.stdout:
         raise DexdataError(f"chromium --dump-dom {url}: exit {r.returncode}: {r.stderr.strip()[-800:]}")
     return r.stdout
+
+
+def _png_whole(png: Path) -> bool:
+    """``png`` is written to its end (its last bytes are the IEND chunk)."""
+    try:
+        with png.open("rb") as f:
+            f.seek(0, os.SEEK_END)
+            if f.tell() < len(PNG_END):
+                return False
+            f.seek(-len(PNG_END), os.SEEK_END)
+            return f.read() == PNG_END
+    except FileNotFoundError:
+        return False
 
 
 def screenshot(url: str, out_png: Path, budget_ms: int = 4000, width: int = 1000, height: int = 700,
@@ -91,9 +146,7 @@ def screenshot(url: str, out_png: Path, budget_ms: int = 4000, width: int = 1000
     out_png.parent.mkdir(parents=True, exist_ok=True)
     out_png.unlink(missing_ok=True)
     r = _run_fresh([f"--screenshot={out_png.resolve()}", url], budget_ms, width, height, timeout_s,
-                   done=lambda: out_png.is_file() and out_png.stat().st_size > 0)
-    if r is None:  # written, then the browser hung on its way out
-        return out_png
+                   answered=lambda _stdout: _png_whole(out_png))
     if r.returncode != 0 or not out_png.is_file():
         raise DexdataError(f"chromium --screenshot {url}: exit {r.returncode}: {r.stderr.strip()[-800:]}")
     return out_png
