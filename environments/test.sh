@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One command for the tests on a fresh machine: install what is missing (install.sh), then run the
-# README's test command, `python -m pytest -q` (what .ci/run runs). Arguments go to pytest:
+# README's test command, `python -m pytest -q` (what .ci/run runs; one worker per core, by pyproject's
+# addopts: -n auto --dist loadgroup, tests/_xdist_units.py). Arguments go to pytest (-n 0: one process):
 #   bash environments/test.sh                     # the whole suite
 #   bash environments/test.sh tests/unit/core -k config
 set -euo pipefail

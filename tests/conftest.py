@@ -29,11 +29,13 @@ MAX_WORKERS = 4  # -n auto's cap: past it the longest unit bounds the wall time,
 
 
 def pytest_xdist_auto_num_workers(config):
-    """``-n auto``: a worker per core this process may run on, at most MAX_WORKERS, none on one core;
-    ``$PYTEST_XDIST_AUTO_NUM_WORKERS`` (xdist's own) wins."""
+    """``-n auto``: a worker per core this process may run on (``os.cpu_count()`` where the system
+    cannot say), at most MAX_WORKERS, none on one core; ``$PYTEST_XDIST_AUTO_NUM_WORKERS`` (xdist's
+    own) wins."""
     if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
         return None
-    return auto_workers(len(os.sched_getaffinity(0)), MAX_WORKERS)
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return auto_workers(usable, MAX_WORKERS)
 
 
 @pytest.hookimpl(tryfirst=True)  # before xdist reads the xdist_group marks into the node ids
