@@ -11,6 +11,9 @@ $defs:
   nonneg_number: {type: number, minimum: 0}
   pos_int: {type: integer, minimum: 1}
   name: {type: string, pattern: "^[A-Za-z0-9_]+$"}
+  split:
+    enum: [train, test]
+    description: every object of the source is in this split (no default, so objects.test_fraction decides from the object id)
   joint_map:
     type: object
     additionalProperties: {type: number}
@@ -65,6 +68,7 @@ properties:
                   oneOf:
                     - {const: all}
                     - {type: array, items: {type: string}, minItems: 1}
+                split: {$ref: "#/$defs/split"}
               required: [count]
               additionalProperties: false
             - properties:
@@ -73,6 +77,7 @@ properties:
                 path: {type: string}
                 limit: {$ref: "#/$defs/pos_int"}
                 multi_part: {type: boolean, default: false}
+                split: {$ref: "#/$defs/split"}
               required: [path]
               additionalProperties: false
             - properties:
@@ -80,6 +85,7 @@ properties:
                 name: {$ref: "#/$defs/name"}
                 path: {type: string}
                 limit: {$ref: "#/$defs/pos_int"}
+                split: {$ref: "#/$defs/split"}
               required: [path]
               additionalProperties: false
       scales:
@@ -596,6 +602,11 @@ properties:
         items: {enum: [no_sdf, no_dis]}
         uniqueItems: true
         default: [no_sdf, no_dis]
+      train_sizes:
+        type: [array, "null"]
+        items: {$ref: "#/$defs/pos_int"}
+        minItems: 1
+        description: the learning curve, every variant trained on nested random subsets of the train poses of these sizes (strictly increasing); null or absent = one model per variant on every pose
   benchmark:
     type: object
     additionalProperties: false

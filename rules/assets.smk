@@ -115,6 +115,7 @@ rule index_objects:
         density=config["objects"]["density_kg_m3"],
         min_thickness=config["objects"]["min_thickness_m"],
         skipped=skipped_source_entries(),
+        splits=forced_object_splits(),
     shell:
         cli(
             "assets index",

@@ -352,6 +352,12 @@ def skipped_source_entries():
     )
 
 
+def forced_object_splits():
+    """The split of every object whose source sets `split` (object id -> train | test); the
+    others are split by objects.test_fraction."""
+    return config_values(dict(SOURCES.forced_splits))
+
+
 # -- hands --------------------------------------------------------------------------------------
 # Keys of a hand entry that do not change its kinematic model (so editing them does not rerun it).
 NON_MODEL_KEYS = ("spheres_per_link", "license")

@@ -1,7 +1,7 @@
 # The evaluation stage: single-frame grasp synthesis on the test split (docs/results.md).
 # DexSimple trained on the train split's seed grasps per hand and variant (full + ablations),
-# sampled on the test objects, measured as sampled and after E_post. Target `evaluate`
-# (not part of `all`).
+# sampled on the test objects, measured as sampled and after E_post; with evaluate.train_sizes,
+# once per size on nested subsets (the learning curve). Target `evaluate` (not part of `all`).
 
 
 include: "evaluate_common.smk"
@@ -17,6 +17,7 @@ rule evaluate_synthesis:
         models=eval_outputs(paths.EVAL_MODEL),
         curves_csv=eval_outputs(paths.EVAL_CURVES_CSV),
         curves_png=eval_figures(paths.EVAL_CURVES_PNG, "../report/evaluate_curves.rst"),
+        learning_curve=eval_learning_curve_outputs(),
     log:
         log_path("evaluate", "evaluate_synthesis", "{hand}"),
     benchmark:
@@ -44,6 +45,7 @@ rule evaluate_synthesis:
             out="{output.results}",
             summary="{output.summary}",
             grasps="{output.grasps}",
+            **eval_learning_curve_cli(),
         )
 
 

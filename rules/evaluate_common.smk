@@ -7,6 +7,36 @@ def eval_variants():
     return ["full"] + [a for a in ("no_sdf", "no_dis") if a in ablations]
 
 
+def eval_train_sizes():
+    """evaluate.train_sizes (the learning curve's sizes), or None."""
+    return config["evaluate"].get("train_sizes")
+
+
+def eval_models():
+    """The model names: the variants, or <variant>_n<size> per size on a learning curve."""
+    sizes = eval_train_sizes()
+    if sizes is None:
+        return eval_variants()
+    return [f"{v}_n{n}" for n in sizes for v in eval_variants()]
+
+
+def eval_learning_curve_outputs():
+    """The learning curve's CSV and PNG (evaluate.train_sizes), else none."""
+    if eval_train_sizes() is None:
+        return []
+    return [
+        work(paths.EVAL_LEARNING_CURVE_CSV, hand="{hand}"),
+        work(paths.EVAL_LEARNING_CURVE_PNG, hand="{hand}"),
+    ]
+
+
+def eval_learning_curve_cli():
+    """The learning curve's option of the shell line (none without a curve: the line of before)."""
+    if eval_train_sizes() is None:
+        return {}
+    return {"learning_curve": "{output.learning_curve}"}
+
+
 def eval_hands():
     hands = list(config["evaluate"]["hands"])
     missing = [h for h in hands if h not in HANDS]
@@ -18,8 +48,8 @@ def eval_hands():
 
 
 def eval_outputs(template):
-    """One output per variant; {hand} stays a wildcard."""
-    return [work(template, hand="{hand}", variant=v) for v in eval_variants()]
+    """One output per model (eval_models); {hand} stays a wildcard."""
+    return [work(template, hand="{hand}", variant=v) for v in eval_models()]
 
 
 def eval_figure(template, variant, caption):
@@ -37,7 +67,7 @@ def eval_figure(template, variant, caption):
 
 def eval_figures(template, caption):
     """eval_outputs(template), each marked for the report."""
-    return [eval_figure(template, v, caption) for v in eval_variants()]
+    return [eval_figure(template, v, caption) for v in eval_models()]
 
 
 def get_evaluate_synthesis_input(wildcards):

@@ -118,9 +118,11 @@ EVAL_RESULTS = EVAL_DIR + "/results.parquet"  # one row per (variant, post_opt)
 EVAL_RESULTS_JSON = EVAL_DIR + "/results.json"  # the rows, sizes, object lists, machine
 EVAL_GRASPS = EVAL_DIR + "/grasps.parquet"  # every measured grasp (grasp schema + variant, post_opt, metrics)
 EVAL_MODELS_DIR = EVAL_DIR + "/models"
-EVAL_MODEL = EVAL_MODELS_DIR + "/{variant}.pt"  # DexSimple checkpoint of one variant
+EVAL_MODEL = EVAL_MODELS_DIR + "/{variant}.pt"  # DexSimple checkpoint of one model: <variant>, or <variant>_n<size> on a learning curve
 EVAL_CURVES_CSV = EVAL_MODELS_DIR + "/{variant}_curves.csv"
 EVAL_CURVES_PNG = EVAL_MODELS_DIR + "/{variant}_curves.png"
+EVAL_LEARNING_CURVE_CSV = EVAL_DIR + "/learning_curve.csv"  # evaluate.train_sizes: one row per (variant, post_opt, size)
+EVAL_LEARNING_CURVE_PNG = EVAL_DIR + "/learning_curve.png"  # SR any / all 6, pen, Q1 against the training-set size
 EVAL_SUMMARY_CSV = "evaluate/results.csv"  # every hand's rows
 EVAL_SUMMARY_MD = "evaluate/results.md"
 

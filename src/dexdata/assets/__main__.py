@@ -64,6 +64,8 @@ COMMANDS = {
         "min_thickness": Opt("float", "objects.min_thickness_m"),
         "skipped": Opt("value", "the sources' entries that are not objects (source path -> object_id,"
                                 " reason): reject rows of stage source", default=None),
+        "splits": Opt("value", "object id -> train | test for the objects of sources that set split"
+                               " (the others: test_fraction)", default=None),
         "objects_out": Opt("path", rule=True),
         "rejects_out": Opt("path", rule=True),
         "poses_out": Opt("path", rule=True),
@@ -108,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         status = build_index(
             [d.parent for d in args.stable_dirs], args.workdir or args.objects_out.resolve().parents[1], args.scales, args.test_fraction,
             args.density, args.objects_out, args.rejects_out, args.poses_out,
-            min_thickness_m=args.min_thickness, skipped=args.skipped,
+            min_thickness_m=args.min_thickness, skipped=args.skipped, forced_splits=args.splits,
         )
     log.info("%s: %s", args.step, json.dumps(status, sort_keys=True, default=str)[:2000])
     return 0

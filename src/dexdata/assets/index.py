@@ -16,8 +16,17 @@ from dexdata.objects.geometry import min_thickness
 from dexdata.objects.repair import mass_properties
 
 
-def split_of(object_id: str, test_fraction: float) -> str:
-    """``train`` or ``test``, from the object id alone (blake2b), so splits never drift."""
+SPLITS = ("train", "test")
+
+
+def split_of(object_id: str, test_fraction: float, forced_splits: dict[str, str] | None = None) -> str:
+    """``train`` or ``test``: the object's forced split (its source's ``split``) where it has one,
+    else from the object id alone (blake2b), so splits never drift."""
+    forced = (forced_splits or {}).get(object_id)
+    if forced is not None:
+        if forced not in SPLITS:
+            raise ValueError(f"object {object_id!r}: forced split {forced!r} is not one of {list(SPLITS)}")
+        return forced
     h = int.from_bytes(hashlib.blake2b(object_id.encode(), digest_size=8).digest(), "little")
     return "test" if (h / 2**64) < test_fraction else "train"
 
@@ -57,13 +66,16 @@ def build_index(
     object_dirs: list[str | Path], workdir: str | Path, scales_m: list[float], test_fraction: float,
     density_kg_m3: float, objects_out: str | Path, rejects_out: str | Path, poses_out: str | Path,
     min_thickness_m: float = 0.0, skipped: dict[str, dict[str, str]] | None = None,
+    forced_splits: dict[str, str] | None = None,
 ) -> dict[str, int]:
     """Read every object's step folders and write the three tables (atomically).
 
     ``skipped``: the sources' entries that are not objects (source path -> object_id, reason; see
     :func:`dexdata.objects.sources.enumerate_sources`), each a reject row of stage ``source``. An
     (object, scale) thinner than ``min_thickness_m`` (oriented bounding box) is a reject of stage
-    ``thickness``.
+    ``thickness``. ``forced_splits``: object id -> ``train`` | ``test`` for the objects of sources
+    that set ``split`` (:attr:`dexdata.objects.sources.Enumeration.forced_splits`); the others are
+    split by their id and ``test_fraction``.
 
     Returns counts: objects, accepted items, rejects.
     """
@@ -89,7 +101,7 @@ def build_index(
         poses = pq.read_table(obj_dir / "stable" / POSES_FILE)
         pose_tables.append(poses)
         mesh = load_unit_mesh(obj_dir / "prepared")
-        split = split_of(object_id, test_fraction)
+        split = split_of(object_id, test_fraction, forced_splits)
         stable_col = poses.column("stable").to_pylist()
         scale_col = poses.column("scale_m").to_pylist()
         thickness_unit = min_thickness(mesh)

@@ -10,9 +10,11 @@ hand's table into one CSV and a Markdown table.
 
 def config_slice(cfg: dict) -> dict:
     """What the evaluation reads of the whole (validated) config; the rule and ``dexdata evaluate``
-    pass the same slice, so editing any other key does not rerun it."""
+    pass the same slice, so editing any other key does not rerun it. ``train_sizes`` is in it only
+    when set (null or absent: no learning curve, the slice of before the curve existed)."""
     g, grasp = cfg["generate"], cfg["grasp"]
-    return {"evaluate": {k: v for k, v in cfg["evaluate"].items() if k != "hands"},
+    ev = {k: v for k, v in cfg["evaluate"].items() if k != "hands" and not (k == "train_sizes" and v is None)}
+    return {"evaluate": ev,
             "generate": {"model": g["model"], "train": g["train"], "post_opt": g["post_opt"]},
             "grasp": {k: grasp[k] for k in ("scene", "scales", "poses_per_scale", "max_dist_m", "metrics")
                       if k in grasp},

@@ -33,6 +33,8 @@ COMMANDS = {
         "summary": Opt("path", "results JSON", rule=True),
         "grasps": Opt("path", "every measured grasp (Parquet)", rule=True),
         "models_dir": Opt("path", "<variant>.pt and training curves"),
+        "learning_curve": Opt("paths", "with evaluate.train_sizes: learning_curve.csv and learning_curve.png",
+                              default=[], rule=True),
     }),
     "report": Command("every hand's results as one CSV and a Markdown table", {
         "summaries": Opt("paths+", "evaluate/<hand>/results.json", rule=True),
@@ -57,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
         with lease_device(args.device) as device:
             result = synthesis.evaluate_synthesis(args.hand_dir, args.seed_grasps, args.object_dirs,
                                                   args.objects_index, args.workdir, args.config, args.seed, device,
-                                                  args.out, args.summary, args.grasps, args.models_dir)
+                                                  args.out, args.summary, args.grasps, args.models_dir,
+                                                  out_learning_curve=args.learning_curve or None)
     else:
         result = synthesis.write_report(args.summaries, args.csv, args.md)
     log.info("%s: %s", args.step, json.dumps(result, sort_keys=True, default=str)[:3000])
@@ -107,7 +110,10 @@ def run(args: argparse.Namespace) -> int:
                 paths.work_path(workdir, paths.OBJECTS_INDEX), workdir, config_slice(cfg), cfg["seed"], device,
                 paths.work_path(out_root, paths.EVAL_RESULTS, hand=hand), summary,
                 paths.work_path(out_root, paths.EVAL_GRASPS, hand=hand),
-                paths.work_path(out_root, paths.EVAL_MODELS_DIR, hand=hand))
+                paths.work_path(out_root, paths.EVAL_MODELS_DIR, hand=hand),
+                out_learning_curve=[paths.work_path(out_root, t, hand=hand) for t in
+                                    (paths.EVAL_LEARNING_CURVE_CSV, paths.EVAL_LEARNING_CURVE_PNG)]
+                if cfg["evaluate"].get("train_sizes") is not None else None)
             summaries.append(summary)
     rows = synthesis.write_report(summaries, paths.work_path(out_root, paths.EVAL_SUMMARY_CSV),
                                   paths.work_path(out_root, paths.EVAL_SUMMARY_MD))

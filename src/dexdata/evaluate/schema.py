@@ -4,6 +4,10 @@ The metric columns are :func:`dexdata.metrics.grasps.evaluate_grasps`' per-hand 
 (DexGraspNet's benchmark; see that module for each definition), measured on every sampled grasp of
 the test split. Grasps whose refinement became non-finite cannot be simulated: they count as
 failures in ``sr_*`` / ``sim_*`` and are left out of the other means (``evaluated`` < ``samples``).
+
+With a learning curve (``evaluate.train_sizes``) a row is one (hand, variant, post_opt, train_size)
+and the table is :data:`CURVE_RESULTS` (version 1.1: the 1.0 columns and ``train_size``); without
+one the table stays :data:`RESULTS` (1.0), as before the curve existed.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import pyarrow as pa
 from dexdata.tables import column, to_table, validate_table  # noqa: F401 (re-exported)
 
 SCHEMA_VERSION = "1.0"
+CURVE_SCHEMA_VERSION = "1.1"  # 1.1: train_size (a learning curve's rows)
 
 VARIANTS = ("full", "no_sdf", "no_dis")
 
@@ -52,13 +57,26 @@ RESULT_FIELDS = [
 RESULTS = pa.schema(RESULT_FIELDS, metadata={"dexdata.schema": "synthesis_results",
                                              "dexdata.schema_version": SCHEMA_VERSION})
 
+TRAIN_SIZE_FIELD = column("train_size", pa.int32(), "",
+                          "training poses of the row's model: a nested random subset of the train split's poses")
+CURVE_RESULT_FIELDS = RESULT_FIELDS[:3] + [TRAIN_SIZE_FIELD] + RESULT_FIELDS[3:]
+CURVE_RESULTS = pa.schema(CURVE_RESULT_FIELDS, metadata={"dexdata.schema": "synthesis_results",
+                                                         "dexdata.schema_version": CURVE_SCHEMA_VERSION})
+
 # extra columns of the per-grasp table (grasp schema + these + the metric columns)
 GRASP_EXTRA_FIELDS = [
     column("variant", pa.string(), "", "model variant that sampled the grasp"),
     column("post_opt", pa.bool_(), "", "after E_post (true) or as sampled (false)"),
 ]
+CURVE_GRASP_EXTRA_FIELDS = GRASP_EXTRA_FIELDS + [TRAIN_SIZE_FIELD]  # a learning curve's grasps
+
+
+def results_schema(curve: bool) -> pa.Schema:
+    """:data:`CURVE_RESULTS` for a learning curve's rows, else :data:`RESULTS`."""
+    return CURVE_RESULTS if curve else RESULTS
 
 
 def results_table(rows: list[dict]) -> pa.Table:
-    """The rows as a validated table (raises naming every problem)."""
-    return to_table(rows, RESULTS)
+    """The rows as a validated table (raises naming every problem); rows with ``train_size`` are a
+    learning curve's (:data:`CURVE_RESULTS`)."""
+    return to_table(rows, results_schema(bool(rows) and "train_size" in rows[0]))

@@ -44,6 +44,7 @@ import torch
 
 from dexdata.errors import DexdataError
 from dexdata.evaluate import schema as eval_schema
+from dexdata.evaluate.curve import check_train_sizes, curve_markdown, nested_subsets, write_learning_curve
 from dexdata.generate.postopt import post_optimise
 from dexdata.generate.stage import model_spec, sample_poses
 from dexdata.grasp import schema as grasp_schema
@@ -81,6 +82,8 @@ class EvalParams:
     steps: int = 300
     samples_per_item: int = 64
     ablations: tuple[str, ...] = ("no_sdf", "no_dis")
+    # null: one model per variant on every training pose; else the learning curve's sizes
+    train_sizes: tuple[int, ...] | None = None
 
     def __post_init__(self):
         if self.train_on not in TRAIN_ON:
@@ -90,10 +93,19 @@ class EvalParams:
             raise ValueError(f"evaluate.ablations: unknown {unknown} (known: {sorted(ABLATIONS)})")
         if self.steps < 1 or self.samples_per_item < 1:
             raise ValueError(f"evaluate: steps and samples_per_item must be >= 1 ({self})")
+        if self.train_sizes is not None:
+            object.__setattr__(self, "train_sizes", check_train_sizes(self.train_sizes))
 
     @property
     def variants(self) -> tuple[str, ...]:
         return ("full", *[a for a in ABLATIONS if a in self.ablations])
+
+    def model_names(self) -> list[tuple[str, int | None]]:
+        """(model name, train size) of every model: ``<variant>`` without a curve, else
+        ``<variant>_n<size>`` per size (the checkpoint and training-curve file names)."""
+        if self.train_sizes is None:
+            return [(v, None) for v in self.variants]
+        return [(model_name(v, n), n) for n in self.train_sizes for v in self.variants]
 
     @staticmethod
     def from_config(cfg: dict[str, Any]) -> "EvalParams":
@@ -105,6 +117,11 @@ class EvalParams:
         if "ablations" in cfg:
             cfg["ablations"] = tuple(cfg["ablations"])
         return EvalParams(**cfg)
+
+
+def model_name(variant: str, train_size: int | None) -> str:
+    """A model's file name stem: the variant, with ``_n<size>`` on a learning curve."""
+    return variant if train_size is None else f"{variant}_n{int(train_size)}"
 
 
 def variant_weights(train_cfg: dict[str, Any], variant: str) -> dict[str, float]:
@@ -193,10 +210,15 @@ def _conditions(items, n_per: int) -> pa.Table:
     return pa.Table.from_pylist(rows)
 
 
+def _grasp_extra_fields(train_size: int | None) -> list:
+    return eval_schema.GRASP_EXTRA_FIELDS if train_size is None else eval_schema.CURVE_GRASP_EXTRA_FIELDS
+
+
 def _grasp_table(hand, items, item_index: np.ndarray, res: dict[str, np.ndarray], mask: np.ndarray, scene: str,
-                 variant: str, post_opt: bool, n_per: int) -> pa.Table:
-    """The ``mask`` rows of a post_optimise result as a grasp table (+ variant, post_opt)."""
-    schema = grasp_schema.grasp_schema({hand.name: list(hand.joint_names)}, eval_schema.GRASP_EXTRA_FIELDS)
+                 variant: str, post_opt: bool, n_per: int, train_size: int | None = None) -> pa.Table:
+    """The ``mask`` rows of a post_optimise result as a grasp table (+ variant, post_opt, and
+    train_size on a learning curve)."""
+    schema = grasp_schema.grasp_schema({hand.name: list(hand.joint_names)}, _grasp_extra_fields(train_size))
     cols: dict[str, list] = {f.name: [] for f in schema}
     idx = np.flatnonzero(mask)
     rot = rot6d_to_matrix(torch.as_tensor(res["root_rot6d"][idx])).numpy() if len(idx) else np.zeros((0, 3, 3))
@@ -204,20 +226,92 @@ def _grasp_table(hand, items, item_index: np.ndarray, res: dict[str, np.ndarray]
         append_grasp_row(cols, items[item_index[i]], scene, hand.name, int(i % n_per), res, i, rot[j])
         cols["variant"].append(variant)
         cols["post_opt"].append(bool(post_opt))
+        if train_size is not None:
+            cols["train_size"].append(int(train_size))
     return pa.Table.from_pydict(cols, schema=schema)
+
+
+@dataclass(frozen=True)
+class _TestSet:
+    """The test items and what every model's samples share: one condition row per sample
+    (``item_index[i]``: the item of sample i), the scene and the metrics' object rows."""
+    items: list
+    conditions: pa.Table
+    item_index: np.ndarray  # (S,)
+    n_per: int
+    scene: str
+    object_rows: Any
+
+
+METRIC_KEYS = ("q1_mean", "q1_valid_mean", "pen_mean_mm", "pen_max_mm", "pen_ok_rate", "h_mean", "h_std",
+               "h_mean_100", "h_std_100")
+RATE_KEYS = ("sr_all6", "sr_any", "sim_all6", "sim_any")
+
+
+def _measure(ckpt: Checkpoint, hand, test: _TestSet, dirs: dict[str, Path], workdir: Path, metric_cfg: dict,
+             post_cfg: dict, seed: int, base: dict[str, Any], train_size: int | None):
+    """One trained model: its samples as drawn and after E_post, measured; (result rows, grasp tables).
+
+    ``base`` holds the row's model columns (hand, variant, train_size, weights, sizes, loss,
+    seconds_train). The z draws and E_post's draws are the same for every model."""
+    gen = torch.Generator(device=hand.device).manual_seed(derive_seed(seed, "evaluate_sample", hand.name) % (2**63))
+    t0 = time.perf_counter()
+    sampled = sample_poses(ckpt, hand, test.conditions, dirs, gen)
+    seconds_sample = time.perf_counter() - t0
+    args = (sampled["root_pos"], sampled["root_rot6d"], sampled["q"])
+    # as sampled: zero refinement steps measure the samples' energies (and contacts) only
+    # (the refinement's random draws are the same for every variant: only the model differs)
+    raw, _ = post_optimise(hand, test.items, test.item_index, *args, {**post_cfg, "steps": 0}, seed, test.scene,
+                           "evaluate")
+    refined, post_summary = post_optimise(hand, test.items, test.item_index, *args, post_cfg, seed, test.scene,
+                                          "evaluate")
+    rows, tables = [], []
+    for post_opt, res in ((False, raw), (True, refined)):
+        finite = res["valid"] & np.isfinite(res["root_pos"]).all(1) & np.isfinite(res["q"]).all(1) \
+            & np.isfinite(res["root_rot6d"]).all(1)
+        grasps = _grasp_table(hand, test.items, test.item_index, res, finite, test.scene, base["variant"], post_opt,
+                              test.n_per, train_size)
+        t0 = time.perf_counter()
+        if grasps.num_rows:
+            per_grasp, summary = evaluate_grasps(grasps, workdir, metric_cfg, simulate=True,
+                                                 object_rows=test.object_rows)
+            s = summary["hands"][hand.name]
+            tables.append(with_metrics(grasps, per_grasp))
+        else:
+            s = {k: 0.0 for k in RATE_KEYS + METRIC_KEYS}
+        seconds_metrics = time.perf_counter() - t0
+        n, m = len(test.item_index), grasps.num_rows
+        share = m / n  # non-finite grasps count as failures
+        rows.append({
+            **base, "post_opt": post_opt, "test_objects": len({it.object_id for it in test.items}),
+            "test_items": len(test.items), "samples": n, "evaluated": m,
+            **{k: float(s[k]) * share for k in RATE_KEYS}, **{k: float(s[k]) for k in METRIC_KEYS},
+            "seconds_sample": seconds_sample,
+            "seconds_post_opt": float(post_summary["seconds"]) if post_opt else 0.0,
+            "seconds_metrics": seconds_metrics,
+        })
+        r = rows[-1]
+        log.info("%s %s n=%s post_opt=%s: SR all6 %.1f%% any %.1f%%, Q1 %.3f, pen %.2f mm (max %.2f), H %.2f/%.2f",
+                 hand.name, base["variant"], train_size, post_opt, 100 * r["sr_all6"], 100 * r["sr_any"],
+                 r["q1_mean"], r["pen_mean_mm"], r["pen_max_mm"], r["h_mean"], r["h_std"])
+    return rows, tables
 
 
 # -- the stage -----------------------------------------------------------------------------------
 def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], object_dirs: Sequence[str | Path],
                        objects_index: str | Path, workdir: str | Path, cfg: dict[str, Any], seed: int, device: str,
                        out_results: str | Path, out_summary: str | Path, out_grasps: str | Path,
-                       models_dir: str | Path) -> dict[str, Any]:
+                       models_dir: str | Path,
+                       out_learning_curve: Sequence[str | Path] | None = None) -> dict[str, Any]:
     """Train, sample, refine and measure one hand's grasp synthesis on the test split.
 
     ``cfg`` is the config slice ``{"evaluate": ..., "generate": {"model", "train", "post_opt"},
     "grasp": {"scene", "scales", "poses_per_scale", "max_dist_m", "metrics"}, "objects": {"sim"}}``.
     ``workdir`` is the work folder the metrics read the hand model (``assets/hands/<hand>/model``)
-    and the objects (relative paths) from. Returns the JSON summary (also written to ``out_summary``).
+    and the objects (relative paths) from. With ``evaluate.train_sizes`` every variant is trained
+    once per size on a nested subset of the training poses (:mod:`dexdata.evaluate.curve`), the
+    rows carry ``train_size`` and ``out_learning_curve`` (CSV, PNG) receives the curve. Returns the
+    JSON summary (also written to ``out_summary``).
     """
     t_start = time.perf_counter()
     params = EvalParams.from_config(cfg.get("evaluate", {}))
@@ -245,7 +339,16 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
         raise EvaluationError(f"test objects {sorted(leak)} among the training poses")
     codec = PoseCodec(hand.lower, hand.upper, float(model_cfg.get("pos_scale_m", 0.2)))
     where = f"seed grasps of the train split ({', '.join(map(str, seed_paths))})"
-    data = pose_set(table, {o: dirs[o] for o in train_objects}, codec, hand.device, where=where)
+    if params.train_sizes is None:
+        subsets: dict[int | None, np.ndarray | None] = {None: None}
+    else:
+        if out_learning_curve is None or len(out_learning_curve) != 2:
+            raise ValueError("evaluate.train_sizes is set: out_learning_curve must be the curve's (CSV, PNG) paths")
+        try:
+            subsets = dict(nested_subsets(table.num_rows, params.train_sizes,
+                                          derive_seed(seed, "evaluate_subsets", hand.name), f"{hand.name} ({where})"))
+        except ValueError as exc:
+            raise EvaluationError(str(exc)) from exc
 
     # test items and their sample conditions
     items = held_out_items([dirs[o] for o in test_ids], grasp_cfg)
@@ -253,10 +356,8 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
         raise EvaluationError(f"the test objects {test_ids} have no accepted item (stable pose at grasp.scales "
                               f"{list(grasp_cfg['scales'])}) in {', '.join(str(dirs[o]) for o in test_ids)}")
     n_per = params.samples_per_item
-    conditions = _conditions(items, n_per)
-    item_index = np.repeat(np.arange(len(items)), n_per)
-    scene = grasp_cfg["scene"]
-    rows_obj = object_rows([dirs[o] for o in test_ids], workdir, list(grasp_cfg["scales"]))
+    test = _TestSet(items, _conditions(items, n_per), np.repeat(np.arange(len(items)), n_per), n_per,
+                    grasp_cfg["scene"], object_rows([dirs[o] for o in test_ids], workdir, list(grasp_cfg["scales"])))
     metric_cfg = {"metrics": dict(grasp_cfg.get("metrics") or {}),
                   "objects": {"sim": dict((cfg.get("objects") or {}).get("sim") or {})}}
     post_cfg = {**gen_cfg.get("post_opt", {}), "max_dist_m": float(grasp_cfg.get("max_dist_m", 1.0))}
@@ -265,95 +366,79 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
 
     results, grasp_tables, curves = [], [], {}
     train_cfg = {**gen_cfg.get("train", {}), "steps": params.steps}
-    for variant in params.variants:
-        weights = variant_weights(train_cfg, variant)
-        tparams = TrainParams.from_config({**train_cfg, "weights": weights})
-        torch.manual_seed(derive_seed(seed, "evaluate_init", hand.name) % (2**63))
-        model = DexSimple(model_spec(hand, model_cfg, data.points_objc_m.shape[1])).to(hand.device)
-        t0 = time.perf_counter()
-        history = train_dexsimple(model, hand, codec, data, tparams, derive_seed(seed, "evaluate_train", hand.name))
-        seconds_train = time.perf_counter() - t0
-        provenance = {"stage": "evaluate", "variant": variant, "dataset_rows": table.num_rows,
-                      "train_objects": train_objects, "test_objects": test_ids, "data_sha256": data.digest(),
-                      "model_config_sha256": config_hash(model_cfg), "train_config_sha256": config_hash(train_cfg),
-                      "train_on": params.train_on, "seed": int(seed), "device": str(device), "seconds": seconds_train}
-        ckpt_path = models_dir / f"{variant}.pt"
-        save_checkpoint(ckpt_path, model, hand, codec, tparams, history, provenance)
-        write_curves(history, models_dir / f"{variant}_curves.csv", models_dir / f"{variant}_curves.png",
-                     f"DexSimple {hand.name} ({variant}): {table.num_rows} poses, {tparams.steps} steps")
-        curves[variant] = str(models_dir / f"{variant}_curves.csv")
-        log.info("%s %s: trained on %d poses in %.1f s, loss %.4g -> %.4g", hand.name, variant, table.num_rows,
-                 seconds_train, history[0]["loss"], history[-1]["loss"])
-
-        gen = torch.Generator(device=hand.device).manual_seed(derive_seed(seed, "evaluate_sample", hand.name) % (2**63))
-        t0 = time.perf_counter()
-        sampled = sample_poses(Checkpoint(model, codec, {}), hand, conditions, dirs, gen)
-        seconds_sample = time.perf_counter() - t0
-        args = (sampled["root_pos"], sampled["root_rot6d"], sampled["q"])
-        # as sampled: zero refinement steps measure the samples' energies (and contacts) only
-        # (the refinement's random draws are the same for every variant: only the model differs)
-        raw, _ = post_optimise(hand, items, item_index, *args, {**post_cfg, "steps": 0}, seed, scene, "evaluate")
-        refined, post_summary = post_optimise(hand, items, item_index, *args, post_cfg, seed, scene, "evaluate")
-        for post_opt, res in ((False, raw), (True, refined)):
-            finite = res["valid"] & np.isfinite(res["root_pos"]).all(1) & np.isfinite(res["q"]).all(1) \
-                & np.isfinite(res["root_rot6d"]).all(1)
-            grasps = _grasp_table(hand, items, item_index, res, finite, scene, variant, post_opt, n_per)
+    for train_size, subset in subsets.items():
+        sub = table if subset is None else table.take(pa.array(subset))
+        sub_objects = sorted(set(sub.column("object_id").to_pylist()))
+        data = pose_set(sub, {o: dirs[o] for o in sub_objects}, codec, hand.device, where=where)
+        for variant in params.variants:
+            name = model_name(variant, train_size)
+            weights = variant_weights(train_cfg, variant)
+            tparams = TrainParams.from_config({**train_cfg, "weights": weights})
+            # the same initial weights, batches and z draws at every size and for every variant
+            torch.manual_seed(derive_seed(seed, "evaluate_init", hand.name) % (2**63))
+            model = DexSimple(model_spec(hand, model_cfg, data.points_objc_m.shape[1])).to(hand.device)
             t0 = time.perf_counter()
-            if grasps.num_rows:
-                per_grasp, summary = evaluate_grasps(grasps, workdir, metric_cfg, simulate=True, object_rows=rows_obj)
-                s = summary["hands"][hand.name]
-                grasp_tables.append(with_metrics(grasps, per_grasp))
-            else:
-                s = {k: 0.0 for k in ("sr_all6", "sr_any", "sim_all6", "sim_any", "q1_mean", "q1_valid_mean",
-                                      "pen_mean_mm", "pen_max_mm", "pen_ok_rate", "h_mean", "h_std",
-                                      "h_mean_100", "h_std_100")}
-            seconds_metrics = time.perf_counter() - t0
-            n, m = len(item_index), grasps.num_rows
-            share = m / n  # non-finite grasps count as failures
-            results.append({
-                "hand": hand.name, "variant": variant, "post_opt": post_opt, "w_sdf": float(weights["sdf"]),
-                "w_dis": float(weights["dis"]), "train_objects": len(train_objects), "train_poses": table.num_rows,
-                "train_steps": tparams.steps, "final_loss": float(history[-1]["loss"]),
-                "test_objects": len({it.object_id for it in items}), "test_items": len(items), "samples": n,
-                "evaluated": m, **{k: float(s[k]) * (share if k.startswith(("sr_", "sim_")) else 1.0) for k in
-                                   ("sr_all6", "sr_any", "sim_all6", "sim_any")},
-                **{k: float(s[k]) for k in ("q1_mean", "q1_valid_mean", "pen_mean_mm", "pen_max_mm", "pen_ok_rate",
-                                            "h_mean", "h_std", "h_mean_100", "h_std_100")},
-                "seconds_train": seconds_train, "seconds_sample": seconds_sample,
-                "seconds_post_opt": float(post_summary["seconds"]) if post_opt else 0.0,
-                "seconds_metrics": seconds_metrics,
-            })
-            r = results[-1]
-            log.info("%s %s post_opt=%s: SR all6 %.1f%% any %.1f%%, Q1 %.3f, pen %.2f mm (max %.2f), H %.2f/%.2f",
-                     hand.name, variant, post_opt, 100 * r["sr_all6"], 100 * r["sr_any"], r["q1_mean"],
-                     r["pen_mean_mm"], r["pen_max_mm"], r["h_mean"], r["h_std"])
+            history = train_dexsimple(model, hand, codec, data, tparams, derive_seed(seed, "evaluate_train", hand.name))
+            seconds_train = time.perf_counter() - t0
+            provenance = {"stage": "evaluate", "variant": variant, "dataset_rows": sub.num_rows,
+                          "train_objects": sub_objects, "test_objects": test_ids, "data_sha256": data.digest(),
+                          "model_config_sha256": config_hash(model_cfg), "train_config_sha256": config_hash(train_cfg),
+                          "train_on": params.train_on, "seed": int(seed), "device": str(device),
+                          "seconds": seconds_train}
+            if train_size is not None:
+                provenance["train_size"] = int(train_size)
+            save_checkpoint(models_dir / f"{name}.pt", model, hand, codec, tparams, history, provenance)
+            write_curves(history, models_dir / f"{name}_curves.csv", models_dir / f"{name}_curves.png",
+                         f"DexSimple {hand.name} ({variant}): {sub.num_rows} poses, {tparams.steps} steps")
+            curves[name] = str(models_dir / f"{name}_curves.csv")
+            log.info("%s %s: trained on %d poses in %.1f s, loss %.4g -> %.4g", hand.name, name, sub.num_rows,
+                     seconds_train, history[0]["loss"], history[-1]["loss"])
+            base = {"hand": hand.name, "variant": variant, **({} if train_size is None else {"train_size": train_size}),
+                    "w_sdf": float(weights["sdf"]), "w_dis": float(weights["dis"]), "train_objects": len(sub_objects),
+                    "train_poses": sub.num_rows, "train_steps": tparams.steps,
+                    "final_loss": float(history[-1]["loss"]), "seconds_train": seconds_train}
+            rows, tables = _measure(Checkpoint(model, codec, {}), hand, test, dirs, workdir, metric_cfg, post_cfg,
+                                    seed, base, train_size)
+            results += rows
+            grasp_tables += tables
 
     out = eval_schema.results_table(results)
     write_parquet(out_results, out)
     if grasp_tables:
         write_parquet(out_grasps, pa.concat_tables(grasp_tables))
     else:
-
         empty = grasp_schema.grasp_schema({hand.name: list(hand.joint_names)},
-                                          eval_schema.GRASP_EXTRA_FIELDS + METRIC_FIELDS).empty_table()
+                                          _grasp_extra_fields(params.train_sizes and params.train_sizes[0])
+                                          + METRIC_FIELDS).empty_table()
         write_parquet(out_grasps, empty)
     summary = {"hand": hand.name, "machine": describe(device), "device": str(device), "seed": int(seed),
                "train_on": params.train_on, "steps": params.steps, "samples_per_item": n_per,
                "variants": list(params.variants), "train_objects": train_objects, "test_objects": test_ids,
-               "train_poses": table.num_rows, "test_items": len(items), "samples_per_variant": len(item_index),
+               "train_poses": table.num_rows, "test_items": len(items), "samples_per_variant": len(test.item_index),
                "seed_tables": [str(p) for p in seed_paths], "curves": curves,
                "post_opt_steps": int(post_cfg["steps"]), "seconds": time.perf_counter() - t_start, "rows": results}
+    if params.train_sizes is not None:
+        csv_path, png_path = map(Path, out_learning_curve)
+        write_learning_curve(results, csv_path, png_path,
+                             f"DexSimple {hand.name}: {len(train_objects)} train objects, {len(test_ids)} test objects, "
+                             f"{len(test.item_index)} samples per point")
+        summary = {**summary, "train_sizes": list(params.train_sizes),
+                   "learning_curve": [str(csv_path), str(png_path)]}
     write_json(out_summary, summary)
     return summary
 
 
 # -- report --------------------------------------------------------------------------------------
 def markdown_table(rows: list[dict[str, Any]]) -> str:
-    """The paper's table layout: one line per (hand, variant, post-opt)."""
-    lines = ["| hand | variant | post-opt | SR all 6 % | SR any % | Q1 | Q1 valid | pen mean mm | pen max mm "
-             "| H mean | H std |", "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    """The paper's table layout: one line per (hand, variant, post-opt), and per training-set size
+    on a learning curve (a ``train size`` column after the variant)."""
+    curve = any("train_size" in r for r in rows)
+    size_head, size_rule = ("| train size ", "---:|") if curve else ("", "")
+    lines = [f"| hand | variant {size_head}| post-opt | SR all 6 % | SR any % | Q1 | Q1 valid | pen mean mm "
+             "| pen max mm | H mean | H std |", f"|---|---|{size_rule}---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        lines.append(f"| {r['hand']} | {r['variant']} | {'yes' if r['post_opt'] else 'no'} | "
+        size = f" {r['train_size']} |" if curve else ""
+        lines.append(f"| {r['hand']} | {r['variant']} |{size} {'yes' if r['post_opt'] else 'no'} | "
                      f"{100 * r['sr_all6']:.1f} | {100 * r['sr_any']:.1f} | {r['q1_mean']:.3f} | "
                      f"{r['q1_valid_mean']:.3f} | {r['pen_mean_mm']:.2f} | {r['pen_max_mm']:.2f} | "
                      f"{r['h_mean']:.2f} | {r['h_std']:.2f} |")
@@ -375,9 +460,14 @@ def write_report(summary_paths: Sequence[str | Path], out_csv: str | Path, out_m
         if "rows" not in summaries[-1]:
             raise EvaluationError(f"{p}: not an evaluation summary (no 'rows')")
     rows = [r for s in summaries for r in s["rows"]]
+    curve = [("train_size" in r) for r in rows]
+    if any(curve) and not all(curve):
+        raise EvaluationError(f"{', '.join(map(str, summary_paths))}: learning-curve summaries (evaluate.train_sizes) "
+                              "and single-size ones cannot be merged into one table")
+    fields = eval_schema.results_schema(any(curve))
     with atomic_path(out_csv) as tmp:
         with open(tmp, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=[f.name for f in eval_schema.RESULT_FIELDS])
+            w = csv.DictWriter(f, fieldnames=[f.name for f in fields])
             w.writeheader()
             w.writerows(rows)
     parts = ["# Grasp synthesis on the test split", ""]
@@ -388,6 +478,9 @@ def write_report(summary_paths: Sequence[str | Path], out_csv: str | Path, out_m
                   f"{s['samples_per_item']} samples = {s['samples_per_variant']} grasps per row; E_post "
                   f"{s['post_opt_steps']} steps; {s['seconds']:.0f} s on {s['machine']}"]
     parts += ["", markdown_table(rows), ""]
+    if any(curve):
+        parts += ["## Learning curve (SR any / SR all 6 % against the training-set size)", "",
+                  curve_markdown(rows), ""]
     with atomic_path(out_md) as tmp:
         tmp.write_text("\n".join(parts))
     return rows

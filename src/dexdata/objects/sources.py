@@ -8,7 +8,10 @@ Three source types, any mix in one config (``objects.sources``):
   ``multi_part: true``);
 - ``dexgraspnet``: DexGraspNet's ``meshdata/<code>/coacd/decomposed.obj`` layout.
 
-Object ids are ``<source name>-<local id>``; enumeration is sorted, so ids are stable.
+Object ids are ``<source name>-<local id>``; enumeration is sorted, so ids are stable. A
+procedural source's shapes are seeded from its name, so two procedural sources never share a
+seed. A source may force its objects' split (``split: train | test``; without it an object's split
+comes from its id and ``objects.test_fraction``): :attr:`Enumeration.forced_splits`.
 
 Nothing a source lists vanishes: every file or folder in a ``mesh_dir`` (every code folder of a
 ``dexgraspnet`` source) is an object or a :class:`SkippedEntry` with its reason (unsupported
@@ -88,9 +91,12 @@ class SkippedEntry:
 
 @dataclass(frozen=True)
 class Enumeration:
-    """What the config's sources list: the objects, and the entries that are not objects."""
+    """What the config's sources list: the objects, the entries that are not objects, and the
+    split of every object whose source sets ``split`` (object id -> ``train`` | ``test``; the
+    others are split by :func:`dexdata.assets.index.split_of`)."""
     objects: list[ObjectSpec]
     skipped: list[SkippedEntry]
+    forced_splits: dict[str, str] = field(default_factory=dict)
 
 
 def _safe(text: str) -> str:
@@ -295,8 +301,10 @@ def enumerate_sources(objects_cfg: dict[str, Any], seed: int, base_dir: str | Pa
     if messages:
         body = "\n".join(f"  - {m}" for m in messages)
         raise ConfigError(f"objects.sources: {len(messages)} problem(s):\n{body}")
+    forced = {s.object_id: src["split"] for _, src, f in per_source if src.get("split") is not None
+              for s in f.objects}
     return Enumeration([s for _, _, f in per_source for s in f.objects],
-                       [s for _, _, f in per_source for s in f.skipped])
+                       [s for _, _, f in per_source for s in f.skipped], forced)
 
 
 def enumerate_objects(objects_cfg: dict[str, Any], seed: int, base_dir: str | Path) -> list[ObjectSpec]:

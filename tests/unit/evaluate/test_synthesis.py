@@ -199,3 +199,78 @@ def test_read_splits_of_the_index(work):
     assert read_splits(paths.work_path(work_dir, paths.OBJECTS_INDEX)) == {TRAIN: "train", TEST: "test"}
     with pytest.raises(EvaluationError, match="objects index is missing"):
         read_splits(work_dir / "nothing.parquet")
+
+
+def _curve_cfg(sizes):
+    cfg = _cfg()
+    cfg["evaluate"].update(ablations=[], train_sizes=list(sizes))
+    return cfg
+
+
+def _run_curve(work_dir, dirs, seeds, sizes, out):
+    out = work_dir / out
+    return out, evaluate_synthesis(paths.work_path(work_dir, paths.HAND_DIR, hand=HAND), seeds, dirs,
+                                   paths.work_path(work_dir, paths.OBJECTS_INDEX), work_dir, _curve_cfg(sizes), 0,
+                                   "cpu", out / "results.parquet", out / "results.json", out / "grasps.parquet",
+                                   out / "models", out_learning_curve=[out / "curve.csv", out / "curve.png"])
+
+
+def test_learning_curve_trains_once_per_size_on_nested_subsets(work, evaluated, tmp_path):
+    from dexdata.grasp.hand import HandGeometry
+    from dexdata.model.train import load_checkpoint
+
+    work_dir, dirs, seed_path = work
+    _, single = evaluated
+    n_all = single["train_poses"]
+    assert n_all >= 3  # the fixture's box keeps enough seed grasps for two sizes
+    out, summary = _run_curve(work_dir, dirs, [seed_path], [2, n_all], "curve")
+    table = pq.read_table(out / "results.parquet")
+    assert not eval_schema.validate_table(table, eval_schema.CURVE_RESULTS)
+    assert table.schema.metadata[b"dexdata.schema_version"] == b"1.1"
+    rows = table.to_pylist()
+    assert sorted((r["train_size"], r["post_opt"]) for r in rows) == [(2, False), (2, True), (n_all, False),
+                                                                      (n_all, True)]
+    assert all(r["train_poses"] == r["train_size"] and r["variant"] == "full" for r in rows)
+    # the largest size is every pose: the same model (same initial weights, batches, z and E_post
+    # draws) as the evaluation without a curve, so the same loss and the same samples
+    by_single = {r["post_opt"]: r for r in single["rows"] if r["variant"] == "full"}
+    for r in rows:
+        if r["train_size"] == n_all:
+            assert r["final_loss"] == pytest.approx(by_single[r["post_opt"]]["final_loss"], rel=1e-9)
+            assert r["pen_mean_mm"] == pytest.approx(by_single[r["post_opt"]]["pen_mean_mm"], rel=1e-9)
+    small = [r for r in rows if r["train_size"] == 2]
+    assert small[0]["final_loss"] != pytest.approx(by_single[False]["final_loss"], rel=1e-9)
+    grasps = pq.read_table(out / "grasps.parquet")
+    assert sorted(set(grasps.column("train_size").to_pylist())) == [2, n_all]
+    assert grasps.num_rows == 2 * 2 * 4  # sizes x post_opt x samples
+    hand = HandGeometry.load(paths.work_path(work_dir, paths.HAND_DIR, hand=HAND))
+    ckpt = load_checkpoint(out / "models" / "full_n2.pt", hand)
+    assert ckpt.meta["provenance"]["train_size"] == 2 and ckpt.meta["provenance"]["dataset_rows"] == 2
+    assert (out / "models" / f"full_n{n_all}_curves.csv").is_file()
+    with open(out / "curve.csv") as f:
+        curve = list(csv.DictReader(f))
+    assert [(int(r["train_size"]), r["post_opt"]) for r in curve] == [(2, "False"), (n_all, "False"), (2, "True"),
+                                                                      (n_all, "True")]
+    assert (out / "curve.png").stat().st_size > 0
+    assert summary["train_sizes"] == [2, n_all] and summary["learning_curve"][0].endswith("curve.csv")
+    report = write_report([out / "results.json"], tmp_path / "r.csv", tmp_path / "r.md")
+    assert len(report) == 4
+    md = (tmp_path / "r.md").read_text()
+    assert "| inspire | full | 2 | no |" in md and "## Learning curve" in md
+    with open(tmp_path / "r.csv") as f:
+        assert "train_size" in next(csv.reader(f))
+    with pytest.raises(EvaluationError, match="cannot be merged"):
+        write_report([out / "results.json", evaluated[0] / "results.json"], tmp_path / "m.csv", tmp_path / "m.md")
+
+
+def test_learning_curve_sizes_are_checked(work):
+    work_dir, dirs, seed_path = work
+    with pytest.raises(EvaluationError, match=r"train_sizes: 999 is more than the \d+ training poses of inspire"):
+        _run_curve(work_dir, dirs, [seed_path], [1, 999], "curve-big")
+    with pytest.raises(ValueError, match="strictly increasing"):
+        EvalParams.from_config({"train_sizes": [30, 10]})
+    assert EvalParams.from_config({"train_sizes": None}).model_names() == [("full", None), ("no_sdf", None),
+                                                                          ("no_dis", None)]
+    assert [m for m, _ in EvalParams.from_config({"train_sizes": [5, 9], "ablations": ["no_dis"]}).model_names()] \
+        == ["full_n5", "no_dis_n5", "full_n9", "no_dis_n9"]
+    assert "train_sizes" not in _cfg()["evaluate"]  # absent: the slice of before the curve existed
