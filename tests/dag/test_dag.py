@@ -177,3 +177,53 @@ def test_real_run_then_stale_only_reruns(tmp_path, dag_kernel_cache):
     assert not any(k.startswith("assets/objects/") for k in changed)
     assert "assets/hands.parquet" in changed
     assert "seed/inspire/shard-0001.parquet" in changed  # new spheres: every shard of that hand reruns
+
+
+def _planned(configfiles, tmp_path, targets):
+    """(rule name, output paths, params) of every job that a dry run of a fresh work folder plans."""
+    with SnakemakeApi(OutputSettings(quiet=None, dryrun=True)) as api:
+        wf = api.workflow(
+            resource_settings=ResourceSettings(cores=2),
+            config_settings=ConfigSettings(configfiles=[Path(f) for f in configfiles]),
+            snakefile=REPO / "Snakefile",
+            workdir=tmp_path,
+        )
+        dag = wf.dag(DAGSettings(targets=set(targets)))
+        dag.execute_workflow(executor="dryrun")
+        return [(job.rule.name, [str(f) for f in job.output], dict(job.params.items()), job.shellcmd or "")
+                for job in dag.workflow_api._workflow.dag.jobs]
+
+
+@pytest.mark.parametrize("overlay, sizes, n_train, n_test", [("synthesis-cpu.yaml", (30, 100, 300), 40, 12),
+                                                             ("synthesis-scale.yaml", (10000, 30000, 100000), 520,
+                                                              130)])
+def test_synthesis_overlays_plan_the_learning_curve(tmp_path, overlay, sizes, n_train, n_test):
+    """The learning-curve overlays resolve: one evaluation job whose outputs are every (variant,
+    size) model and the curve, over an index whose splits the two sources force."""
+    work = tmp_path / "w"
+    over = tmp_path / "o.yaml"
+    over.write_text(yaml.safe_dump({"workdir": str(work), "kernel_cache": str(tmp_path / "cache")}))
+    jobs = _planned([REPO / "config" / overlay, over], tmp_path, ("evaluate",))
+    (evaluation,) = [j for j in jobs if j[0] == "evaluate_synthesis"]
+    models = sorted(Path(p).name for p in evaluation[1] if p.endswith(".pt"))
+    assert models == sorted(f"{v}_n{n}.pt" for v in ("full", "no_sdf", "no_dis") for n in sizes)
+    assert {Path(p).name for p in evaluation[1]} >= {"learning_curve.csv", "learning_curve.png"}
+    assert "--learning-curve" in evaluation[3] and "learning_curve.png" in evaluation[3]
+    assert list(evaluation[2]["config"]["evaluate"]["train_sizes"]) == list(sizes)
+    (index,) = [j for j in jobs if j[0] == "index_objects"]
+    splits = index[2]["splits"]
+    assert sum(s == "train" for s in splits.values()) == n_train and sum(s == "test" for s in splits.values()) == n_test
+    assert all(oid.startswith(f"{s}-") for oid, s in splits.items())
+    assert not [j for j in jobs if j[0] in ("release", "train_dexsimple", "simulate_lift")]
+
+
+def test_default_evaluation_plans_no_learning_curve(tmp_path):
+    """Without evaluate.train_sizes the evaluation job is the one of before the curve existed."""
+    over = tmp_path / "o.yaml"
+    over.write_text(yaml.safe_dump({"workdir": str(tmp_path / "w"), "kernel_cache": str(tmp_path / "cache")}))
+    jobs = _planned([REPO / "config" / "ci.yaml", over], tmp_path, ("evaluate",))
+    (evaluation,) = [j for j in jobs if j[0] == "evaluate_synthesis"]
+    assert sorted(Path(p).name for p in evaluation[1] if p.endswith(".pt")) == ["full.pt", "no_dis.pt", "no_sdf.pt"]
+    assert "learning_curve" not in evaluation[3] and "train_sizes" not in evaluation[2]["config"]["evaluate"]
+    (index,) = [j for j in jobs if j[0] == "index_objects"]
+    assert index[2]["splits"] == {}

@@ -319,3 +319,22 @@ def test_the_prepare_decompose_and_points_steps_import_no_torch_warp_or_engine()
                            "import dexdata.hands.derived")]
     assert loaded[0] == [], loaded[0]
     assert {"torch", "warp"} <= set(loaded[1]), loaded[1]
+
+
+def test_forced_split_overrides_the_id_split(tmp_path):
+    ids = [f"p-box-{i:04d}" for i in range(200)]
+    by_id = {i: split_of(i, 0.2) for i in ids}
+    test_id = next(i for i in ids if by_id[i] == "test")
+    train_id = next(i for i in ids if by_id[i] == "train")
+    forced = {test_id: "train", train_id: "test"}
+    assert split_of(test_id, 0.2, forced) == "train" and split_of(train_id, 0.2, forced) == "test"
+    assert all(split_of(i, 0.2, forced) == by_id[i] for i in ids if i not in forced)
+    with pytest.raises(ValueError, match="forced split 'val' is not one of"):
+        split_of(test_id, 0.2, {test_id: "val"})
+    # through the index, on a real object folder: test_fraction 0 puts it in train, its source's split in test
+    spec = enumerate_objects({"sources": [{"type": "procedural", "name": "p", "count": 1}]}, 0, tmp_path)[0]
+    d = _run_object(spec, tmp_path / "objects")
+    for forced_splits, want in ((None, "train"), ({spec.object_id: "test"}, "test")):
+        build_index([d], tmp_path, [0.08], 0.0, 500.0, tmp_path / "o.parquet", tmp_path / "r.parquet",
+                    tmp_path / "p.parquet", forced_splits=forced_splits)
+        assert pq.read_table(tmp_path / "o.parquet").column("split").to_pylist() == [want]

@@ -172,3 +172,27 @@ def test_dexgraspnet_code_without_mesh_is_a_skipped_entry(tmp_path):
     found = enumerate_sources({"sources": [{"type": "dexgraspnet", "name": "d", "path": str(tmp_path)}]}, 0, "/")
     assert [s.object_id for s in found.objects] == ["d-core-1"]
     assert [(e.object_id, e.reason.split(":")[0]) for e in found.skipped] == [("d-core-2", "no coacd/decomposed.obj")]
+
+
+def test_two_procedural_sources_have_disjoint_seeds_and_forced_splits(tmp_path):
+    cfg = {"sources": [{"type": "procedural", "name": "train", "count": 26, "split": "train"},
+                       {"type": "procedural", "name": "test", "count": 13, "split": "test"},
+                       {"type": "procedural", "name": "free", "count": 3}]}
+    found = enumerate_sources(cfg, 0, tmp_path)
+    by_source = {name: [s for s in found.objects if s.object_id.startswith(name + "-")]
+                 for name in ("train", "test", "free")}
+    assert [len(v) for v in by_source.values()] == [26, 13, 3]
+    # the same families, other shapes: a source's seeds derive from its name
+    assert {s.family for s in by_source["test"]} <= {s.family for s in by_source["train"]}
+    assert not {s.seed for s in by_source["train"]} & {s.seed for s in by_source["test"]}
+    assert found.forced_splits == {**{s.object_id: "train" for s in by_source["train"]},
+                                   **{s.object_id: "test" for s in by_source["test"]}}
+    # the split is not part of the object's description (prepare's spec): forcing it reruns no asset job
+    assert all("split" not in s.as_dict() for s in found.objects)
+
+
+def test_a_source_split_is_checked_by_the_config_schema(tmp_path):
+    cfg = load_config()
+    cfg["objects"]["sources"] = [{"type": "procedural", "name": "p", "count": 2, "split": "validation"}]
+    with pytest.raises(ConfigError, match="validation"):
+        check_config(cfg, base_dir=tmp_path)
