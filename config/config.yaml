@@ -19,6 +19,7 @@ objects:
       name: proc
       count: 24                 # objects, cycling through `families`
       families: all             # "all" or a list of family names (see docs/assets.md)
+      # split: test             # optional, any source: all its objects in this split (else objects.test_fraction)
     # - type: mesh_dir          # a folder of obj/stl/ply/glb/off files, one object per file or sub-folder
     #   name: mine
     #   path: /data/my_meshes
@@ -227,6 +228,8 @@ evaluate:
   steps: 300                  # Adam steps per variant (generate.train's other keys apply)
   samples_per_item: 64        # grasps sampled per test (object, scale, stable pose)
   ablations: [no_sdf, no_dis] # variants besides `full`: no_sdf (SDF loss weight 0), no_dis (distance loss weight 0)
+  # train_sizes: [30, 100, 300] # the learning curve (absent = none): every variant trained once per size on nested
+  #                             # random subsets of the training poses (config/synthesis-cpu.yaml, synthesis-scale.yaml)
 
 benchmark:
   # The Dex1B benchmark (docs/benchmark.md, `snakemake --cores 2 benchmark`, not part of the default

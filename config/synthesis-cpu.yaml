@@ -2,7 +2,7 @@
 # this CPU"): `OMP_NUM_THREADS=1 snakemake --cores 1 --configfile config/synthesis-cpu.yaml evaluate`.
 # Shadow only; train and test objects from two procedural sources (disjoint seeds: a source's
 # seeds derive from its name), each source's split forced; seed stage at the CPU schedule
-# (300 steps, measured keep rate about 7% of starts), all five scales.
+# (300 steps; it kept about 3% of the starts here), all five scales.
 # Merged over config/config.yaml (mappings merge, lists replace).
 workdir: data/work/synthesis-cpu
 kernel_cache: data/work/synthesis-cpu/cache/warp
@@ -10,7 +10,7 @@ objects:
   sources:
     - type: procedural
       name: train
-      count: 40                 # about 3 of each of the 13 families
+      count: 72                 # about 5-6 of each of the 13 families
       families: all
       split: train
     - type: procedural
@@ -23,7 +23,7 @@ hands:
 grasp:
   scales: [0.06, 0.08, 0.10, 0.12, 0.15]  # the protocol's five scales
   poses_per_scale: 1
-  grasps_per_item: 32         # starts per (object, scale, pose): 52 objects x 5 scales x 32
+  grasps_per_item: 32         # starts per (object, scale, pose): 84 objects x 5 scales x 32
   shard_size: 8
 evaluate:
   hands: [shadow]
