@@ -30,6 +30,6 @@ evaluate:
   steps: 300                  # Adam steps per model, the same at every training-set size
   samples_per_item: 4         # grasps per test (object, scale, pose)
   ablations: [no_sdf, no_dis]
-  train_sizes: [30, 100, 300] # nested random subsets of the kept train grasps (about 10x)
+  train_sizes: [25, 80, 250]  # nested random subsets of the kept train grasps (10x; ~3% of ~10k train starts kept)
 release:
   name: dexdata-synthesis-cpu # never built by the evaluate target; named apart from the default's
