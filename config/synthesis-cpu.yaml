@@ -2,7 +2,7 @@
 # this CPU"): `OMP_NUM_THREADS=1 snakemake --cores 1 --configfile config/synthesis-cpu.yaml evaluate`.
 # Shadow only; train and test objects from two procedural sources (disjoint seeds: a source's
 # seeds derive from its name), each source's split forced; seed stage at the CPU schedule
-# (300 steps; it kept about 3% of the starts here), all five scales.
+# (300 steps; it kept 3-6% of the starts here), all five scales.
 # Merged over config/config.yaml (mappings merge, lists replace).
 workdir: data/work/synthesis-cpu
 kernel_cache: data/work/synthesis-cpu/cache/warp
@@ -30,6 +30,6 @@ evaluate:
   steps: 300                  # Adam steps per model, the same at every training-set size
   samples_per_item: 4         # grasps per test (object, scale, pose)
   ablations: [no_sdf, no_dis]
-  train_sizes: [25, 80, 250]  # nested random subsets of the kept train grasps (10x; ~3% of ~10k train starts kept)
+  train_sizes: [40, 125, 400] # nested random subsets of the kept train grasps (10x; ~5% of ~10k train starts kept)
 release:
   name: dexdata-synthesis-cpu # never built by the evaluate target; named apart from the default's

@@ -194,7 +194,7 @@ def _planned(configfiles, tmp_path, targets):
                 for job in dag.workflow_api._workflow.dag.jobs]
 
 
-@pytest.mark.parametrize("overlay, sizes, n_train, n_test", [("synthesis-cpu.yaml", (25, 80, 250), 72, 12),
+@pytest.mark.parametrize("overlay, sizes, n_train, n_test", [("synthesis-cpu.yaml", (40, 125, 400), 72, 12),
                                                              ("synthesis-scale.yaml", (10000, 30000, 100000), 520,
                                                               130)])
 def test_synthesis_overlays_plan_the_learning_curve(tmp_path, overlay, sizes, n_train, n_test):
