@@ -1,5 +1,6 @@
 # Input and parameter functions of rules/evaluate.smk (included from there; kept out of
 # rules/common.smk). `snakemake --lint` wants rules and functions in separate files.
+from dexdata.evaluate.curve import model_name
 
 
 def eval_variants():
@@ -14,10 +15,8 @@ def eval_train_sizes():
 
 def eval_models():
     """The model names: the variants, or <variant>_n<size> per size on a learning curve."""
-    sizes = eval_train_sizes()
-    if sizes is None:
-        return eval_variants()
-    return [f"{v}_n{n}" for n in sizes for v in eval_variants()]
+    sizes = eval_train_sizes() or [None]
+    return [model_name(v, n) for n in sizes for v in eval_variants()]
 
 
 def eval_learning_curve_outputs():

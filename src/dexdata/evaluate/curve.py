@@ -30,6 +30,12 @@ PANELS = (("sr_any", "SR any %", 100.0), ("sr_all6", "SR all 6 %", 100.0), ("pen
           ("q1_mean", "Q1", 1.0))
 
 
+def model_name(variant: str, train_size: int | None) -> str:
+    """A model's file name stem (checkpoint, training curves): the variant, with ``_n<size>`` on a
+    learning curve (the rules' model outputs use it too)."""
+    return variant if train_size is None else f"{variant}_n{int(train_size)}"
+
+
 def check_train_sizes(sizes: Sequence[int]) -> tuple[int, ...]:
     """``evaluate.train_sizes`` as a strictly increasing tuple (raises naming the key)."""
     sizes = tuple(int(n) for n in sizes)
@@ -85,7 +91,8 @@ def write_learning_curve(results: Sequence[dict[str, Any]], out_csv: str | Path,
     for ax, (key, label, factor) in zip(axes, PANELS):
         for v in variants:
             for post_opt, style in ((True, "-"), (False, "--")):
-                pts = [(r["train_size"], factor * r[key]) for r in rows if r["variant"] == v and r["post_opt"] == post_opt]
+                pts = [(r["train_size"], factor * r[key]) for r in rows
+                       if r["variant"] == v and r["post_opt"] == post_opt]
                 if pts:
                     x, y = zip(*pts)
                     ax.plot(x, y, style, marker="o", ms=3, color=colours[v],
@@ -110,7 +117,8 @@ def curve_markdown(results: Sequence[dict[str, Any]]) -> str:
     keys = sorted({(r["hand"], r["variant"], r["post_opt"]) for r in results},
                   key=lambda k: (k[0], k[1] != "full", k[1], k[2]))
     for hand, variant, post_opt in keys:
-        by = {r["train_size"]: r for r in results if (r["hand"], r["variant"], r["post_opt"]) == (hand, variant, post_opt)}
+        by = {r["train_size"]: r for r in results
+              if (r["hand"], r["variant"], r["post_opt"]) == (hand, variant, post_opt)}
         cells = [f"{100 * by[n]['sr_any']:.1f} / {100 * by[n]['sr_all6']:.1f}" if n in by else "" for n in sizes]
         lines.append(f"| {hand} | {variant} | {'yes' if post_opt else 'no'} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

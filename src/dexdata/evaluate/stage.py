@@ -44,7 +44,7 @@ import torch
 
 from dexdata.errors import DexdataError
 from dexdata.evaluate import schema as eval_schema
-from dexdata.evaluate.curve import check_train_sizes, curve_markdown, nested_subsets, write_learning_curve
+from dexdata.evaluate.curve import check_train_sizes, curve_markdown, model_name, nested_subsets, write_learning_curve
 from dexdata.generate.postopt import post_optimise
 from dexdata.generate.stage import model_spec, sample_poses
 from dexdata.grasp import schema as grasp_schema
@@ -100,13 +100,6 @@ class EvalParams:
     def variants(self) -> tuple[str, ...]:
         return ("full", *[a for a in ABLATIONS if a in self.ablations])
 
-    def model_names(self) -> list[tuple[str, int | None]]:
-        """(model name, train size) of every model: ``<variant>`` without a curve, else
-        ``<variant>_n<size>`` per size (the checkpoint and training-curve file names)."""
-        if self.train_sizes is None:
-            return [(v, None) for v in self.variants]
-        return [(model_name(v, n), n) for n in self.train_sizes for v in self.variants]
-
     @staticmethod
     def from_config(cfg: dict[str, Any]) -> "EvalParams":
         cfg = {k: v for k, v in dict(cfg).items() if k != "hands"}
@@ -117,11 +110,6 @@ class EvalParams:
         if "ablations" in cfg:
             cfg["ablations"] = tuple(cfg["ablations"])
         return EvalParams(**cfg)
-
-
-def model_name(variant: str, train_size: int | None) -> str:
-    """A model's file name stem: the variant, with ``_n<size>`` on a learning curve."""
-    return variant if train_size is None else f"{variant}_n{int(train_size)}"
 
 
 def variant_weights(train_cfg: dict[str, Any], variant: str) -> dict[str, float]:
@@ -420,7 +408,8 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
     if params.train_sizes is not None:
         csv_path, png_path = map(Path, out_learning_curve)
         write_learning_curve(results, csv_path, png_path,
-                             f"DexSimple {hand.name}: {len(train_objects)} train objects, {len(test_ids)} test objects, "
+                             f"DexSimple {hand.name}: {len(train_objects)} train objects, "
+                             f"{len(test_ids)} test objects, "
                              f"{len(test.item_index)} samples per point")
         summary = {**summary, "train_sizes": list(params.train_sizes),
                    "learning_curve": [str(csv_path), str(png_path)]}

@@ -7,7 +7,7 @@ import csv
 import numpy as np
 import pytest
 
-from dexdata.evaluate.curve import (CURVE_COLUMNS, check_train_sizes, curve_markdown, nested_subsets,
+from dexdata.evaluate.curve import (CURVE_COLUMNS, check_train_sizes, curve_markdown, model_name, nested_subsets,
                                     write_learning_curve)
 
 
@@ -23,6 +23,10 @@ def test_subsets_are_nested_seeded_and_sized():
     # a random draw, not the first rows of the table
     assert not np.array_equal(subsets[200], np.arange(200))
     assert np.array_equal(nested_subsets(5, [5], seed=0, where="t")[5], np.arange(5))
+
+
+def test_model_names():
+    assert model_name("no_sdf", None) == "no_sdf" and model_name("full", 300) == "full_n300"
 
 
 def test_bad_sizes_name_the_key_and_the_table():

@@ -269,8 +269,6 @@ def test_learning_curve_sizes_are_checked(work):
         _run_curve(work_dir, dirs, [seed_path], [1, 999], "curve-big")
     with pytest.raises(ValueError, match="strictly increasing"):
         EvalParams.from_config({"train_sizes": [30, 10]})
-    assert EvalParams.from_config({"train_sizes": None}).model_names() == [("full", None), ("no_sdf", None),
-                                                                          ("no_dis", None)]
-    assert [m for m, _ in EvalParams.from_config({"train_sizes": [5, 9], "ablations": ["no_dis"]}).model_names()] \
-        == ["full_n5", "no_dis_n5", "full_n9", "no_dis_n9"]
+    assert EvalParams.from_config({"train_sizes": None}).train_sizes is None
+    assert EvalParams.from_config({"train_sizes": [5, 9]}).train_sizes == (5, 9)
     assert "train_sizes" not in _cfg()["evaluate"]  # absent: the slice of before the curve existed
