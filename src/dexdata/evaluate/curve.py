@@ -84,6 +84,7 @@ def write_learning_curve(results: Sequence[dict[str, Any]], out_csv: str | Path,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     variants = sorted({r["variant"] for r in rows}, key=lambda v: (v != "full", v))
     colours = {v: f"C{i}" for i, v in enumerate(variants)}
@@ -98,6 +99,9 @@ def write_learning_curve(results: Sequence[dict[str, Any]], out_csv: str | Path,
                     ax.plot(x, y, style, marker="o", ms=3, color=colours[v],
                             label=f"{v}{' + E_post' if post_opt else ''}")
         ax.set_xscale("log")
+        sizes = sorted({r["train_size"] for r in rows})
+        ax.set_xticks(sizes, [str(n) for n in sizes])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("training poses")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
