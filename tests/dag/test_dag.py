@@ -40,16 +40,7 @@ def _run(configfiles, targets=("assets",), dryrun=False, workdir=None):
 
 def _planned_jobs(configfiles, tmp_path, targets=("assets",)):
     """Rule name of every job that a dry run of a fresh work folder plans."""
-    with SnakemakeApi(OutputSettings(quiet=None, dryrun=True)) as api:
-        wf = api.workflow(
-            resource_settings=ResourceSettings(cores=2),
-            config_settings=ConfigSettings(configfiles=[Path(f) for f in configfiles]),
-            snakefile=REPO / "Snakefile",
-            workdir=tmp_path,
-        )
-        dag = wf.dag(DAGSettings(targets=set(targets)))
-        dag.execute_workflow(executor="dryrun")
-        return sorted(job.rule.name for job in dag.workflow_api._workflow.dag.jobs)
+    return sorted(rule for rule, _outputs, _params, _shell in _planned(configfiles, tmp_path, targets))
 
 
 def _overlay(tmp_path: Path, **extra) -> Path:
