@@ -55,6 +55,7 @@ class BrowserTimeout(DexdataError):
 PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # a PNG's last chunk (IEND, empty, its CRC): the file is whole
 EXIT_GRACE_S = 3.0  # once the answer is whole, how long the browser may take to exit before it is killed
 POLL_S = 0.1
+FIRST_CALL_LIMIT_S = 30.0  # a first call with no answer by then is made again (an answer takes 3-20 s, loaded)
 
 
 def _kill_group(proc: subprocess.Popen) -> None:
@@ -98,16 +99,19 @@ def _run(args: list[str], timeout_s: float, answered=None, grace_s: float = EXIT
 
 
 def _run_fresh(extra: list[str], budget_ms: int, width: int, height: int, timeout_s: float,
-               attempts: int = 2, answered=None) -> subprocess.CompletedProcess:
+               attempts: int = 2, answered=None, first_timeout_s: float = FIRST_CALL_LIMIT_S) -> subprocess.CompletedProcess:
     """One call of the browser with ``extra`` arguments in a fresh profile (see :func:`_run`). Headless
     Chromium now and then never exits after its virtual-time budget (seen in full test runs, the same
     page answering in 1 s alone): once its answer is whole (``answered``) it is killed
-    EXIT_GRACE_S later; a call that hangs with no answer is killed at ``timeout_s`` and made again,
-    up to ``attempts`` calls, each in a new profile; the last call's BrowserTimeout otherwise."""
+    EXIT_GRACE_S later; a call that hangs with no answer is killed at its limit and made again, up
+    to ``attempts`` calls, each in a new profile; the last call's BrowserTimeout otherwise. Every call
+    but the last is limited to ``min(first_timeout_s, timeout_s)`` (a hang before the answer then
+    costs ~30 s, not the whole ``timeout_s``), the last one to ``timeout_s``."""
     for attempt in range(attempts):
         with tempfile.TemporaryDirectory(prefix="dexdata-chromium-") as profile:
             try:
-                return _run(_args(budget_ms, width, height, profile) + extra, timeout_s, answered)
+                limit_s = timeout_s if attempt == attempts - 1 else min(first_timeout_s, timeout_s)
+                return _run(_args(budget_ms, width, height, profile) + extra, limit_s, answered)
             except BrowserTimeout:
                 if attempt == attempts - 1:
                     raise
@@ -118,9 +122,11 @@ def _dom_answered(stdout: str) -> bool:
     return "</html>" in stdout
 
 
-def dump_dom(url: str, budget_ms: int = 4000, width: int = 1000, height: int = 700, timeout_s: float = 90) -> str:
+def dump_dom(url: str, budget_ms: int = 4000, width: int = 1000, height: int = 700, timeout_s: float = 90,
+             first_timeout_s: float = FIRST_CALL_LIMIT_S) -> str:
     """The DOM of ``url`` after ``budget_ms`` of virtual time (timers run, network waits count)."""
-    r = _run_fresh(["--dump-dom", url], budget_ms, width, height, timeout_s, answered=_dom_answered)
+    r = _run_fresh(["--dump-dom", url], budget_ms, width, height, timeout_s, answered=_dom_answered,
+                   first_timeout_s=first_timeout_s)
     if r.returncode != 0 or "<html" not in r.stdout:
         raise DexdataError(f"chromium --dump-dom {url}: exit {r.returncode}: {r.stderr.strip()[-800:]}")
     return r.stdout
@@ -140,13 +146,13 @@ def _png_whole(png: Path) -> bool:
 
 
 def screenshot(url: str, out_png: Path, budget_ms: int = 4000, width: int = 1000, height: int = 700,
-               timeout_s: float = 90) -> Path:
+               timeout_s: float = 90, first_timeout_s: float = FIRST_CALL_LIMIT_S) -> Path:
     """A PNG of ``url`` after ``budget_ms`` of virtual time."""
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
     out_png.unlink(missing_ok=True)
     r = _run_fresh([f"--screenshot={out_png.resolve()}", url], budget_ms, width, height, timeout_s,
-                   answered=lambda _stdout: _png_whole(out_png))
+                   answered=lambda _stdout: _png_whole(out_png), first_timeout_s=first_timeout_s)
     if r.returncode != 0 or not out_png.is_file():
         raise DexdataError(f"chromium --screenshot {url}: exit {r.returncode}: {r.stderr.strip()[-800:]}")
     return out_png

@@ -71,6 +71,21 @@ def test_a_hung_call_is_made_again_in_a_fresh_profile(tmp_path, monkeypatch):
     assert calls() == 3
 
 
+def test_a_first_call_with_no_answer_is_cut_at_the_first_limit_and_the_retry_gets_the_whole_limit(tmp_path, monkeypatch):
+    calls, profiles = _browser(tmp_path, monkeypatch, hang_calls=1)
+    start = time.monotonic()
+    png = browser.screenshot("http://127.0.0.1:1/x", tmp_path / "a.png", timeout_s=60, first_timeout_s=1)
+    elapsed = time.monotonic() - start
+    assert png.read_bytes() == _png_bytes() and calls() == 2 and len(set(profiles())) == 2
+    assert 1 <= elapsed < 11, elapsed  # the hung first call was cut at 1 s, not at the 60 s limit
+    (tmp_path / "b").mkdir()
+    calls, _ = _browser(tmp_path / "b", monkeypatch, hang_calls=5)  # always hangs
+    start = time.monotonic()
+    with pytest.raises(browser.BrowserTimeout, match=r"no answer within 3 s \(--dump-dom"):
+        browser.dump_dom("http://127.0.0.1:1/x", timeout_s=3, first_timeout_s=1)  # the last call: 3 s
+    assert calls() == 2 and 4 <= time.monotonic() - start < 14
+
+
 def test_a_screenshot_written_before_the_hang_is_kept_and_the_browser_killed_seconds_later(tmp_path, monkeypatch):
     calls, _ = _browser(tmp_path, monkeypatch, hang_calls=1, answer_first="1")
     start = time.monotonic()
