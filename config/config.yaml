@@ -230,6 +230,8 @@ evaluate:
   ablations: [no_sdf, no_dis] # variants besides `full`: no_sdf (SDF loss weight 0), no_dis (distance loss weight 0)
   # train_sizes: [30, 100, 300] # the learning curve (absent = none): every variant trained once per size on nested
   #                             # random subsets of the training poses (config/synthesis-cpu.yaml, synthesis-scale.yaml)
+  # epochs: 240                 # at least this many passes over each model's poses: steps = max(steps,
+  #                             # ceil(epochs x poses / generate.train.batch_size)) (absent = `steps` for every model)
 
 benchmark:
   # The Dex1B benchmark (docs/benchmark.md, `snakemake --cores 2 benchmark`, not part of the default

@@ -607,6 +607,10 @@ properties:
         items: {$ref: "#/$defs/pos_int"}
         minItems: 1
         description: the learning curve, every variant trained on nested random subsets of the train poses of these sizes (strictly increasing); null or absent = one model per variant on every pose
+      epochs:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        description: null or absent = every model trains `steps` steps; else at least this many passes over its training poses, steps = max(steps, ceil(epochs x poses / generate.train.batch_size)), so that a learning curve's larger sets are not under-fitted
   benchmark:
     type: object
     additionalProperties: false

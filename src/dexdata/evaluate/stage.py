@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import csv
 import logging
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -84,6 +85,10 @@ class EvalParams:
     ablations: tuple[str, ...] = ("no_sdf", "no_dis")
     # null: one model per variant on every training pose; else the learning curve's sizes
     train_sizes: tuple[int, ...] | None = None
+    # null: every model trains ``steps`` steps; else at least this many passes over its training
+    # poses (steps = max(steps, ceil(epochs x poses / batch_size))): a curve's larger sets are not
+    # under-fitted by a budget sized for its smallest
+    epochs: float | None = None
 
     def __post_init__(self):
         if self.train_on not in TRAIN_ON:
@@ -93,8 +98,16 @@ class EvalParams:
             raise ValueError(f"evaluate.ablations: unknown {unknown} (known: {sorted(ABLATIONS)})")
         if self.steps < 1 or self.samples_per_item < 1:
             raise ValueError(f"evaluate: steps and samples_per_item must be >= 1 ({self})")
+        if self.epochs is not None and not (np.isfinite(self.epochs) and self.epochs > 0):
+            raise ValueError(f"evaluate.epochs: {self.epochs!r} is not a positive number (or null)")
         if self.train_sizes is not None:
             object.__setattr__(self, "train_sizes", check_train_sizes(self.train_sizes))
+
+    def train_steps(self, num_poses: int, batch_size: int) -> int:
+        """Adam steps of a model trained on ``num_poses`` poses in batches of ``batch_size``."""
+        if self.epochs is None:
+            return self.steps
+        return max(self.steps, math.ceil(self.epochs * num_poses / batch_size))
 
     @property
     def variants(self) -> tuple[str, ...]:
@@ -358,10 +371,11 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
         sub = table if subset is None else table.take(pa.array(subset))
         sub_objects = sorted(set(sub.column("object_id").to_pylist()))
         data = pose_set(sub, {o: dirs[o] for o in sub_objects}, codec, hand.device, where=where)
+        size_cfg = {**train_cfg, "steps": params.train_steps(sub.num_rows, TrainParams.from_config(train_cfg).batch_size)}
         for variant in params.variants:
             name = model_name(variant, train_size)
-            weights = variant_weights(train_cfg, variant)
-            tparams = TrainParams.from_config({**train_cfg, "weights": weights})
+            weights = variant_weights(size_cfg, variant)
+            tparams = TrainParams.from_config({**size_cfg, "weights": weights})
             # the same initial weights, batches and z draws at every size and for every variant
             torch.manual_seed(derive_seed(seed, "evaluate_init", hand.name) % (2**63))
             model = DexSimple(model_spec(hand, model_cfg, data.points_objc_m.shape[1])).to(hand.device)
@@ -370,7 +384,7 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
             seconds_train = time.perf_counter() - t0
             provenance = {"stage": "evaluate", "variant": variant, "dataset_rows": sub.num_rows,
                           "train_objects": sub_objects, "test_objects": test_ids, "data_sha256": data.digest(),
-                          "model_config_sha256": config_hash(model_cfg), "train_config_sha256": config_hash(train_cfg),
+                          "model_config_sha256": config_hash(model_cfg), "train_config_sha256": config_hash(size_cfg),
                           "train_on": params.train_on, "seed": int(seed), "device": str(device),
                           "seconds": seconds_train}
             if train_size is not None:
@@ -405,6 +419,8 @@ def evaluate_synthesis(hand_dir: str | Path, seed_paths: Sequence[str | Path], o
                "train_poses": table.num_rows, "test_items": len(items), "samples_per_variant": len(test.item_index),
                "seed_tables": [str(p) for p in seed_paths], "curves": curves,
                "post_opt_steps": int(post_cfg["steps"]), "seconds": time.perf_counter() - t_start, "rows": results}
+    if params.epochs is not None:  # (each row's train_steps says what it trained)
+        summary["epochs"] = float(params.epochs)
     if params.train_sizes is not None:
         csv_path, png_path = map(Path, out_learning_curve)
         write_learning_curve(results, csv_path, png_path,

@@ -272,3 +272,25 @@ def test_learning_curve_sizes_are_checked(work):
     assert EvalParams.from_config({"train_sizes": None}).train_sizes is None
     assert EvalParams.from_config({"train_sizes": [5, 9]}).train_sizes == (5, 9)
     assert "train_sizes" not in _cfg()["evaluate"]  # absent: the slice of before the curve existed
+
+
+def test_epochs_give_each_curve_size_a_budget_that_grows_with_its_poses(work):
+    """evaluate.epochs: a size trains max(steps, ceil(epochs x poses / batch_size)) steps (the fixture:
+    15 steps, batches of 8): 56 passes keep 2 poses at the 15-step floor and give the largest set more."""
+    work_dir, dirs, seed_path = work
+    cfg = _curve_cfg([2, 3])
+    cfg["evaluate"]["epochs"] = 56
+    out = work_dir / "curve-epochs"
+    summary = evaluate_synthesis(paths.work_path(work_dir, paths.HAND_DIR, hand=HAND), [seed_path], dirs,
+                                 paths.work_path(work_dir, paths.OBJECTS_INDEX), work_dir, cfg, 0, "cpu",
+                                 out / "results.parquet", out / "results.json", out / "grasps.parquet", out / "models",
+                                 out_learning_curve=[out / "curve.csv", out / "curve.png"])
+    steps = {(r["train_size"], r["post_opt"]): r["train_steps"] for r in pq.read_table(out / "results.parquet").to_pylist()}
+    assert steps == {(2, False): 15, (2, True): 15, (3, False): 21, (3, True): 21}, steps
+    assert summary["epochs"] == 56.0
+    params = EvalParams.from_config({"epochs": 56, "steps": 15})
+    assert [params.train_steps(n, 8) for n in (2, 3, 100)] == [15, 21, 700]
+    assert EvalParams.from_config({"steps": 15}).train_steps(100, 8) == 15  # null: the fixed budget
+    for bad in (0, -2.0, float("nan")):
+        with pytest.raises(ValueError, match="evaluate.epochs"):
+            EvalParams.from_config({"epochs": bad})
