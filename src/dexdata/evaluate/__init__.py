@@ -8,12 +8,17 @@ hand's table into one CSV and a Markdown table.
 """
 
 
+# keys whose null means "not set": in the slice only when set, so a config that spells out the null
+# plans the same job as one without the key (and as before the key existed)
+NULL_IS_ABSENT = ("train_sizes", "epochs")
+
+
 def config_slice(cfg: dict) -> dict:
     """What the evaluation reads of the whole (validated) config; the rule and ``dexdata evaluate``
-    pass the same slice, so editing any other key does not rerun it. ``train_sizes`` is in it only
-    when set (null or absent: no learning curve, the slice of before the curve existed)."""
+    pass the same slice, so editing any other key does not rerun it. ``train_sizes`` (the learning
+    curve) and ``epochs`` are in it only when set (:data:`NULL_IS_ABSENT`)."""
     g, grasp = cfg["generate"], cfg["grasp"]
-    ev = {k: v for k, v in cfg["evaluate"].items() if k != "hands" and not (k == "train_sizes" and v is None)}
+    ev = {k: v for k, v in cfg["evaluate"].items() if k != "hands" and not (k in NULL_IS_ABSENT and v is None)}
     return {"evaluate": ev,
             "generate": {"model": g["model"], "train": g["train"], "post_opt": g["post_opt"]},
             "grasp": {k: grasp[k] for k in ("scene", "scales", "poses_per_scale", "max_dist_m", "metrics")

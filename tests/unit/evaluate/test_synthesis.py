@@ -294,3 +294,14 @@ def test_epochs_give_each_curve_size_a_budget_that_grows_with_its_poses(work):
     for bad in (0, -2.0, float("nan")):
         with pytest.raises(ValueError, match="evaluate.epochs"):
             EvalParams.from_config({"epochs": bad})
+
+
+def test_a_spelled_out_null_plans_the_same_evaluation_as_an_absent_key():
+    from dexdata.config import load_config
+
+    cfg = load_config()
+    absent = config_slice(cfg)
+    cfg["evaluate"].update(train_sizes=None, epochs=None)
+    assert config_slice(cfg) == absent and "epochs" not in absent["evaluate"]
+    cfg["evaluate"]["epochs"] = 20
+    assert config_slice(cfg)["evaluate"]["epochs"] == 20
